@@ -1,0 +1,90 @@
+"""Scene tensors: the padded, masked, instance-centric network input (DESIGN §3.3).
+
+Every field has the batch as its leading dimension ``B``. ``A`` agents (ego always at
+index 0), ``H`` history steps, ``F`` future steps, ``L`` lanes, ``P`` points per lane,
+``N = A + L`` tokens (agents first, then lanes). Positions are metres.
+
+Frames:
+- *scene frame*: the ego's pose at the current step (``origin`` gives it in the map frame).
+- *local frame* of a token: its own pose (``agent_pose`` / ``lane_pose``, given in the scene
+  frame). Agent histories, lane points and future targets are expressed in the local frame,
+  so a rigid motion of the whole scene leaves them (and the RPEs) unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+from typing import Final
+
+import torch
+
+AGENT_FEAT_DIM: Final[int] = 7  # x, y, cos(dyaw), sin(dyaw), vx, vy, valid  (local frame)
+LANE_POINT_FEAT_DIM: Final[int] = 4  # x, y, dx, dy of each resampled centerline point (local frame)
+LANE_ATTR_DIM: Final[int] = 4  # is_intersection, has_left_neighbor, has_right_neighbor, width_m
+RPE_DIM: Final[int] = 5  # cos(a1), sin(a1), cos(a2), sin(a2), distance (SIMPL-style)
+ROUTE_FEAT_DIM: Final[int] = 2  # x, y of route points in the ego's local frame
+
+
+@dataclass(frozen=True)
+class SceneInputs:
+    """A batch of scenes.
+
+    Attributes:
+        agent_hist: float32 ``[B, A, H, AGENT_FEAT_DIM]`` history in each agent's local frame.
+        agent_type: int64 ``[B, A]`` :class:`mind.types.ObjectType`.
+        agent_pose: float32 ``[B, A, 3]`` (x, y, yaw) at the current step, scene frame.
+        agent_mask: bool ``[B, A]`` real (non-padding) agent observed at the current step.
+        agent_track_index: int64 ``[B, A]`` index into ``Scenario.tracks`` (``-1`` = padding).
+        lane_points: float32 ``[B, L, P, LANE_POINT_FEAT_DIM]`` lane centerline, local frame.
+        lane_attr: float32 ``[B, L, LANE_ATTR_DIM]``.
+        lane_pose: float32 ``[B, L, 3]`` (x, y, yaw) of each lane token, scene frame.
+        lane_mask: bool ``[B, L]``.
+        rpe: float32 ``[B, N, N, RPE_DIM]`` relative pose embedding of token j seen from token i.
+        route_points: float32 ``[B, R, ROUTE_FEAT_DIM]`` ego route ahead, ego local frame.
+        route_mask: bool ``[B]`` whether a route command is given.
+        fut_pos: float32 ``[B, A, F, 2]`` ground-truth future, agent local frame (zeros if unknown).
+        fut_valid: bool ``[B, A, F]``.
+        scored_mask: bool ``[B, A]`` agents that are scored (focal + scored tracks).
+        origin: float64 ``[B, 3]`` scene frame (x, y, yaw) in the map frame.
+        kind: int64 ``[B]`` index into ``list(ScenarioKind)``.
+    """
+
+    agent_hist: torch.Tensor
+    agent_type: torch.Tensor
+    agent_pose: torch.Tensor
+    agent_mask: torch.Tensor
+    agent_track_index: torch.Tensor
+    lane_points: torch.Tensor
+    lane_attr: torch.Tensor
+    lane_pose: torch.Tensor
+    lane_mask: torch.Tensor
+    rpe: torch.Tensor
+    route_points: torch.Tensor
+    route_mask: torch.Tensor
+    fut_pos: torch.Tensor
+    fut_valid: torch.Tensor
+    scored_mask: torch.Tensor
+    origin: torch.Tensor
+    kind: torch.Tensor
+
+    @property
+    def batch_size(self) -> int:
+        return int(self.agent_hist.shape[0])
+
+    @property
+    def num_agents(self) -> int:
+        return int(self.agent_hist.shape[1])
+
+    @property
+    def num_lanes(self) -> int:
+        return int(self.lane_points.shape[1])
+
+    def to(self, device: torch.device | str) -> SceneInputs:
+        return SceneInputs(**{f.name: getattr(self, f.name).to(device) for f in fields(self)})
+
+    def index(self, idx: torch.Tensor | slice) -> SceneInputs:
+        """Select scenes along the batch dimension."""
+        return SceneInputs(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
+
+    def replace(self, **changes) -> SceneInputs:
+        return replace(self, **changes)

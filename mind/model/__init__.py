@@ -1,0 +1,1 @@
+"""Scene-level multi-agent predictor: encoder, scene mode queries, GMM decoder, losses."""
