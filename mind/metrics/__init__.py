@@ -1,0 +1,1 @@
+"""Metrics: prediction (official av2 functions) and closed-loop driving."""

@@ -1,0 +1,1 @@
+"""Run records, aggregation into the paper's tables, Hydra callbacks."""

@@ -1,0 +1,134 @@
+"""Per-run records written atomically: resolved config, git revision, versions, metrics."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import socket
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+_TRACKED_PACKAGES = ("mind", "torch", "lightning", "hydra-core", "numpy", "av2", "pandas")
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` to ``path`` via a temporary file in the same folder and ``os.replace``.
+
+    A reader never sees a half-written file, also when the writer is killed mid-way.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
+    return atomic_write_text(path, json.dumps(obj, indent=2, sort_keys=True, default=_json_default) + "\n")
+
+
+def _json_default(obj: Any) -> Any:
+    try:
+        import numpy as np
+
+        if isinstance(obj, np.generic):
+            return obj.item()
+        if isinstance(obj, np.ndarray):
+            return obj.tolist()
+    except ImportError:  # pragma: no cover
+        pass
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"cannot serialise {type(obj).__name__} to JSON")
+
+
+@dataclass(frozen=True)
+class GitInfo:
+    revision: str
+    dirty: bool
+
+
+def git_info(repo: Path = REPO_ROOT) -> GitInfo:
+    """Current git revision and dirty flag (``unknown`` outside a checkout)."""
+    try:
+        rev = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, check=True, timeout=10
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=repo,
+            capture_output=True,
+            text=True,
+            check=True,
+            timeout=10,
+        ).stdout.strip()
+        return GitInfo(revision=rev, dirty=bool(status))
+    except (OSError, subprocess.SubprocessError):
+        return GitInfo(revision="unknown", dirty=False)
+
+
+def package_versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in _TRACKED_PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+@dataclass
+class RunRecord:
+    """What every ``train.py`` / ``evaluate.py`` run leaves in its output dir (``record.json``)."""
+
+    task: str
+    config: dict[str, Any]
+    seed: int | None = None
+    status: str = "running"  # running | complete | failed
+    metrics: dict[str, Any] = field(default_factory=dict)
+    error: str | None = None
+    git_revision: str = field(default_factory=lambda: git_info().revision)
+    git_dirty: bool = field(default_factory=lambda: git_info().dirty)
+    versions: dict[str, str] = field(default_factory=package_versions)
+    host: str = field(default_factory=socket.gethostname)
+    start_time: float = field(default_factory=time.time)
+    end_time: float | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+    def write(self, out_dir: str | os.PathLike, name: str = "record.json") -> Path:
+        return atomic_write_json(Path(out_dir) / name, self.to_json())
+
+    def finish(self, out_dir: str | os.PathLike, metrics: dict[str, Any] | None = None) -> Path:
+        if metrics is not None:
+            self.metrics = metrics
+        self.status = "complete"
+        self.end_time = time.time()
+        return self.write(out_dir)
+
+    def fail(self, out_dir: str | os.PathLike, error: BaseException) -> Path:
+        self.status = "failed"
+        self.error = f"{type(error).__name__}: {error}"
+        self.end_time = time.time()
+        return self.write(out_dir)
+
+
+def read_record(path: str | os.PathLike) -> dict[str, Any]:
+    with open(path) as fh:
+        return json.load(fh)
