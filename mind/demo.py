@@ -1,0 +1,115 @@
+"""Out-of-the-box demo (``python -m mind.demo``, ``make demo``).
+
+At this stage it exercises the data boundary end to end:
+
+1. generate a small synthetic scenario set (``mind.data.synthetic.generate_scenario``), one or
+   more seeds per :class:`~mind.types.ScenarioKind`;
+2. export it to AV2 files (``mind.data.synthetic.export_av2``) in a cache folder outside git
+   (a temporary folder unless ``--cache`` is given);
+3. index and load it back with :class:`~mind.data.index.ScenarioIndex` /
+   :func:`~mind.data.av2.load_scenario`, logging how the map rule's kind compares with the
+   generated kind;
+4. render one scenario of each kind to ``results/demo/scene_<kind>.png``, plus the real AV2
+   samples (``../shared/av2_samples`` or ``$MIND_AV2_SAMPLES``) when present as
+   ``results/demo/av2_<id>.png``.
+
+When the synthetic generator is not installed, steps 1-3 are skipped with a warning and only
+the AV2 samples are rendered.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import tempfile
+from pathlib import Path
+
+from mind.data.index import ScenarioIndex
+from mind.types import ScenarioKind
+from mind.viz.scene import save_scenario_png
+
+logger = logging.getLogger("mind.demo")
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+AV2_SAMPLES = Path(os.environ.get("MIND_AV2_SAMPLES", REPO_ROOT.parent / "shared" / "av2_samples"))
+
+
+def _synthetic_round_trip(cache: Path, out_dir: Path, seeds: int) -> list[Path]:
+    """Generate, export, reload and render the synthetic set; returns the PNGs written."""
+    try:
+        from mind.data.synthetic import export_av2, generate_scenario
+    except ImportError as err:
+        logger.warning("synthetic generator not available (%s): rendering the AV2 samples only", err)
+        return []
+    generated = {}
+    for kind in ScenarioKind:
+        for seed in range(seeds):
+            scen = generate_scenario(kind, seed)
+            export_av2(scen, cache)
+            generated[scen.scenario_id] = kind
+    logger.info("generated and exported %d synthetic scenarios to %s", len(generated), cache)
+    index = ScenarioIndex(cache)
+    report = index.load_all()
+    logger.info(
+        "loaded %d of %d exported scenarios back (%d skipped)",
+        len(report.scenarios),
+        len(index),
+        report.skipped,
+    )
+    written: list[Path] = []
+    for kind in ScenarioKind:
+        ours = [s for s in report.scenarios if generated.get(s.scenario_id) is kind]
+        if not ours:
+            logger.warning("no %s scenario loaded back; nothing rendered for it", kind.value)
+            continue
+        agree = sum(s.kind is kind for s in ours)
+        logger.info("%s: map rule gives %s for %d of %d", kind.value, kind.value, agree, len(ours))
+        scen = ours[0].replace(kind=kind)
+        written.append(save_scenario_png(scen, out_dir / f"scene_{kind.value}.png"))
+    return written
+
+
+def _render_av2_samples(out_dir: Path) -> list[Path]:
+    if not AV2_SAMPLES.is_dir():
+        logger.info("AV2 samples folder %s not found; skipping real scenarios", AV2_SAMPLES)
+        return []
+    index = ScenarioIndex(AV2_SAMPLES)
+    report = index.load_all()
+    written = []
+    for scen in report.scenarios:
+        logger.info(
+            "AV2 %s (%s): kind %s, %d tracks",
+            scen.scenario_id,
+            scen.city,
+            scen.kind.value,
+            scen.tracks.num_agents,
+        )
+        written.append(save_scenario_png(scen, out_dir / f"av2_{scen.scenario_id[:8]}.png"))
+    return written
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=REPO_ROOT / "results" / "demo", help="picture folder")
+    parser.add_argument(
+        "--cache", type=Path, default=None, help="synthetic AV2 export folder (default: temporary)"
+    )
+    parser.add_argument("--seeds", type=int, default=2, help="synthetic scenarios per kind")
+    args = parser.parse_args(argv)
+    if args.seeds < 1:
+        parser.error(f"--seeds={args.seeds} must be >= 1")
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.cache is None:
+        with tempfile.TemporaryDirectory(prefix="mind-demo-") as tmp:
+            written = _synthetic_round_trip(Path(tmp), args.out, args.seeds)
+    else:
+        args.cache.mkdir(parents=True, exist_ok=True)
+        written = _synthetic_round_trip(args.cache, args.out, args.seeds)
+    written += _render_av2_samples(args.out)
+    logger.info("demo wrote %d pictures to %s", len(written), args.out)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Entry-point tasks run by ``evaluate.py`` (prediction, AIME effectiveness, closed loop)."""

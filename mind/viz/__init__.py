@@ -1,0 +1,1 @@
+"""Pictures of scenarios, scenario trees and episodes (matplotlib, Agg backend)."""
