@@ -1,0 +1,12 @@
+# Closed loop on synthetic scenes: all vehicles are reactive IDM drivers on their generated
+# paths; the ego is handed over at the last observed step (4.9 s) for a full 50-step history.
+defaults:
+  - av2
+  - _self_
+
+config:
+  handover_time_s: 4.9
+  episode_length_s: 10.9
+  ego_box_offset_m: 0.0   # generated positions are box centres
+agents:
+  default_behavior: reactive
