@@ -8,6 +8,7 @@ skipped, so re-running a sweep resumes it.
 
 from __future__ import annotations
 
+import json
 import logging
 from collections.abc import Callable
 from pathlib import Path
@@ -46,8 +47,11 @@ def run_task(cfg: DictConfig, fn: TaskFn, task_name: str, out_dir: Path | None =
         except (OSError, ValueError):
             previous = {}
         if previous.get("status") == "complete":
-            log.info("skipping %s: complete record in %s", task_name, out_dir)
-            return previous.get("metrics")
+            # a job dir reused by a different sweep (same job number, other overrides) is re-run
+            if previous.get("config") == json.loads(json.dumps(OmegaConf.to_container(cfg, resolve=True), default=str)):
+                log.info("skipping %s: complete record in %s", task_name, out_dir)
+                return previous.get("metrics")
+            log.info("re-running %s: the complete record in %s has another config", task_name, out_dir)
     record = RunRecord(
         task=task_name,
         config=OmegaConf.to_container(cfg, resolve=True),  # type: ignore[arg-type]

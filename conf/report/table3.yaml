@@ -1,0 +1,30 @@
+# Table III of the paper: closed-loop planning in three interactive AV2 intersection scenarios.
+#   python evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime scenario=scen1,scen2,scen3
+# avgSpd (m/s, higher is better), maxAbsAcc and rmsAcc (m/s^2, lower is better) per episode;
+# collisions per episode is ours only (the paper reports none for these scenarios).
+name: table3
+title: "Table III: closed-loop planning"
+reference: "MIND paper, Table III (AV2 validation scenarios I-III)"
+aggregate: mean
+rows:
+  - name: scenario
+    source: scenario
+    labels: {scen1: Scen. I, scen2: Scen. II, scen3: Scen. III}
+  - name: method
+    source: planner
+    labels: {mb_cp: MB+CP, nn_cp: NN+CP, aime: MIND}
+columns:
+  - {key: avg_spd, metric: sim/avg_speed_mps, header: avgSpd (m/s), fmt: .2f}
+  - {key: max_abs_acc, metric: sim/max_abs_acc_mps2, header: maxAbsAcc (m/s^2), fmt: .2f}
+  - {key: rms_acc, metric: sim/rms_acc_mps2, header: rmsAcc (m/s^2), fmt: .2f}
+  - {key: collisions, metric: sim/collisions, header: Collisions, fmt: .2f}
+paper:
+  scen1/mb_cp: {avg_spd: 4.00, max_abs_acc: 1.53, rms_acc: 0.75}
+  scen1/nn_cp: {avg_spd: 3.42, max_abs_acc: 1.65, rms_acc: 0.84}
+  scen1/aime: {avg_spd: 4.25, max_abs_acc: 0.89, rms_acc: 0.59}
+  scen2/mb_cp: {avg_spd: 3.83, max_abs_acc: 1.01, rms_acc: 0.82}
+  scen2/nn_cp: {avg_spd: 3.25, max_abs_acc: 1.30, rms_acc: 0.98}
+  scen2/aime: {avg_spd: 4.14, max_abs_acc: 0.99, rms_acc: 0.76}
+  scen3/mb_cp: {avg_spd: 2.24, max_abs_acc: 1.22, rms_acc: 0.67}
+  scen3/nn_cp: {avg_spd: 2.42, max_abs_acc: 1.43, rms_acc: 0.74}
+  scen3/aime: {avg_spd: 2.63, max_abs_acc: 1.04, rms_acc: 0.66}

@@ -1,0 +1,307 @@
+"""Records -> tidy frame -> paper table, on hand-made job folders (no subprocess)."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from omegaconf import OmegaConf
+
+from mind.report.callbacks import AggregateTablesCallback
+from mind.report.tables import (
+    TableSpec,
+    TableSpecError,
+    build_table,
+    collect_records,
+    flatten_metrics,
+    load_table_spec,
+    write_table,
+)
+from mind.tasks import runner
+
+SPEC = {
+    "name": "demo",
+    "title": "Demo",
+    "rows": [
+        {"name": "kind", "source": "data.kind", "labels": {"street": "Street", "highway": "Highway"}},
+        {"name": "method", "source": "planner", "labels": {"ss": "SS", "aime": "AIME"}},
+    ],
+    "columns": [
+        {"key": "cov", "metric": "tree/coverage", "header": "Coverage (%)", "fmt": ".1f", "scale": 100},
+        {
+            "key": "cost",
+            "metric": "tree/wall_time_s",
+            "header": "Cost",
+            "fmt": ".2f",
+            "relative_to": {"method": "ss"},
+        },
+    ],
+    "paper": {"highway/ss": {"cov": 93.6, "cost": 1.0}, "highway/aime": {"cov": 96.4, "cost": 2.7}},
+    "aggregate": "mean",
+}
+
+
+def make_job(
+    sweep: Path,
+    num: str,
+    overrides: list[str],
+    status: str = "complete",
+    metrics: dict | None = None,
+    config: dict | None = None,
+    choices: dict | None = None,
+    error: str | None = None,
+    record: bool = True,
+) -> Path:
+    job = sweep / num
+    (job / ".hydra").mkdir(parents=True)
+    (job / ".hydra" / "overrides.yaml").write_text(OmegaConf.to_yaml(overrides))
+    if choices is not None:
+        (job / ".hydra" / "hydra.yaml").write_text(
+            OmegaConf.to_yaml({"hydra": {"runtime": {"choices": choices}}})
+        )
+    if record:
+        rec = {
+            "status": status,
+            "config": config or {},
+            "metrics": metrics or {},
+            "error": error,
+            "git_revision": "abc",
+        }
+        (job / "record.json").write_text(json.dumps(rec))
+    if status == "complete" and metrics is not None:
+        (job / "metrics.json").write_text(json.dumps(metrics))
+    return job
+
+
+@pytest.fixture
+def sweep(tmp_path: Path) -> Path:
+    s = tmp_path / "sweep"
+    make_job(
+        s, "0", ["planner=ss", "data.kind=highway"], metrics={"tree": {"coverage": 0.9, "wall_time_s": 2.0}}
+    )
+    make_job(
+        s,
+        "1",
+        ["planner=aime", "data.kind=highway"],
+        metrics={"tree": {"coverage": 0.96, "wall_time_s": 5.0}},
+    )
+    make_job(
+        s, "2", ["planner=aime", "data.kind=highway"], metrics={"tree": {"coverage": 1.0, "wall_time_s": 6.0}}
+    )
+    # data.kind comes from the config, planner from the Hydra choices (not overridden)
+    make_job(
+        s,
+        "10",
+        ["seed=3"],
+        metrics={"tree": {"coverage": 0.5, "wall_time_s": 1.0}},
+        config={"data": {"kind": "street"}},
+        choices={"planner": "ss"},
+    )
+    make_job(s, "11", ["planner=aime", "data.kind=street"], status="failed", error="RuntimeError: diverged")
+    make_job(s, "12", ["planner=aime", "data.kind=street"], status="running")
+    return s
+
+
+def test_collect_records_is_tidy(sweep: Path) -> None:
+    frame = collect_records(sweep, keys=["data.kind", "planner"])
+    assert list(frame["job"].unique()) == ["0", "1", "2", "10", "11", "12"]  # natural order
+    assert {"job", "planner", "data.kind", "seed", "status", "error", "metric", "value"} <= set(frame.columns)
+    done = frame[frame["status"] == "complete"]
+    assert len(done) == 4 * 2  # four complete jobs x two metrics
+    row = done[(done["job"] == "1") & (done["metric"] == "tree/wall_time_s")]
+    assert row["value"].item() == 5.0 and row["planner"].item() == "aime"
+    job10 = frame[frame["job"] == "10"].iloc[0]
+    assert (job10["data.kind"], job10["planner"], job10["seed"]) == ("street", "ss", "3")
+    failed = frame[frame["job"] == "11"]
+    assert len(failed) == 1 and failed["status"].item() == "failed" and math.isnan(failed["value"].item())
+    assert failed["error"].item() == "RuntimeError: diverged"
+    running = frame[frame["job"] == "12"].iloc[0]
+    assert running["status"] == "running" and "did not finish" in running["error"]
+
+
+def test_missing_key_names_the_job_and_key(sweep: Path) -> None:
+    with pytest.raises(KeyError, match=r"'sim.scenario'.*neither"):
+        collect_records(sweep, keys=["sim.scenario"])
+
+
+def test_build_table_values_order_and_status(sweep: Path) -> None:
+    spec = TableSpec.from_mapping(SPEC)
+    result = build_table(spec, collect_records(sweep, keys=["data.kind", "planner"]))
+    t = result.table.set_index(["kind", "method"])
+    # row order: kind labels (street before highway), then method labels
+    assert list(t.index) == [("street", "ss"), ("street", "aime"), ("highway", "ss"), ("highway", "aime")]
+    assert t.loc[("highway", "aime"), "cov"] == pytest.approx(98.0)  # mean(0.96, 1.0) * 100
+    assert t.loc[("highway", "aime"), "cost"] == pytest.approx(5.5 / 2.0)  # relative to highway/ss
+    assert t.loc[("highway", "ss"), "cost"] == pytest.approx(1.0)
+    assert t.loc[("highway", "aime"), "cov_paper"] == 96.4
+    assert math.isnan(t.loc[("street", "aime"), "cov"]) and t.loc[("street", "aime"), "status"] == "failed"
+    assert t.loc[("street", "aime"), ["jobs_complete", "jobs_total"]].tolist() == [0, 2]
+    assert t.loc[("highway", "aime"), "status"] == "complete"
+    assert sorted(result.failed_jobs["job"]) == ["11", "12"]
+
+
+def test_median_aggregate_and_partial_rows(tmp_path: Path) -> None:
+    s = tmp_path / "s"
+    for i, v in enumerate([1.0, 2.0, 9.0]):
+        make_job(
+            s,
+            str(i),
+            ["planner=ss", "data.kind=street"],
+            metrics={"tree": {"coverage": v, "wall_time_s": 1.0}},
+        )
+    make_job(s, "3", ["planner=ss", "data.kind=street"], status="failed", error="ValueError: bad")
+    make_job(s, "4", ["planner=ss", "data.kind=street"], record=False)  # killed before run_task
+    spec = TableSpec.from_mapping({**SPEC, "aggregate": "median", "paper": {}})
+    result = build_table(spec, collect_records(s, keys=["data.kind", "planner"]))
+    t = result.table
+    assert t["cov"].tolist() == [200.0] and t["status"].tolist() == ["partial"]
+    assert t[["jobs_complete", "jobs_total"]].values.tolist() == [[3, 5]]
+    assert result.failed_jobs["status"].tolist() == ["failed", "missing"]
+
+
+def test_empty_sweep_gives_the_paper_rows_only(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    paths = write_table(TableSpec.from_mapping(SPEC), tmp_path / "empty", tmp_path / "out", command="c")
+    csv = pd.read_csv(paths.csv)
+    assert csv["status"].tolist() == ["not_run", "not_run"] and csv["cov_paper"].tolist() == [93.6, 96.4]
+    assert "- jobs: 0 (0 complete, 0 failed)" in paths.markdown.read_text()
+
+
+def test_write_table_markdown_and_csv(sweep: Path, tmp_path: Path) -> None:
+    spec = TableSpec.from_mapping(SPEC)
+    paths = write_table(spec, sweep, tmp_path / "results", command="python evaluate.py -m experiment=demo")
+    md = paths.markdown.read_text()
+    assert "- command: `python evaluate.py -m experiment=demo`" in md
+    assert "| Highway | AIME | 98.0 | 96.4 | 2.75 | 2.70 | 2/2 |" in md
+    assert "| Street | AIME | failed | — | failed | — | 0/2 |" in md
+    assert "- `11` (kind=Street, method=AIME): failed: RuntimeError: diverged" in md
+    assert "- job revisions: `abc`" in md
+    csv = pd.read_csv(paths.csv)
+    assert list(csv.columns) == [
+        "kind",
+        "method",
+        "cov",
+        "cov_paper",
+        "cost",
+        "cost_paper",
+        "jobs_complete",
+        "jobs_total",
+        "status",
+    ]
+    assert csv.loc[(csv["kind"] == "highway") & (csv["method"] == "aime"), "cov"].item() == pytest.approx(
+        98.0
+    )
+
+
+def test_failed_second_write_rolls_back_first(sweep: Path, tmp_path: Path, monkeypatch, caplog) -> None:
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "demo.csv").write_text("old csv\n")
+    (results / "demo.md").write_text("old md\n")
+    real_replace = os.replace
+    calls = {"n": 0}
+
+    def flaky_replace(src, dst):
+        calls["n"] += 1
+        if calls["n"] == 2:  # the markdown file: the writer dies after the CSV went in
+            raise OSError("disk full")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", flaky_replace)
+    config = OmegaConf.create({"hydra": {"sweep": {"dir": str(sweep)}, "runtime": {"cwd": str(tmp_path)}}})
+    callback = AggregateTablesCallback(spec=SPEC, results_dir=results)
+    with caplog.at_level(logging.ERROR, logger="mind.report.callbacks"):
+        callback.on_multirun_end(config)  # logs, does not raise
+    assert "aggregation of" in caplog.text and "disk full" in caplog.text
+    assert (results / "demo.csv").read_text() == "old csv\n"  # rolled back
+    assert (results / "demo.md").read_text() == "old md\n"
+    assert sorted(p.name for p in results.iterdir()) == ["demo.csv", "demo.md"]  # no temp files
+    assert callback.written == []
+
+
+def test_killed_writer_leaves_nothing(sweep: Path, tmp_path: Path, monkeypatch) -> None:
+    results = tmp_path / "results"
+
+    def killed(*_a, **_k):
+        raise KeyboardInterrupt("killed")
+
+    monkeypatch.setattr(os, "replace", killed)
+    with pytest.raises(KeyboardInterrupt):
+        write_table(TableSpec.from_mapping(SPEC), sweep, results)
+    assert list(results.iterdir()) == []
+
+
+def test_callback_strict_reraises_and_uses_config_report(sweep: Path, tmp_path: Path) -> None:
+    cfg = {"hydra": {"sweep": {"dir": "sweep"}, "runtime": {"cwd": str(sweep.parent)}}, "report": SPEC}
+    callback = AggregateTablesCallback(spec=None, results_dir="out")
+    callback.on_multirun_end(OmegaConf.create(cfg))
+    assert [p.markdown for p in callback.written] == [sweep.parent / "out" / "demo.md"]
+    bad = AggregateTablesCallback(spec="no_such_table", results_dir=tmp_path / "r", strict=True)
+    with pytest.raises(RuntimeError, match="no_such_table"):
+        bad.on_multirun_end(OmegaConf.create(cfg))
+    assert not (tmp_path / "r").exists()
+
+
+def test_flatten_metrics_keeps_numbers_only() -> None:
+    flat = flatten_metrics({"overall": {"ade": 0.7, "n": 3}, "predictor": "mind", "ok": True, "l": [1, 2]})
+    assert flat == {"overall/ade": 0.7, "overall/n": 3.0, "ok": 1.0}
+
+
+@pytest.mark.parametrize(
+    ("patch", "match"),
+    [
+        ({"columns": [{"key": "c", "metric": "m", "header": "C", "fmt": ".2q"}]}, r"columns\[0\]\.fmt"),
+        ({"paper": {"highway/ss": {"nope": 1.0}}}, r"paper\.highway/ss.*not column keys"),
+        ({"paper": {"highway": {"cov": 1.0}}}, r"paper\.highway: needs 2 row values"),
+        ({"paper": {"highway/ss": {"cov": "93%"}}}, r"paper\.highway/ss\.cov.*not a number"),
+        ({"aggregate": "max"}, r"aggregate"),
+        ({"colums": []}, r"unknown keys"),
+        ({"name": "a/b"}, r"name"),
+    ],
+    ids=["fmt", "paper-column", "paper-row-arity", "paper-number", "aggregate", "typo", "name"],
+)
+def test_bad_spec_names_the_key(tmp_path: Path, patch: dict, match: str) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(OmegaConf.to_yaml({**SPEC, **patch}))
+    with pytest.raises(TableSpecError, match=match) as err:
+        load_table_spec(path)
+    assert str(path) in str(err.value)
+
+
+def test_paper_specs_hold_the_design_numbers() -> None:
+    t1, t2, t3 = (load_table_spec(n) for n in ("table1", "table2", "table3"))
+    assert t1.paper[("mind",)] == {"ade": 0.70, "fde": 1.62, "mr": 0.20, "cr": 0.009}
+    assert t1.paper[("fjmp",)]["fde"] == 1.89 and t1.paper[("ffinet",)]["cr"] == 0.02
+    assert len(t2.paper) == 9 and t2.paper[("intersection", "aime")] == {
+        "coverage": 79.5,
+        "scen_num": 197.1,
+        "cost": 17.2,
+    }
+    assert t2.paper[("street", "bf_srch")]["cost"] == 2567.7
+    assert len(t3.paper) == 9 and t3.paper[("scen1", "aime")] == {
+        "avg_spd": 4.25,
+        "max_abs_acc": 0.89,
+        "rms_acc": 0.59,
+    }
+    assert t3.paper[("scen3", "mb_cp")] == {"avg_spd": 2.24, "max_abs_acc": 1.22, "rms_acc": 0.67}
+    assert [c.key for c in t2.columns if c.relative_to] == ["cost"]
+
+
+def test_run_task_reruns_a_reused_job_dir_with_another_config(tmp_path: Path, monkeypatch) -> None:
+    """A complete record is skipped only when its config is the job's config (runner.run_task)."""
+    monkeypatch.setattr(runner, "is_multirun", lambda: True)
+    calls: list[int] = []
+
+    def fn(cfg, out_dir):
+        calls.append(int(cfg.x))
+        return {"x": int(cfg.x)}
+
+    assert runner.run_task(OmegaConf.create({"x": 1}), fn, "toy", out_dir=tmp_path) == {"x": 1}
+    assert runner.run_task(OmegaConf.create({"x": 1}), fn, "toy", out_dir=tmp_path) == {"x": 1}
+    assert runner.run_task(OmegaConf.create({"x": 2}), fn, "toy", out_dir=tmp_path) == {"x": 2}
+    assert calls == [1, 2]
