@@ -20,7 +20,9 @@ import torch
 
 AGENT_FEAT_DIM: Final[int] = 7  # x, y, cos(dyaw), sin(dyaw), vx, vy, valid  (local frame)
 LANE_POINT_FEAT_DIM: Final[int] = 4  # x, y, dx, dy of each resampled centerline point (local frame)
-LANE_ATTR_DIM: Final[int] = 4  # is_intersection, has_left_neighbor, has_right_neighbor, width_m
+# is_intersection, has_left_neighbor, has_right_neighbor, width_m, is_vehicle_lane, is_bike_lane,
+# is_bus_lane, is_crosswalk (crosswalks are map tokens too; see mind.data.features)
+LANE_ATTR_DIM: Final[int] = 8
 RPE_DIM: Final[int] = 5  # cos(a1), sin(a1), cos(a2), sin(a2), distance (SIMPL-style)
 ROUTE_FEAT_DIM: Final[int] = 2  # x, y of route points in the ego's local frame
 
@@ -81,6 +83,10 @@ class SceneInputs:
 
     def to(self, device: torch.device | str) -> SceneInputs:
         return SceneInputs(**{f.name: getattr(self, f.name).to(device) for f in fields(self)})
+
+    def pin_memory(self) -> SceneInputs:
+        """Page-locked copy (called by ``torch.utils.data.DataLoader(pin_memory=True)``)."""
+        return SceneInputs(**{f.name: getattr(self, f.name).pin_memory() for f in fields(self)})
 
     def index(self, idx: torch.Tensor | slice) -> SceneInputs:
         """Select scenes along the batch dimension."""

@@ -1,0 +1,416 @@
+"""Lightning data module: scenario source -> cached scene tensors -> padded batches.
+
+Two sources:
+
+* ``"synthetic"``: scenes from :func:`mind.data.synthetic.generate_scenario` (deterministic by
+  ``(kind, seed)``). Each split draws its scenes from its own seed range, ``[seed, seed + num)``
+  per kind, and the ranges of train / val / test must not overlap, so test scenes are never
+  trained on. ``num`` scenes of a split are shared between ``kinds`` in proportion to ``mix``.
+* ``"av2"``: AV2-layout folders under ``root`` (:class:`mind.data.index.ScenarioIndex`,
+  :func:`mind.data.av2.load_scenario`). The AV2 test split has no ground-truth future, so the
+  module's test split defaults to the AV2 ``val`` split.
+
+Features are computed once (``prepare_data``, or lazily in ``setup``) and cached on disk under a
+hash of the feature config, the source config and the code versions (:mod:`mind.data.cache`); a
+second run with the same configuration reads the cache and generates nothing. Scenes that fail
+to load or build are skipped with a counted warning. ``kind`` restricts a run to one scenario
+family (for synthetic data it restricts the generated mix; for AV2 it filters the cached split).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Final, Literal
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from mind.data.batch import SceneInputs
+from mind.data.cache import CACHE_FORMAT_VERSION, CacheEntry, FeatureCache, config_hash
+from mind.data.features import FEATURE_CODE_VERSION, FeatureConfig, build_scene_inputs, collate_scene_inputs
+from mind.data.scenario import Scenario, ScenarioError
+from mind.types import ScenarioKind
+
+logger = logging.getLogger(__name__)
+
+SPLITS: Final[tuple[str, ...]] = ("train", "val", "test")
+_STAGE_SPLITS: Final[dict[str | None, tuple[str, ...]]] = {
+    "fit": ("train", "val"),
+    "validate": ("val",),
+    "test": ("test",),
+    "predict": ("test",),
+    None: SPLITS,
+}
+
+
+def _as_tuple(value: Any, key: str) -> tuple:
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        try:
+            return tuple(value)  # ListConfig and other iterables
+        except TypeError as err:
+            raise ValueError(f"{key}: expected a list, got {value!r}") from err
+    return tuple(value)
+
+
+@dataclass(frozen=True)
+class SyntheticSource:
+    """Which synthetic scenes make up each split.
+
+    Attributes:
+        kinds: scenario families to generate.
+        mix: relative share of each kind (same length as ``kinds``).
+        num_train, num_val, num_test: scenes per split (all kinds together).
+        train_seed, val_seed, test_seed: first seed of each split; split ``s`` uses seeds
+            ``[s_seed, s_seed + num_s)`` (per kind); the three ranges must be disjoint.
+        generator: settings passed to the generator (``None``: its defaults).
+    """
+
+    kinds: tuple[str, ...] = ("highway", "street", "intersection")
+    mix: tuple[float, ...] = (1.0, 1.0, 1.0)
+    num_train: int = 3000
+    num_val: int = 300
+    num_test: int = 300
+    train_seed: int = 0
+    val_seed: int = 1_000_000
+    test_seed: int = 2_000_000
+    generator: Any = None
+
+    def __post_init__(self) -> None:
+        kinds = tuple(ScenarioKind.parse(k).value for k in _as_tuple(self.kinds, "SyntheticSource.kinds"))
+        mix = tuple(float(m) for m in _as_tuple(self.mix, "SyntheticSource.mix"))
+        object.__setattr__(self, "kinds", kinds)
+        object.__setattr__(self, "mix", mix)
+        if not kinds:
+            raise ValueError("SyntheticSource.kinds: at least one kind is needed")
+        if len(set(kinds)) != len(kinds):
+            raise ValueError(f"SyntheticSource.kinds: repeated kinds in {list(kinds)}")
+        if len(mix) != len(kinds):
+            raise ValueError(f"SyntheticSource.mix: {len(mix)} weights for {len(kinds)} kinds {list(kinds)}")
+        if any(not np.isfinite(m) or m < 0 for m in mix) or sum(mix) <= 0:
+            raise ValueError(f"SyntheticSource.mix: weights must be >= 0 with a positive sum, got {list(mix)}")
+        for split in SPLITS:
+            for key in (f"num_{split}", f"{split}_seed"):
+                value = getattr(self, key)
+                if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                    raise ValueError(f"SyntheticSource.{key}: expected an integer >= 0, got {value!r}")
+        ranges = sorted((getattr(self, f"{s}_seed"), getattr(self, f"{s}_seed") + getattr(self, f"num_{s}"), s) for s in SPLITS)
+        for (lo_a, hi_a, a), (lo_b, _, b) in zip(ranges, ranges[1:]):
+            if hi_a > lo_b and hi_a > lo_a:
+                raise ValueError(
+                    f"SyntheticSource: seed ranges of {a} [{lo_a}, {hi_a}) and {b} [{lo_b}, ...) overlap; "
+                    f"set {a}_seed / {b}_seed further apart"
+                )
+
+    def plan(self, split: str, kind: str | None = None) -> list[tuple[str, int]]:
+        """``(kind, seed)`` of every scene of ``split`` (kinds interleaved), optionally one kind only."""
+        n = int(getattr(self, f"num_{split}"))
+        base = int(getattr(self, f"{split}_seed"))
+        kinds, mix = list(self.kinds), np.asarray(self.mix, dtype=np.float64)
+        if kind is not None:
+            kind = ScenarioKind.parse(kind).value
+            if kind not in kinds:
+                raise ValueError(f"kind {kind!r} is not among the synthetic kinds {kinds}")
+            kinds, mix = [kind], np.ones(1)
+        share = mix / mix.sum() * n
+        counts = np.floor(share).astype(int)
+        rest = np.argsort(-(share - counts), kind="stable")[: n - counts.sum()]
+        counts[rest] += 1
+        out = [(k, base + i) for i in range(int(counts.max(initial=0))) for k, c in zip(kinds, counts) if i < c]
+        return out
+
+
+@dataclass(frozen=True)
+class AV2Source:
+    """AV2 data root and the split folder used for each module split.
+
+    Attributes:
+        root: data root (``<root>/<split>/<scenario_id>/``) or a flat folder of scenarios
+            (then use ``""`` as split name).
+        train_split, val_split, test_split: AV2 split folder of each module split
+            (``test_split`` defaults to ``val``: AV2 ``test`` has no future to score).
+        max_scenarios: use only the first N scenarios (sorted by id) of each split (``None``: all).
+    """
+
+    root: str = "data/av2"
+    train_split: str = "train"
+    val_split: str = "val"
+    test_split: str = "val"
+    max_scenarios: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "root", str(self.root))
+        for key in ("train_split", "val_split", "test_split"):
+            if not isinstance(getattr(self, key), str):
+                raise ValueError(f"AV2Source.{key}: expected a split folder name, got {getattr(self, key)!r}")
+        m = self.max_scenarios
+        if m is not None and (isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1):
+            raise ValueError(f"AV2Source.max_scenarios: expected null or an integer >= 1, got {m!r}")
+
+
+# ------------------------------------------------------------------------------------------------
+# scene production (module-level functions so that worker processes can run them)
+# ------------------------------------------------------------------------------------------------
+
+
+def generate_synthetic(kind: str, seed: int, generator_config: Any = None) -> Scenario:
+    """One synthetic scenario (thin wrapper so the generator is imported only when used)."""
+    from mind.data import synthetic
+
+    if generator_config is None:
+        return synthetic.generate_scenario(kind, seed)
+    return synthetic.generate_scenario(kind, seed, generator_config)
+
+
+def _synthetic_version() -> Any:
+    try:
+        from mind.data import synthetic
+    except ImportError:
+        return None
+    return getattr(synthetic, "GENERATOR_VERSION", None)
+
+
+@dataclass(frozen=True)
+class _Job:
+    """Produce, featurise and cache one scene."""
+
+    scene_key: str
+    features: FeatureConfig
+    cache_root: str
+    cache_key: str
+    kind: str | None = None
+    seed: int | None = None
+    generator_config: Any = None
+    folder: str | None = None
+
+
+def _run_job(job: _Job) -> tuple[CacheEntry | None, str]:
+    """Returns the cache entry, or ``None`` and the reason the scene was skipped."""
+    cache = FeatureCache(job.cache_root, job.cache_key)
+    try:
+        if job.folder is not None:
+            from mind.data.av2 import load_scenario
+
+            scenario = load_scenario(job.folder)
+        else:
+            scenario = generate_synthetic(job.kind, job.seed, job.generator_config)
+        inputs = build_scene_inputs([scenario], job.features)
+    except (ScenarioError, FileNotFoundError, ValueError) as err:
+        return None, f"{job.folder or job.scene_key}: {err}"
+    cache.save(job.scene_key, inputs)
+    return CacheEntry(job.scene_key, scenario.kind.value), ""
+
+
+# ------------------------------------------------------------------------------------------------
+# dataset and module
+# ------------------------------------------------------------------------------------------------
+
+
+class CachedSceneDataset(Dataset):
+    """Cached scenes of one split; item ``i`` is a :class:`SceneInputs` of batch 1."""
+
+    def __init__(self, cache: FeatureCache, entries: Sequence[CacheEntry]) -> None:
+        self.cache = cache
+        self.entries = tuple(entries)
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    def __getitem__(self, i: int) -> SceneInputs:
+        return self.cache.load(self.entries[i].scene_key)
+
+    @property
+    def scene_keys(self) -> list[str]:
+        """Scene key of each item (``synthetic-<kind>-<seed>`` or the AV2 scenario id)."""
+        return [e.scene_key for e in self.entries]
+
+
+@dataclass
+class _Counts:
+    made: int = 0
+    reused: int = 0
+    skipped: int = 0
+    reasons: list[str] = field(default_factory=list)
+
+
+class SceneDataModule(L.LightningDataModule):
+    """Scene tensors for training and evaluation.
+
+    Args:
+        source: ``"synthetic"`` or ``"av2"``.
+        features: scene-tensor settings.
+        synthetic: synthetic splits (used when ``source == "synthetic"``).
+        av2: AV2 root and splits (used when ``source == "av2"``).
+        cache_dir: root of the feature cache.
+        kind: restrict to one scenario kind (``None``: all).
+        batch_size: training batch size; ``eval_batch_size`` for val/test (default: same).
+        num_workers, pin_memory: DataLoader settings.
+        prepare_workers: processes used to generate/featurise scenes when filling the cache
+            (0: in this process).
+    """
+
+    def __init__(
+        self,
+        source: Literal["synthetic", "av2"] = "synthetic",
+        features: FeatureConfig | Mapping[str, Any] | None = None,
+        synthetic: SyntheticSource | Mapping[str, Any] | None = None,
+        av2: AV2Source | Mapping[str, Any] | None = None,
+        cache_dir: str | Path = "cache/features",
+        kind: str | None = None,
+        batch_size: int = 32,
+        eval_batch_size: int | None = None,
+        num_workers: int = 0,
+        pin_memory: bool = False,
+        prepare_workers: int = 0,
+    ) -> None:
+        super().__init__()
+        if source not in ("synthetic", "av2"):
+            raise ValueError(f"SceneDataModule.source: expected 'synthetic' or 'av2', got {source!r}")
+        self.source = source
+        self.features = features if isinstance(features, FeatureConfig) else FeatureConfig(**dict(features or {}))
+        self.synthetic = synthetic if isinstance(synthetic, SyntheticSource) else SyntheticSource(**dict(synthetic or {}))
+        self.av2 = av2 if isinstance(av2, AV2Source) else AV2Source(**dict(av2 or {}))
+        self.kind = None if kind is None else ScenarioKind.parse(kind).value
+        for key, value, low in (
+            ("batch_size", batch_size, 1),
+            ("num_workers", num_workers, 0),
+            ("prepare_workers", prepare_workers, 0),
+            ("eval_batch_size", batch_size if eval_batch_size is None else eval_batch_size, 1),
+        ):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+                raise ValueError(f"SceneDataModule.{key}: expected an integer >= {low}, got {value!r}")
+        if source == "synthetic" and self.kind is not None:
+            self.synthetic.plan("test", self.kind)  # fail now on a kind outside the mix
+        self.batch_size = int(batch_size)
+        self.eval_batch_size = int(batch_size if eval_batch_size is None else eval_batch_size)
+        self.num_workers = int(num_workers)
+        self.pin_memory = bool(pin_memory)
+        self.prepare_workers = int(prepare_workers)
+        self.cache = FeatureCache(cache_dir, self._cache_key(), self._cache_description())
+        self.datasets: dict[str, CachedSceneDataset] = {}
+        self.last_prepare: dict[str, _Counts] = {}
+
+    # --- cache identity -------------------------------------------------------------------------
+    def _cache_description(self) -> dict[str, Any]:
+        desc: dict[str, Any] = {
+            "feature_code_version": FEATURE_CODE_VERSION,
+            "cache_format_version": CACHE_FORMAT_VERSION,
+            "features": self.features,
+            "source": self.source,
+        }
+        if self.source == "synthetic":
+            desc["generator"] = self.synthetic.generator
+            desc["generator_version"] = _synthetic_version()
+        else:
+            desc["root"] = str(Path(self.av2.root).resolve())
+        return desc
+
+    def _cache_key(self) -> str:
+        return f"{self.source}-{config_hash(self._cache_description())}"
+
+    def _split_plan(self, split: str) -> tuple[str, list[_Job]]:
+        """Manifest name and the jobs that fill ``split``."""
+        common = {"features": self.features, "cache_root": str(self.cache.root), "cache_key": self.cache.key}
+        if self.source == "synthetic":
+            plan = self.synthetic.plan(split, self.kind)
+            jobs = [
+                _Job(scene_key=f"synthetic-{k}-{s}", kind=k, seed=s, generator_config=self.synthetic.generator, **common)
+                for k, s in plan
+            ]
+            name = f"{split}-{config_hash(plan, 12)}"
+            return name, jobs
+        from mind.data.index import ScenarioIndex
+
+        folder = getattr(self.av2, f"{split}_split")
+        index = ScenarioIndex(self.av2.root, splits=[folder])
+        entries = list(index)[: self.av2.max_scenarios] if self.av2.max_scenarios else list(index)
+        if not entries:
+            raise FileNotFoundError(f"{self.av2.root}: no scenarios in split folder {folder!r} (module split {split})")
+        jobs = [_Job(scene_key=e.scenario_id, folder=str(e.folder), **common) for e in entries]
+        name = f"{split}-{config_hash([folder, self.av2.max_scenarios, [e.scenario_id for e in entries]], 12)}"
+        return name, jobs
+
+    # --- Lightning hooks --------------------------------------------------------------------------
+    def prepare_data(self) -> None:
+        """Fill the cache for every split whose manifest is missing."""
+        for split in SPLITS:
+            self._prepare_split(split)
+
+    def _prepare_split(self, split: str) -> list[CacheEntry]:
+        name, jobs = self._split_plan(split)
+        entries = self.cache.read_manifest(name)
+        if entries is not None:
+            return entries
+        counts = _Counts()
+        todo = [j for j in jobs if not self.cache.has(j.scene_key)]
+        done = {j.scene_key for j in jobs} - {j.scene_key for j in todo}
+        counts.reused = len(done)
+        results: dict[str, CacheEntry] = {}
+        if done:  # scenes cached by an earlier, interrupted run: their kinds from the files
+            for key in done:
+                kind_idx = int(self.cache.load(key).kind[0])
+                results[key] = CacheEntry(key, list(ScenarioKind)[kind_idx].value)
+        logger.info("preparing %s split %s: %d scenes to build, %d cached (%s)", self.source, split, len(todo), len(done), self.cache.dir)
+        if self.prepare_workers > 0 and len(todo) > 1:
+            with ProcessPoolExecutor(self.prepare_workers, mp_context=get_context("spawn")) as pool:
+                outcomes = list(pool.map(_run_job, todo, chunksize=max(1, len(todo) // (8 * self.prepare_workers))))
+        else:
+            outcomes = [_run_job(j) for j in todo]
+        for job, (entry, reason) in zip(todo, outcomes):
+            if entry is None:
+                counts.skipped += 1
+                counts.reasons.append(reason)
+                logger.warning("skipping scene: %s", reason)
+            else:
+                counts.made += 1
+                results[job.scene_key] = entry
+        if counts.skipped:
+            logger.warning("%s split %s: skipped %d of %d scenes", self.source, split, counts.skipped, len(jobs))
+        ordered = [results[j.scene_key] for j in jobs if j.scene_key in results]
+        self.cache.write_manifest(name, ordered, info={"split": split, "skipped": counts.skipped, "reasons": counts.reasons[:100]})
+        self.last_prepare[split] = counts
+        return ordered
+
+    def setup(self, stage: str | None = None) -> None:
+        for split in _STAGE_SPLITS.get(stage, SPLITS):
+            entries = self._prepare_split(split)
+            if self.kind is not None:
+                entries = [e for e in entries if e.kind == self.kind]
+            if not entries:
+                raise ValueError(
+                    f"SceneDataModule: split {split!r} has no scenes"
+                    + (f" of kind {self.kind!r}" if self.kind else "")
+                    + f" (cache {self.cache.dir})"
+                )
+            self.datasets[split] = CachedSceneDataset(self.cache, entries)
+
+    def _loader(self, split: str, shuffle: bool, batch_size: int) -> DataLoader:
+        if split not in self.datasets:
+            raise RuntimeError(f"SceneDataModule: call setup() before asking for the {split} dataloader")
+        return DataLoader(
+            self.datasets[split],
+            batch_size=batch_size,
+            shuffle=shuffle,
+            num_workers=self.num_workers,
+            pin_memory=self.pin_memory and torch.cuda.is_available(),
+            collate_fn=collate_scene_inputs,
+            persistent_workers=self.num_workers > 0,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader("train", True, self.batch_size)
+
+    def val_dataloader(self) -> DataLoader:
+        return self._loader("val", False, self.eval_batch_size)
+
+    def test_dataloader(self) -> DataLoader:
+        return self._loader("test", False, self.eval_batch_size)
+
+    def predict_dataloader(self) -> DataLoader:
+        return self._loader("test", False, self.eval_batch_size)
