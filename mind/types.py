@@ -91,7 +91,7 @@ BOX_SIZE_M: Final[dict[ObjectType, tuple[float, float]]] = {
     ObjectType.MOTORCYCLIST: (2.0, 0.8),
     ObjectType.CYCLIST: (1.8, 0.7),
     ObjectType.BUS: (11.0, 2.6),
-    ObjectType.STATIC: (1.0, 1.0),
+    ObjectType.STATIC: (4.6, 1.9),  # AV2 "static" tracks are mostly parked vehicles
     ObjectType.BACKGROUND: (1.0, 1.0),
     ObjectType.CONSTRUCTION: (1.0, 1.0),
     ObjectType.RIDERLESS_BICYCLE: (1.8, 0.7),
