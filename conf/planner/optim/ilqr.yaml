@@ -1,0 +1,61 @@
+# Trajectory optimiser of the contingency planner: batched tree iLQR + reward-based selection.
+# Every node is a frozen, validated dataclass built by hydra.utils.instantiate.
+_target_: mind.planning.reward.ContingencyPlannerConfig
+ilqr:
+  _target_: mind.planning.ilqr.ILQRConfig
+  dynamics:
+    _target_: mind.planning.dynamics.BicycleConfig
+    dt_s: 0.2            # planning step (upstream 0.2 s); horizon = number of steps of the tree (25 -> 5 s)
+    wheelbase_m: 2.8
+  limits:                # soft kinematic limits (squared-hinge barriers)
+    _target_: mind.planning.costs.KinematicLimits
+    speed_min_mps: 0.0
+    speed_max_mps: 8.0
+    accel_min_mps2: -6.0
+    accel_max_mps2: 4.0
+    steer_max_rad: 0.2
+  costs:
+    _target_: mind.planning.costs.CostWeights
+    route_lateral: 1.0          # 1/m^2, squared distance to the reference polyline
+    route_heading: 2.0          # 1/rad^2, heading error to the nearest route segment
+    speed: 1.0                  # s^2/m^2, (v - v_target)^2
+    accel: 0.2
+    jerk: 0.1
+    steer_rate: 5.0
+    steer: 1.0
+    lateral_accel: 0.1
+    limits: 100.0               # squared-hinge barrier weight (speed, accel, steer)
+    decision: 0.2               # gamma: squared Mahalanobis distance to the ego-decision Gaussian
+    decision_min_std_m: 0.5     # floor on the ego-decision std (m)
+    collision: 200.0            # G(h) = collision * h^2, h = max(D_bnd - D, 0)
+    collision_violation_prob: 0.05   # p: D_bnd = sqrt(chi2.ppf(1 - p, 2))
+    ego_radius_m: 1.5
+    distance_eps: 1.0e-6
+  solver:
+    _target_: mind.planning.ilqr.SolverConfig
+    max_iterations: 30
+    rel_tolerance: 1.0e-4
+    line_search_steps: [1.0, 0.5, 0.25, 0.1, 0.03]
+    armijo: 1.0e-4
+    reg_init: 1.0e-6
+    reg_min: 1.0e-9
+    reg_max: 1.0e8
+    reg_factor: 10.0
+    dtype: float64
+  fallback:
+    _target_: mind.planning.ilqr.FallbackConfig
+    brake_decel_mps2: 3.0
+    max_speed_mps: 40.0
+    max_abs_accel_mps2: 15.0
+    max_abs_steer_rad: 0.8
+reward:
+  _target_: mind.planning.reward.RewardConfig
+  lambda_safe: 1.0
+  lambda_eff: 0.5
+  lambda_comf: 0.1
+  prob_exponent: 1.0
+  safe_mahalanobis: 3.0
+  comfort_accel: 1.0
+  comfort_jerk: 0.1
+  comfort_steer_rate: 1.0
+  comfort_lateral_accel: 0.2

@@ -1,0 +1,359 @@
+"""MIND contingency-planning costs with analytic gradients and Gauss–Newton Hessians.
+
+Per step ``s`` of a trajectory tree (state ``x_s`` after applying control ``u_s``), weighted by
+the step's scenario probability ``w_s`` (paper §V):
+
+- target / route following: ``w_lat * d(p, route)^2 + w_head * wrap(yaw - heading)^2`` with
+  ``d`` the distance of the ego position to the reference polyline and ``heading`` the
+  direction of its nearest segment;
+- speed tracking: ``w_speed * (v - v_target)^2``;
+- comfort: ``w_acc a^2 + w_jerk jerk^2 + w_sr steer_rate^2 + w_lat_acc (v^2 tan(steer)/L)^2
+  + w_steer steer^2``;
+- kinematic limits as squared hinges: ``w_lim * (relu(v - v_max)^2 + relu(v_min - v)^2 + ...)``
+  for speed, acceleration and steering angle;
+- decision (paper eq. l_dec): ``gamma * D^2(p; N_ego)``, the squared Mahalanobis distance of the
+  ego position to that scenario's ego-decision Gaussian (covariance floored by
+  ``decision_min_std_m^2``), proportional to its negative log-likelihood;
+- collision (paper eq. l_col): ``w_col * sum_agents max(D_bnd - D(p; N_agent'), 0)^2`` with
+  ``D_bnd = sqrt(chi2.ppf(1 - p, 2))``. The agent covariance is inflated by both footprints,
+  ``Sigma' = Sigma + ((r_ego + r_agent) / D_bnd)^2 I``, so that with a certain prediction the
+  boundary ``D = D_bnd`` lies exactly at the centre distance ``r_ego + r_agent``.
+
+The paper also lists a MARC "safety" cost; here the Mahalanobis collision term is that safety
+cost (there is no second distance penalty). All Hessians are Gauss–Newton (positive
+semi-definite), so with positive jerk/steer-rate weights the iLQR's ``Q_uu`` is always positive
+definite.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import torch
+from scipy.stats import chi2
+
+from mind.planning.dynamics import CONTROL_DIM, STATE_DIM, S, U
+from mind.planning.trajectory_tree import TrajectoryTreeProblem
+
+
+def _check_finite(owner: str, key: str, value: float, *, positive: bool = False, nonneg: bool = False) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{owner}.{key} must be a finite number, got {value!r}")
+    if positive and value <= 0:
+        raise ValueError(f"{owner}.{key} must be > 0, got {value!r}")
+    if nonneg and value < 0:
+        raise ValueError(f"{owner}.{key} must be >= 0, got {value!r}")
+
+
+@dataclass(frozen=True)
+class KinematicLimits:
+    """Soft kinematic limits (upstream: v in [0, 8] m/s, a in [-6, 4] m/s², steer ±0.2 rad)."""
+
+    speed_min_mps: float = 0.0
+    speed_max_mps: float = 8.0
+    accel_min_mps2: float = -6.0
+    accel_max_mps2: float = 4.0
+    steer_max_rad: float = 0.2
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _check_finite("planner limits", f.name, getattr(self, f.name))
+        if self.speed_min_mps >= self.speed_max_mps:
+            raise ValueError("planner limits.speed_min_mps must be < limits.speed_max_mps")
+        if not self.accel_min_mps2 < 0 < self.accel_max_mps2:
+            raise ValueError("planner limits need accel_min_mps2 < 0 < accel_max_mps2")
+        if self.steer_max_rad <= 0:
+            raise ValueError(f"planner limits.steer_max_rad must be > 0, got {self.steer_max_rad}")
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights of the MIND costs (module docstring). Units make every term dimensionless."""
+
+    route_lateral: float = 1.0  # 1/m²
+    route_heading: float = 2.0  # 1/rad²
+    speed: float = 1.0  # s²/m²
+    accel: float = 0.2  # s⁴/m²
+    jerk: float = 0.1  # s⁶/m²
+    steer_rate: float = 5.0  # s²/rad²
+    steer: float = 1.0  # 1/rad²
+    lateral_accel: float = 0.1  # s⁴/m²
+    limits: float = 100.0
+    decision: float = 0.2  # gamma
+    decision_min_std_m: float = 0.5
+    collision: float = 200.0
+    collision_violation_prob: float = 0.05  # p
+    ego_radius_m: float = 1.5
+    distance_eps: float = 1e-6  # added under the Mahalanobis square root (dimensionless)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _check_finite("planner costs", f.name, getattr(self, f.name), nonneg=True)
+        for key in ("jerk", "steer_rate", "decision_min_std_m", "ego_radius_m", "distance_eps"):
+            _check_finite("planner costs", key, getattr(self, key), positive=True)
+        if not 0.0 < self.collision_violation_prob < 1.0:
+            raise ValueError(
+                f"planner costs.collision_violation_prob must be in (0, 1), got {self.collision_violation_prob}"
+            )
+
+    @property
+    def mahalanobis_bound(self) -> float:
+        """``D_bnd = sqrt(chi2.ppf(1 - p, 2))`` (2-D position Gaussian)."""
+        return float(math.sqrt(chi2.ppf(1.0 - self.collision_violation_prob, 2)))
+
+
+@dataclass(frozen=True)
+class CostTargets:
+    """Per-step cost data of a problem, prepared once per solve (precisions, gathered route).
+
+    ``S`` steps, ``A`` agents, ``K`` route segments.
+
+    Attributes:
+        weight: ``[S]`` step probability weight.
+        ego_mean: ``[S, 2]``; ego_prec: ``[S, 2, 2]`` inverse of the floored ego covariance.
+        agent_mean: ``[S, A, 2]``; agent_prec: ``[S, A, 2, 2]`` inverse inflated covariance.
+        agent_active: ``[S, A]`` float mask (1 = real agent).
+        seg_start: ``[S, K, 2]``; seg_dir: ``[S, K, 2]``; seg_inv_len2: ``[S, K]``;
+        seg_heading: ``[S, K]``; seg_normal: ``[S, K, 2]`` route segments of the step's tree.
+        target_speed: ``[S]`` m/s.
+    """
+
+    weight: torch.Tensor
+    ego_mean: torch.Tensor
+    ego_prec: torch.Tensor
+    agent_mean: torch.Tensor
+    agent_prec: torch.Tensor
+    agent_active: torch.Tensor
+    seg_start: torch.Tensor
+    seg_dir: torch.Tensor
+    seg_inv_len2: torch.Tensor
+    seg_heading: torch.Tensor
+    seg_normal: torch.Tensor
+    target_speed: torch.Tensor
+
+
+@dataclass(frozen=True)
+class CostBreakdown:
+    """Unweighted per-step cost terms ``[..., S]`` (multiply by ``CostTargets.weight`` to sum)."""
+
+    route: torch.Tensor
+    speed: torch.Tensor
+    comfort: torch.Tensor
+    limits: torch.Tensor
+    decision: torch.Tensor
+    collision: torch.Tensor
+
+    def total(self) -> torch.Tensor:
+        return self.route + self.speed + self.comfort + self.limits + self.decision + self.collision
+
+
+@dataclass(frozen=True)
+class CostDerivatives:
+    """Gradient and Gauss–Newton Hessian of the weighted step cost.
+
+    Attributes:
+        lx: ``[S, 6]``; lxx: ``[S, 6, 6]``; lu: ``[S, 2]``; luu: ``[S, 2, 2]``.
+    """
+
+    lx: torch.Tensor
+    lxx: torch.Tensor
+    lu: torch.Tensor
+    luu: torch.Tensor
+
+
+def _inv2(mat: torch.Tensor) -> torch.Tensor:
+    """Inverse of symmetric 2x2 matrices ``[..., 2, 2]`` (closed form)."""
+    a = mat[..., 0, 0]
+    b = 0.5 * (mat[..., 0, 1] + mat[..., 1, 0])
+    d = mat[..., 1, 1]
+    det = a * d - b * b
+    inv = torch.stack((torch.stack((d, -b), -1), torch.stack((-b, a), -1)), -2)
+    return inv / det[..., None, None]
+
+
+class MindCost:
+    """The MIND step cost (module docstring) for a :class:`TrajectoryTreeProblem`."""
+
+    def __init__(self, weights: CostWeights, limits: KinematicLimits, wheelbase_m: float) -> None:
+        self.weights = weights
+        self.limits = limits
+        self.wheelbase_m = float(wheelbase_m)
+        self.d_bnd = weights.mahalanobis_bound
+
+    # ------------------------------------------------------------------ preparation
+    def prepare(self, problem: TrajectoryTreeProblem) -> CostTargets:
+        """Precisions and per-step route segments; invalid (non-finite) data is made harmless."""
+        w = self.weights
+        dtype, device = problem.x0.dtype, problem.x0.device
+        eye = torch.eye(2, dtype=dtype, device=device)
+        ego_cov = torch.nan_to_num(problem.ego_cov, nan=1.0, posinf=1.0, neginf=1.0)
+        ego_prec = _inv2(ego_cov + (w.decision_min_std_m**2) * eye)
+        rho = (w.ego_radius_m + problem.agent_radius) / self.d_bnd  # [S, A]
+        agent_cov = torch.nan_to_num(problem.agent_cov, nan=1.0, posinf=1.0, neginf=1.0)
+        agent_prec = _inv2(agent_cov + (rho * rho)[..., None, None] * eye)
+        active = problem.agent_valid & torch.isfinite(problem.agent_mean).all(-1)
+        active = active & torch.isfinite(agent_prec).flatten(-2).all(-1)
+        agent_prec = torch.where(active[..., None, None], agent_prec, torch.zeros_like(agent_prec))
+        agent_mean = torch.where(active[..., None], problem.agent_mean, torch.zeros_like(problem.agent_mean))
+
+        route = torch.nan_to_num(problem.route)  # [B, P, 2]
+        start = route[:, :-1]
+        direction = route[:, 1:] - route[:, :-1]
+        len2 = (direction * direction).sum(-1)
+        inv_len2 = torch.where(len2 > 1e-12, 1.0 / len2.clamp_min(1e-12), torch.zeros_like(len2))
+        heading = torch.atan2(direction[..., 1], direction[..., 0])
+        normal = torch.stack((-torch.sin(heading), torch.cos(heading)), -1)
+        tree = problem.step_tree
+        return CostTargets(
+            weight=problem.step_weight,
+            ego_mean=torch.nan_to_num(problem.ego_mean),
+            ego_prec=ego_prec,
+            agent_mean=agent_mean,
+            agent_prec=agent_prec,
+            agent_active=active.to(dtype),
+            seg_start=start[tree],
+            seg_dir=direction[tree],
+            seg_inv_len2=inv_len2[tree],
+            seg_heading=heading[tree],
+            seg_normal=normal[tree],
+            target_speed=torch.nan_to_num(problem.target_speed),
+        )
+
+    # ------------------------------------------------------------------ pieces
+    def _route(self, t: CostTargets, pos: torch.Tensor):
+        rel = pos[..., None, :] - t.seg_start  # [..., S, K, 2]
+        proj = ((rel * t.seg_dir).sum(-1) * t.seg_inv_len2).clamp(0.0, 1.0)
+        res = rel - proj[..., None] * t.seg_dir
+        d2 = (res * res).sum(-1)
+        d2min, idx = d2.min(-1)  # [..., S]
+        return res, d2min, idx
+
+    @staticmethod
+    def _gather_seg(values: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+        """Per-segment values ``[S, K]`` picked by ``idx [..., S]`` -> ``[..., S]``."""
+        return torch.gather(values.expand(*idx.shape, values.shape[-1]), -1, idx[..., None]).squeeze(-1)
+
+    def _collision(self, t: CostTargets, pos: torch.Tensor):
+        """Returns ``P d [..., S, A, 2]``, Mahalanobis ``D [..., S, A]`` and hinge ``relu(D_bnd - D)``."""
+        diff = pos[..., None, :] - t.agent_mean  # [..., S, A, 2]
+        dx, dy = diff[..., 0], diff[..., 1]
+        p00, p01, p11 = t.agent_prec[..., 0, 0], t.agent_prec[..., 0, 1], t.agent_prec[..., 1, 1]
+        pdx = p00 * dx + p01 * dy
+        pdy = p01 * dx + p11 * dy
+        dist = torch.sqrt(dx * pdx + dy * pdy + self.weights.distance_eps)
+        hinge = torch.relu(self.d_bnd - dist) * t.agent_active
+        return torch.stack((pdx, pdy), -1), dist, hinge
+
+    def breakdown(self, t: CostTargets, x: torch.Tensor, u: torch.Tensor) -> CostBreakdown:
+        """Unweighted per-step terms for states ``x [..., S, 6]`` and controls ``u [..., S, 2]``."""
+        w, lim = self.weights, self.limits
+        pos = x[..., S.X : S.Y + 1]
+        v, yaw, acc, steer = x[..., S.V], x[..., S.YAW], x[..., S.ACC], x[..., S.STEER]
+        _, d2min, idx = self._route(t, pos)
+        head_res = torch.remainder(yaw - self._gather_seg(t.seg_heading, idx) + math.pi, 2 * math.pi) - math.pi
+        route = w.route_lateral * d2min + w.route_heading * head_res * head_res
+        dv = v - t.target_speed
+        speed = w.speed * dv * dv
+        lat = v * v * torch.tan(steer) / self.wheelbase_m
+        comfort = (
+            w.accel * acc * acc
+            + w.jerk * u[..., U.JERK] * u[..., U.JERK]
+            + w.steer_rate * u[..., U.STEER_RATE] * u[..., U.STEER_RATE]
+            + w.steer * steer * steer
+            + w.lateral_accel * lat * lat
+        )
+        excess = torch.relu(
+            torch.stack(
+                (
+                    v - lim.speed_max_mps,
+                    lim.speed_min_mps - v,
+                    acc - lim.accel_max_mps2,
+                    lim.accel_min_mps2 - acc,
+                    steer.abs() - lim.steer_max_rad,
+                ),
+                -1,
+            )
+        )
+        limits = w.limits * (excess * excess).sum(-1)
+        de = pos - t.ego_mean
+        ex, ey = de[..., 0], de[..., 1]
+        decision = w.decision * (
+            t.ego_prec[..., 0, 0] * ex * ex + 2.0 * t.ego_prec[..., 0, 1] * ex * ey + t.ego_prec[..., 1, 1] * ey * ey
+        )
+        _, _, hinge = self._collision(t, pos)
+        collision = w.collision * (hinge * hinge).sum(-1)
+        return CostBreakdown(route, speed, comfort, limits, decision, collision)
+
+    def value(self, t: CostTargets, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """Weighted per-step cost ``[..., S]``."""
+        return self.breakdown(t, x, u).total() * t.weight
+
+    def derivatives(self, t: CostTargets, x: torch.Tensor, u: torch.Tensor) -> CostDerivatives:
+        """Weighted gradient and Gauss–Newton Hessian at ``x [S, 6]``, ``u [S, 2]``."""
+        w, lim = self.weights, self.limits
+        n_steps = x.shape[0]
+        dtype, device = x.dtype, x.device
+        pos = x[:, S.X : S.Y + 1]
+        v, yaw, acc, steer = x[:, S.V], x[:, S.YAW], x[:, S.ACC], x[:, S.STEER]
+        lx = torch.zeros(n_steps, STATE_DIM, dtype=dtype, device=device)
+        lxx = torch.zeros(n_steps, STATE_DIM, STATE_DIM, dtype=dtype, device=device)
+
+        # route: d^2 has gradient 2 r; Gauss-Newton Hessian along the segment normal
+        res, _, idx = self._route(t, pos)
+        r_min = torch.gather(res, -2, idx[:, None, None].expand(n_steps, 1, 2)).squeeze(-2)
+        normal = torch.gather(t.seg_normal, -2, idx[:, None, None].expand(n_steps, 1, 2)).squeeze(-2)
+        heading = torch.gather(t.seg_heading, -1, idx[:, None]).squeeze(-1)
+        g_pos = 2.0 * w.route_lateral * r_min
+        h_pos = 2.0 * w.route_lateral * normal[:, :, None] * normal[:, None, :]
+        head_res = torch.remainder(yaw - heading + math.pi, 2 * math.pi) - math.pi
+
+        # decision: gamma * d^T P d
+        de = pos - t.ego_mean
+        pde = (t.ego_prec @ de[..., None]).squeeze(-1)
+        g_pos = g_pos + 2.0 * w.decision * pde
+        h_pos = h_pos + 2.0 * w.decision * t.ego_prec
+
+        # collision: w * h^2, h = relu(D_bnd - D), dD/dp = P d / D
+        pd, dist, hinge = self._collision(t, pos)
+        grad_d = pd / dist[..., None]  # [S, A, 2]
+        g_pos = g_pos - 2.0 * w.collision * (hinge[..., None] * grad_d).sum(-2)
+        on = (hinge > 0).to(dtype)[..., None, None]
+        h_pos = h_pos + 2.0 * w.collision * (on * grad_d[..., :, None] * grad_d[..., None, :]).sum(-3)
+
+        lx[:, S.X : S.Y + 1] = g_pos
+        lxx[:, S.X : S.Y + 1, S.X : S.Y + 1] = h_pos
+
+        # lateral acceleration residual r = v^2 tan(steer) / L
+        tan_st = torch.tan(steer)
+        lat = v * v * tan_st / self.wheelbase_m
+        j_v = 2.0 * v * tan_st / self.wheelbase_m
+        j_st = v * v * (1.0 + tan_st * tan_st) / self.wheelbase_m
+        wl = 2.0 * w.lateral_accel
+
+        # squared hinges
+        v_hi, v_lo = torch.relu(v - lim.speed_max_mps), torch.relu(lim.speed_min_mps - v)
+        a_hi, a_lo = torch.relu(acc - lim.accel_max_mps2), torch.relu(lim.accel_min_mps2 - acc)
+        st_ex = torch.relu(steer.abs() - lim.steer_max_rad)
+        wlim = 2.0 * w.limits
+
+        lx[:, S.V] = 2.0 * w.speed * (v - t.target_speed) + wl * lat * j_v + wlim * (v_hi - v_lo)
+        lx[:, S.YAW] = 2.0 * w.route_heading * head_res
+        lx[:, S.ACC] = 2.0 * w.accel * acc + wlim * (a_hi - a_lo)
+        lx[:, S.STEER] = 2.0 * w.steer * steer + wl * lat * j_st + wlim * st_ex * torch.sign(steer)
+        lxx[:, S.V, S.V] = 2.0 * w.speed + wl * j_v * j_v + wlim * ((v_hi > 0) | (v_lo > 0)).to(dtype)
+        lxx[:, S.V, S.STEER] = wl * j_v * j_st
+        lxx[:, S.STEER, S.V] = wl * j_v * j_st
+        lxx[:, S.YAW, S.YAW] = 2.0 * w.route_heading
+        lxx[:, S.ACC, S.ACC] = 2.0 * w.accel + wlim * ((a_hi > 0) | (a_lo > 0)).to(dtype)
+        lxx[:, S.STEER, S.STEER] = 2.0 * w.steer + wl * j_st * j_st + wlim * (st_ex > 0).to(dtype)
+
+        lu = torch.stack((2.0 * w.jerk * u[:, U.JERK], 2.0 * w.steer_rate * u[:, U.STEER_RATE]), -1)
+        luu = torch.zeros(n_steps, CONTROL_DIM, CONTROL_DIM, dtype=dtype, device=device)
+        luu[:, U.JERK, U.JERK] = 2.0 * w.jerk
+        luu[:, U.STEER_RATE, U.STEER_RATE] = 2.0 * w.steer_rate
+
+        wt = t.weight
+        return CostDerivatives(
+            lx=lx * wt[:, None], lxx=lxx * wt[:, None, None], lu=lu * wt[:, None], luu=luu * wt[:, None, None]
+        )

@@ -1,0 +1,195 @@
+"""Reward of a trajectory tree and policy selection (paper §V eq. Q(tau), §VI-C).
+
+Per step ``s`` with state ``x_s`` and control ``u_s``::
+
+    R_s = lambda_p(w_s) * (lambda_safe F_safe + lambda_eff F_eff + lambda_comf F_comf)
+
+- ``F_safe = -sum_agents relu(1 - D_a / D_safe)^2`` with ``D_a`` the Mahalanobis distance of the ego
+  position to agent ``a``'s footprint-inflated Gaussian (the same one as the collision cost);
+- ``F_eff = -|v - v_target|``;
+- ``F_comf = -(c_acc a^2 + c_jerk jerk^2 + c_steer_rate steer_rate^2 + c_lat (v^2 tan(steer)/L)^2)``;
+- ``lambda_p(w) = w ** prob_exponent`` with ``w`` the step's scenario probability (1 = plain
+  expectation over scenarios, 0 = every scenario counts fully).
+
+``Q(tau) = sum_s R_s`` per tree; the executed policy is the argmax over trees whose solve did not
+fall back to braking (if all fell back, the first tree's braking plan is executed).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import torch
+
+from mind.planning.dynamics import S, U
+from mind.planning.ilqr import ILQRConfig, ILQRResult, TreeILQR, WarmStart
+from mind.planning.trajectory_tree import TrajectoryTreeProblem
+
+log = logging.getLogger(__name__)
+
+DEFAULT_CONFIG_PATH = Path(__file__).resolve().parents[2] / "conf" / "planner" / "optim" / "ilqr.yaml"
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward weights (module docstring)."""
+
+    lambda_safe: float = 1.0
+    lambda_eff: float = 0.5
+    lambda_comf: float = 0.1
+    prob_exponent: float = 1.0
+    safe_mahalanobis: float = 3.0
+    comfort_accel: float = 1.0
+    comfort_jerk: float = 0.1
+    comfort_steer_rate: float = 1.0
+    comfort_lateral_accel: float = 0.2
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ValueError(f"planner reward.{f.name} must be a finite number >= 0, got {value!r}")
+        if self.safe_mahalanobis <= 0:
+            raise ValueError(f"planner reward.safe_mahalanobis must be > 0, got {self.safe_mahalanobis}")
+
+
+@dataclass(frozen=True)
+class ContingencyPlannerConfig:
+    """The whole trajectory optimiser: ``conf/planner/optim/ilqr.yaml``."""
+
+    ilqr: ILQRConfig = field(default_factory=ILQRConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.ilqr, ILQRConfig):
+            raise TypeError(f"planner optim.ilqr must be an ILQRConfig node, got {type(self.ilqr).__name__}")
+        if not isinstance(self.reward, RewardConfig):
+            raise TypeError(f"planner optim.reward must be a RewardConfig node, got {type(self.reward).__name__}")
+
+
+def load_planner_config(path: str | Path = DEFAULT_CONFIG_PATH, overrides: Sequence[str] = ()) -> ContingencyPlannerConfig:
+    """Load ``ilqr.yaml`` (plus dot-list overrides such as ``ilqr.costs.collision=50``) and instantiate it.
+
+    Raises:
+        FileNotFoundError: the file is missing.
+        ValueError: an unknown key or a bad value (the message names the file and the key).
+    """
+    from hydra.errors import InstantiationException
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"planner config {path} not found")
+    node = OmegaConf.merge(OmegaConf.load(path), OmegaConf.from_dotlist(list(overrides)))
+    try:
+        cfg = instantiate(node)
+    except InstantiationException as err:
+        raise ValueError(f"{path}: {err}") from err
+    if not isinstance(cfg, ContingencyPlannerConfig):
+        raise ValueError(f"{path}: _target_ must build a ContingencyPlannerConfig, got {type(cfg).__name__}")
+    return cfg
+
+
+@dataclass(frozen=True)
+class RewardTerms:
+    """Per-tree reward ``[B]`` and its probability-weighted parts (``total = safe + eff + comf``)."""
+
+    total: torch.Tensor
+    safe: torch.Tensor
+    efficiency: torch.Tensor
+    comfort: torch.Tensor
+
+
+def tree_rewards(
+    problem: TrajectoryTreeProblem,
+    states: torch.Tensor,
+    controls: torch.Tensor,
+    reward: RewardConfig,
+    solver: TreeILQR,
+) -> RewardTerms:
+    """``Q(tau)`` of every tree for ``states [S, 6]``, ``controls [S, 2]``."""
+    targets = solver.cost.prepare(problem)
+    pos = states[:, S.X : S.Y + 1]
+    diff = pos[:, None, :] - targets.agent_mean
+    q = (diff * (targets.agent_prec @ diff[..., None]).squeeze(-1)).sum(-1)
+    dist = torch.sqrt(q + solver.config.costs.distance_eps)
+    f_safe = -((torch.relu(1.0 - dist / reward.safe_mahalanobis) ** 2) * targets.agent_active).sum(-1)
+    v = states[:, S.V]
+    f_eff = -(v - targets.target_speed).abs()
+    lat = v * v * torch.tan(states[:, S.STEER]) / solver.config.dynamics.wheelbase_m
+    f_comf = -(
+        reward.comfort_accel * states[:, S.ACC] ** 2
+        + reward.comfort_jerk * controls[:, U.JERK] ** 2
+        + reward.comfort_steer_rate * controls[:, U.STEER_RATE] ** 2
+        + reward.comfort_lateral_accel * lat * lat
+    )
+    lam_p = targets.weight.clamp_min(0.0) ** reward.prob_exponent
+    n = problem.num_trees
+    parts = [
+        TreeILQR._tree_sum(lam_p * lam * f, problem.step_tree, n)
+        for lam, f in ((reward.lambda_safe, f_safe), (reward.lambda_eff, f_eff), (reward.lambda_comf, f_comf))
+    ]
+    parts = [torch.nan_to_num(p, nan=-math.inf) for p in parts]
+    return RewardTerms(total=parts[0] + parts[1] + parts[2], safe=parts[0], efficiency=parts[1], comfort=parts[2])
+
+
+@dataclass(frozen=True)
+class PolicySelection:
+    """Outcome of one planning cycle.
+
+    Attributes:
+        best_tree: index of the executed policy (tree).
+        first_control: ``[2]`` its first control (jerk m/s³, steer rate rad/s).
+        rewards: :class:`RewardTerms` of every tree (fallback trees ranked last).
+        problem, result: all trees and their solutions, for inspection.
+        solve_ms, reward_ms, total_ms: wall times.
+    """
+
+    best_tree: int
+    first_control: torch.Tensor
+    rewards: RewardTerms
+    problem: TrajectoryTreeProblem
+    result: ILQRResult
+    solve_ms: float
+    reward_ms: float
+    total_ms: float
+
+    def warm_start(self, shift_steps: int = 1) -> WarmStart:
+        """Shifted plans of all trees, to seed the next cycle."""
+        return WarmStart.from_result(self.problem, self.result, shift_steps)
+
+
+class ContingencyPlanner:
+    """Solve every policy's trajectory tree in one batched iLQR call and pick the best policy."""
+
+    def __init__(self, config: ContingencyPlannerConfig) -> None:
+        self.config = config
+        self.solver = TreeILQR(config.ilqr)
+
+    def plan(
+        self, problem: TrajectoryTreeProblem, warm_start: WarmStart | None = None
+    ) -> PolicySelection:
+        t0 = time.perf_counter()
+        result = self.solver.solve(problem, warm_start=warm_start)
+        t1 = time.perf_counter()
+        terms = tree_rewards(problem, result.states, result.controls, self.config.reward, self.solver)
+        score = torch.where(result.fallback, torch.full_like(terms.total, -math.inf), terms.total)
+        best = int(torch.argmax(score)) if bool(torch.isfinite(score).any()) else 0
+        first = result.first_controls(problem)[best]
+        t2 = time.perf_counter()
+        return PolicySelection(
+            best_tree=best,
+            first_control=first,
+            rewards=terms,
+            problem=problem,
+            result=result,
+            solve_ms=(t1 - t0) * 1e3,
+            reward_ms=(t2 - t1) * 1e3,
+            total_ms=(t2 - t0) * 1e3,
+        )

@@ -1,0 +1,80 @@
+"""Reward, policy selection and the planner config file."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+
+from mind.planning.dynamics import S
+from mind.planning.examples import ScenarioSegment, build_problem
+from mind.planning.reward import (
+    ContingencyPlanner,
+    ContingencyPlannerConfig,
+    RewardConfig,
+    load_planner_config,
+    tree_rewards,
+)
+
+
+def test_config_file_builds_validated_dataclasses() -> None:
+    cfg = load_planner_config()
+    assert isinstance(cfg, ContingencyPlannerConfig)
+    assert cfg.ilqr.dynamics.dt_s == 0.2 and cfg.ilqr.limits.speed_max_mps == 8.0
+    assert cfg.ilqr.limits.steer_max_rad == 0.2 and cfg.ilqr.limits.accel_min_mps2 == -6.0
+    assert cfg.ilqr.solver.line_search_steps[0] == 1.0
+    over = load_planner_config(overrides=["ilqr.costs.collision=50", "reward.lambda_eff=2"])
+    assert over.ilqr.costs.collision == 50 and over.reward.lambda_eff == 2
+    with pytest.raises(ValueError, match="(?s)ilqr.yaml.*collision_violation_prob"):
+        load_planner_config(overrides=["ilqr.costs.collision_violation_prob=2.0"])
+    with pytest.raises(ValueError, match="ilqr.yaml"):
+        load_planner_config(overrides=["ilqr.costs.no_such_weight=1"])
+    with pytest.raises(FileNotFoundError):
+        load_planner_config("/nonexistent/ilqr.yaml")
+
+
+def test_selection_prefers_the_policy_that_fits_its_scenarios() -> None:
+    # policy 0: ego keeps speed although the side agent cuts in for sure (decision says go);
+    # policy 1: the same scenario, but the ego decision yields. Policy 2's inputs are broken.
+    go = [ScenarioSegment(-1, 5, 1.0, ego_speed_mps=7.0), ScenarioSegment(0, 20, 1.0, cut_in=True, ego_speed_mps=7.0)]
+    yld = [ScenarioSegment(-1, 5, 1.0), ScenarioSegment(0, 20, 1.0, cut_in=True, ego_speed_mps=3.0)]
+    broken = [ScenarioSegment(-1, 25, 1.0)]
+    problem = build_problem([*go, *[dataclasses.replace(s, parent=s.parent + 2 if s.parent >= 0 else -1) for s in yld],
+                             *broken])
+    ego_mean = problem.ego_mean.clone()
+    ego_mean[problem.step_tree == 2] = float("nan")
+    problem = dataclasses.replace(problem, ego_mean=ego_mean)
+    planner = ContingencyPlanner(load_planner_config())
+    sel = planner.plan(problem)
+    assert sel.result.fallback.tolist() == [False, False, True]
+    assert sel.best_tree in (0, 1)
+    rewards = sel.rewards
+    torch.testing.assert_close(rewards.total, rewards.safe + rewards.efficiency + rewards.comfort)
+    assert rewards.safe[1] >= rewards.safe[0]  # yielding keeps more Mahalanobis margin
+    torch.testing.assert_close(sel.first_control, sel.result.first_controls(problem)[sel.best_tree])
+    assert sel.total_ms >= sel.solve_ms > 0
+    # efficiency alone picks the faster policy, safety alone the yielding one
+    only_eff = dataclasses.replace(planner.config.reward, lambda_safe=0.0, lambda_comf=0.0)
+    only_safe = dataclasses.replace(planner.config.reward, lambda_eff=0.0, lambda_comf=0.0, safe_mahalanobis=6.0)
+    fast = tree_rewards(problem, sel.result.states, sel.result.controls, only_eff, planner.solver).total[:2]
+    safe = tree_rewards(problem, sel.result.states, sel.result.controls, only_safe, planner.solver).total[:2]
+    v_end = [float(sel.result.states[problem.step_tree == b, S.V].mean()) for b in (0, 1)]
+    assert int(torch.argmax(fast)) == int(torch.tensor(v_end).sub(7.0).abs().argmin())
+    assert int(torch.argmax(safe)) == 1
+
+
+def test_probability_weighting_of_rewards() -> None:
+    problem = build_problem([ScenarioSegment(-1, 5, 1.0), ScenarioSegment(0, 10, 0.9), ScenarioSegment(0, 10, 0.1)])
+    planner = ContingencyPlanner(load_planner_config())
+    res = planner.solver.solve(problem)
+    flat = RewardConfig(prob_exponent=0.0)
+    weighted = RewardConfig(prob_exponent=1.0)
+    r_flat = tree_rewards(problem, res.states, res.controls, flat, planner.solver).efficiency
+    r_w = tree_rewards(problem, res.states, res.controls, weighted, planner.solver).efficiency
+    v = res.states[:, S.V]
+    f_eff = -(v - problem.target_speed).abs() * flat.lambda_eff
+    torch.testing.assert_close(r_flat[0], f_eff.sum())
+    torch.testing.assert_close(r_w[0], (f_eff * problem.step_weight).sum())
+    with pytest.raises(ValueError, match="reward.lambda_safe"):
+        RewardConfig(lambda_safe=-1.0)
