@@ -1,0 +1,19 @@
+# Single-shot scenario tree: one network call, K end nodes, no branching, merging or pruning.
+_target_: mind.tree.config.TreeConfig
+name: ss
+branching: none
+beta: 9.0
+check_stride_steps: 2
+branch_interval_steps: 10
+delta_rad: 0.5235987755982988 # same delta as AIME (Table II: same modality hyper-parameters)
+max_depth: 1
+abandon_at_max_depth: true
+horizon_steps: 60
+prob_floor: 0.0
+route_deviation_m: null
+merge: false
+accumulate_covariance: true
+use_route: true
+chunk_size: 512
+min_heading_speed_mps: 0.5
+dt_s: 0.1

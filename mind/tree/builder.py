@@ -1,0 +1,633 @@
+"""One scenario-tree builder for AIME, single shot and brute-force search (paper Alg. 1).
+
+The loop runs over depths only; everything inside is batched over nodes:
+
+1. **Predict** every branch node of the current depth (the frontier) with the network, in one
+   call (or ``ceil(M / chunk_size)`` calls for large frontiers). The root uses the root input;
+   deeper nodes use pseudo-observations (history shifted by the branch time with the predicted
+   means appended, re-expressed in the frame of the ego's predicted pose) built by the
+   :class:`~mind.tree.observation.ObservationBuilder` in one vectorised call per chunk.
+2. Express all ``M x K`` candidate scenarios in the root's scene frame, truncate them to the
+   horizon and (optionally) add the parent's covariance at the branch time (linear Gaussian
+   propagation of the positional uncertainty, as upstream).
+3. **Prune**: path probability below ``prob_floor``; ego mean at the end of the prediction
+   farther than ``route_deviation_m`` from the commanded route beyond its sigma. A parent keeps
+   at least its most probable candidate (all its candidates pruned would end the tree there).
+4. **Merge** siblings with the same interaction modality (computed over the whole path from the
+   planning time to the horizon): the most probable one stays and receives the summed probability.
+5. **Branching decision** per survivor by the configured rule: ``t_b < T`` makes a branch node
+   (span truncated to ``t_b``, next frontier), otherwise an end node (span to ``T``). A node at
+   ``max_depth`` that would still branch is abandoned (AIME) or ended at ``T`` (BF-SRCH).
+6. Finally nodes not on a path to an end node are dropped and probabilities are renormalised per
+   parent (``p[child] = p[parent] * w[child] / sum_siblings w``), so the leaves sum to 1.
+
+Differences from the upstream code, on purpose: merging uses the quantised homotopy classes of
+DESIGN §5 (upstream compares unquantised angle sums pairwise) and adds the merged probabilities;
+the branching check compares with the sigma at the node's own first step for every depth
+(upstream's non-root index arithmetic mixes absolute and relative steps); a node at ``max_depth``
+is abandoned only if it would branch (DESIGN §5); covariances are accumulated as matrices.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import torch
+
+from mind.data.batch import SceneInputs
+from mind.model.outputs import JointPrediction
+from mind.tree.branching import fixed_branch_times, max_sigma, no_branch_times, uncertainty_branch_times
+from mind.tree.config import BranchRule, TreeConfig
+from mind.tree.modality import angle_change_series, homotopy_classes, merge_by_modality
+from mind.tree.observation import AgentHistory, RootObservation
+from mind.tree.scenario_tree import ScenarioTree, renormalize_probabilities
+
+logger = logging.getLogger(__name__)
+
+#: The route polyline is continued straight past its end by this much for the deviation test,
+#: so an ego mean beyond the known route is measured against the route's direction, not its end point.
+_ROUTE_EXTENSION_M = 500.0
+
+
+class Predictor(Protocol):
+    """``forward(SceneInputs, use_route) -> JointPrediction`` (local-frame means and covariances)."""
+
+    def __call__(self, inputs: SceneInputs, use_route: bool = True) -> JointPrediction: ...
+
+
+@dataclass(frozen=True)
+class TreeStats:
+    """Counters and timings of one tree build.
+
+    Per-depth tuples are indexed by the depth of the nodes that were *predicted* (0 = root).
+
+    Attributes:
+        method: the config's ``name``.
+        network_calls: network calls per depth.
+        nodes_predicted: pseudo-observations predicted per depth.
+        wall_time_s: wall time per depth (inputs + network + post-processing), seconds.
+        network_time_s: time inside the network per depth, seconds.
+        total_wall_time_s: the whole build, seconds.
+        num_candidates: predicted scenarios before pruning and merging.
+        pruned_prob / pruned_route: candidates dropped by each pruning rule.
+        prune_fallbacks: parents whose candidates were all pruned and that kept their best one.
+        merged: candidates absorbed into a sibling of the same modality.
+        abandoned: nodes at ``max_depth`` dropped because they would still branch.
+        num_nodes / num_leaves: size of the resulting tree.
+    """
+
+    method: str
+    network_calls: tuple[int, ...]
+    nodes_predicted: tuple[int, ...]
+    wall_time_s: tuple[float, ...]
+    network_time_s: tuple[float, ...]
+    total_wall_time_s: float
+    num_candidates: int
+    pruned_prob: int
+    pruned_route: int
+    prune_fallbacks: int
+    merged: int
+    abandoned: int
+    num_nodes: int
+    num_leaves: int
+
+    @property
+    def total_network_calls(self) -> int:
+        return int(sum(self.network_calls))
+
+
+@dataclass(frozen=True)
+class TreeResult:
+    """A built tree and how it was built."""
+
+    tree: ScenarioTree
+    stats: TreeStats
+
+
+@dataclass(frozen=True)
+class _Frontier:
+    """Branch nodes awaiting prediction (``M`` of them), root frame.
+
+    node: int64 [M] global node index; t0: int64 [M] their t_end (the pseudo-observation's
+    current step); weight: float64 [M] unnormalised path probability; current_xy: float64
+    [M, A, 2] means at t0; path: float64 [M, A, T, 2] path means over steps 1..T (filled up to
+    t0); cov0: float64 [M, A, 2, 2] covariance at t0; angle0: float64 [M, A] angle change from
+    step 0 to t0.
+    """
+
+    node: np.ndarray
+    t0: np.ndarray
+    weight: np.ndarray
+    current_xy: np.ndarray
+    path: np.ndarray
+    cov0: np.ndarray
+    angle0: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(self.node.shape[0])
+
+
+@dataclass(frozen=True)
+class _Candidates:
+    """``C`` candidate children in the root frame, truncated to ``S`` steps."""
+
+    parent: np.ndarray  # int64 [C] frontier index
+    mode: np.ndarray  # int64 [C]
+    weight: np.ndarray  # float64 [C] path probability
+    means: np.ndarray  # float64 [C, A, S, 2]
+    covs: np.ndarray  # float64 [C, A, S, 2, 2]
+
+
+def build_tree(predictor: Predictor, root: RootObservation, cfg: TreeConfig) -> TreeResult:
+    """Grow a scenario tree from ``root`` with ``predictor`` under the rules of ``cfg``.
+
+    Args:
+        predictor: network (or baseline) with the :class:`Predictor` contract; it is called under
+            ``torch.inference_mode`` and is not switched to eval mode here (the caller's job).
+        root: the planning-time observation.
+        cfg: builder settings (see :class:`~mind.tree.config.TreeConfig`).
+    Returns:
+        :class:`TreeResult` with the tree (root scene frame) and its stats.
+    """
+    t_begin = time.perf_counter()
+    horizon = cfg.horizon_steps
+    root_in = root.inputs
+    origin0 = root_in.origin[0].detach().cpu().double().numpy()
+    root_pose = root_in.agent_pose[0].detach().cpu().double().numpy()  # [A, 3]
+    agent_mask = root_in.agent_mask[0].detach().cpu().numpy().astype(bool)
+    track_index = root_in.agent_track_index[0].detach().cpu().numpy().astype(np.int64)
+    num_agents = root_in.num_agents
+    if num_agents == 0 or not agent_mask[0]:
+        raise ValueError("root observation: column 0 (the ego) must be a real, currently observed agent")
+    route_root = None
+    if cfg.route_deviation_m is not None and root.route_xy is not None:
+        route_root = _extend_polyline(_map_to_frame(root.route_xy, origin0), _ROUTE_EXTENSION_M)
+    device = _device_of(predictor)
+
+    # node storage, one entry per depth (parents-first order by construction)
+    store = _NodeStore()
+    store.add(
+        parent=np.array([-1]), depth=0, t_start=np.array([0]), t_end=np.array([0]),
+        weight=np.array([1.0]), mode=np.array([-1]), means=np.zeros((1, num_agents, 0, 2)),
+        covs=np.zeros((1, num_agents, 0, 2, 2)),
+    )
+    frontier = _Frontier(
+        node=np.array([0]), t0=np.array([0]), weight=np.array([1.0]),
+        current_xy=root_pose[None, :, :2].copy(), path=np.zeros((1, num_agents, horizon, 2)),
+        cov0=np.zeros((1, num_agents, 2, 2)), angle0=np.zeros((1, num_agents)),
+    )
+    counts = dict(candidates=0, pruned_prob=0, pruned_route=0, fallbacks=0, merged=0, abandoned=0)
+    calls: list[int] = []
+    predicted: list[int] = []
+    wall: list[float] = []
+    net_time: list[float] = []
+    abandoned_pool: list[tuple[np.ndarray, ...]] = []
+
+    for depth in range(cfg.max_depth):
+        if frontier.size == 0:
+            break
+        t_depth = time.perf_counter()
+        cand, n_calls, t_net = _predict_frontier(predictor, root, frontier, cfg, origin0, device, depth)
+        calls.append(n_calls)
+        predicted.append(frontier.size)
+        net_time.append(t_net)
+        counts["candidates"] += len(cand.weight)
+        t_start_c = frontier.t0[cand.parent]  # [C]
+        steps_left = horizon - t_start_c  # [C] >= 1
+
+        # ---- pruning
+        low = np.zeros(len(cand.weight), dtype=bool)
+        off_route = np.zeros(len(cand.weight), dtype=bool)
+        if cfg.prob_floor > 0:
+            low = cand.weight < cfg.prob_floor
+        if route_root is not None:
+            last = steps_left - 1
+            ego_xy = cand.means[np.arange(len(last)), 0, last]  # [C, 2]
+            ego_sigma = max_sigma(cand.covs[np.arange(len(last)), 0, last])  # [C]
+            off_route = _point_polyline_distance(ego_xy, route_root) - ego_sigma > cfg.route_deviation_m
+        keep, n_fallback = _keep_best_if_all_pruned(~(low | off_route), cand.parent, cand.weight, frontier.size)
+        counts["fallbacks"] += n_fallback
+        counts["pruned_prob"] += int((low & ~keep).sum())
+        counts["pruned_route"] += int((off_route & ~low & ~keep).sum())
+        sel = np.flatnonzero(keep)
+
+        # ---- interaction modality over the whole path (prefix + this span up to the horizon)
+        start_xy = frontier.current_xy[cand.parent[sel]]  # [C', A, 2]
+        seq = np.concatenate([start_xy[:, :, None, :], cand.means[sel]], axis=2)  # [C', A, 1+S, 2]
+        series = angle_change_series(seq, ego_index=0)  # [C', A, S]
+        full_change = frontier.angle0[cand.parent[sel]] + series[np.arange(len(sel)), :, steps_left[sel] - 1]
+        weight = cand.weight[sel]
+        if cfg.merge:
+            modality = np.where(agent_mask[None, :], homotopy_classes(full_change, cfg.delta_rad), 0)
+            merged = merge_by_modality(modality, weight, group=cand.parent[sel])
+            counts["merged"] += len(sel) - len(merged.keep)
+            sel, weight, series = sel[merged.keep], merged.prob, series[merged.keep]
+
+        # ---- branching decision
+        t_s = t_start_c[sel]
+        if cfg.branching is BranchRule.UNCERTAINTY:
+            t_b = uncertainty_branch_times(
+                max_sigma(cand.covs[sel]), agent_mask, t_s, horizon, cfg.beta, cfg.check_stride_steps
+            )
+        elif cfg.branching is BranchRule.FIXED:
+            t_b = fixed_branch_times(t_s, horizon, cfg.branch_interval_steps)
+        else:
+            t_b = no_branch_times(t_s, horizon)
+        wants_branch = t_b < horizon
+        at_bound = depth + 1 >= cfg.max_depth
+        branch = wants_branch & ~at_bound
+        drop = wants_branch & at_bound & cfg.abandon_at_max_depth
+        t_end = np.where(branch, t_b, horizon)
+        if drop.any():
+            counts["abandoned"] += int(drop.sum())
+            abandoned_pool.append((frontier.node[cand.parent[sel[drop]]], t_s[drop], weight[drop],
+                                   cand.mode[sel[drop]], cand.means[sel[drop]], cand.covs[sel[drop]]))
+        live = ~drop
+        span = int((t_end - t_s)[live].max()) if live.any() else 0
+        new_index = store.add(
+            parent=frontier.node[cand.parent[sel[live]]], depth=depth + 1, t_start=t_s[live], t_end=t_end[live],
+            weight=weight[live], mode=cand.mode[sel[live]],
+            means=cand.means[sel[live], :, :span], covs=cand.covs[sel[live], :, :span],
+        )
+
+        # ---- next frontier
+        nb = np.flatnonzero(branch)
+        if nb.size:
+            src = sel[nb]
+            par = cand.parent[src]
+            rel_tb = t_b[nb] - t_s[nb]  # steps of the branch node's span
+            path = frontier.path[par].copy()
+            steps = np.arange(cand.means.shape[2])
+            tgt = t_s[nb][:, None] + steps[None, :]  # absolute step - 1
+            write = steps[None, :] < rel_tb[:, None]
+            m_i, s_i = np.nonzero(write)
+            path[m_i, :, tgt[m_i, s_i]] = cand.means[src[m_i], :, s_i]
+            frontier = _Frontier(
+                node=new_index[(np.cumsum(live) - 1)[nb]],
+                t0=t_b[nb],
+                weight=weight[nb],
+                current_xy=cand.means[src, :, rel_tb - 1],
+                path=path,
+                cov0=cand.covs[src, :, rel_tb - 1],
+                angle0=frontier.angle0[par] + series[nb, :, rel_tb - 1],
+            )
+        else:
+            frontier = _Frontier(
+                node=np.zeros(0, dtype=np.int64), t0=np.zeros(0, dtype=np.int64), weight=np.zeros(0),
+                current_xy=np.zeros((0, num_agents, 2)), path=np.zeros((0, num_agents, horizon, 2)),
+                cov0=np.zeros((0, num_agents, 2, 2)), angle0=np.zeros((0, num_agents)),
+            )
+        wall.append(time.perf_counter() - t_depth)
+        logger.debug(
+            "%s depth %d: %d nodes predicted in %d call(s), %d children (%d branch)",
+            cfg.name, depth, predicted[-1], n_calls, int(live.sum()), nb.size,
+        )
+
+    tree_arrays = store.finish(horizon)
+    is_end = (tree_arrays["t_end"] == horizon) & (np.arange(len(tree_arrays["t_end"])) > 0)
+    if not is_end.any() and abandoned_pool:
+        logger.warning(
+            "%s: every scenario reached max_depth=%d still branching; keeping %d abandoned nodes as end "
+            "nodes truncated to the horizon", cfg.name, cfg.max_depth, sum(len(p[0]) for p in abandoned_pool),
+        )
+        for parent, t_s, w, mode, means, covs in abandoned_pool:
+            store.add(parent=parent, depth=cfg.max_depth, t_start=t_s, t_end=np.full(len(t_s), horizon),
+                      weight=w, mode=mode, means=means[:, :, : horizon - int(t_s.min())],
+                      covs=covs[:, :, : horizon - int(t_s.min())])
+        counts["abandoned"] = 0
+        tree_arrays = store.finish(horizon)
+        is_end = (tree_arrays["t_end"] == horizon) & (np.arange(len(tree_arrays["t_end"])) > 0)
+
+    tree = _assemble(tree_arrays, is_end, root_pose, agent_mask, track_index, origin0, cfg)
+    stats = TreeStats(
+        method=cfg.name,
+        network_calls=tuple(calls),
+        nodes_predicted=tuple(predicted),
+        wall_time_s=tuple(wall),
+        network_time_s=tuple(net_time),
+        total_wall_time_s=time.perf_counter() - t_begin,
+        num_candidates=counts["candidates"],
+        pruned_prob=counts["pruned_prob"],
+        pruned_route=counts["pruned_route"],
+        prune_fallbacks=counts["fallbacks"],
+        merged=counts["merged"],
+        abandoned=counts["abandoned"],
+        num_nodes=tree.num_nodes,
+        num_leaves=tree.num_leaves,
+    )
+    return TreeResult(tree=tree, stats=stats)
+
+
+class _NodeStore:
+    """Accumulates nodes depth by depth; global indices follow insertion order (parents first)."""
+
+    def __init__(self) -> None:
+        self._parts: list[dict[str, np.ndarray]] = []
+        self._count = 0
+
+    def add(
+        self,
+        parent: np.ndarray,
+        depth: int,
+        t_start: np.ndarray,
+        t_end: np.ndarray,
+        weight: np.ndarray,
+        mode: np.ndarray,
+        means: np.ndarray,
+        covs: np.ndarray,
+    ) -> np.ndarray:
+        n = int(len(parent))
+        self._parts.append(
+            dict(
+                parent=np.asarray(parent, dtype=np.int64),
+                depth=np.full(n, depth, dtype=np.int64),
+                t_start=np.asarray(t_start, dtype=np.int64),
+                t_end=np.asarray(t_end, dtype=np.int64),
+                weight=np.asarray(weight, dtype=np.float64),
+                mode=np.asarray(mode, dtype=np.int64),
+                means=np.asarray(means, dtype=np.float32),
+                covs=np.asarray(covs, dtype=np.float32),
+            )
+        )
+        index = np.arange(self._count, self._count + n, dtype=np.int64)
+        self._count += n
+        return index
+
+    def finish(self, horizon: int) -> dict[str, np.ndarray]:
+        parts = [p for p in self._parts if len(p["parent"])]
+        span = max(p["means"].shape[2] for p in parts)
+        span = max(span, 1)
+        out = {k: np.concatenate([p[k] for p in parts]) for k in ("parent", "depth", "t_start", "t_end", "weight", "mode")}
+        out["means"] = np.concatenate([_pad_time(p["means"], span) for p in parts])
+        out["covs"] = np.concatenate([_pad_time(p["covs"], span) for p in parts])
+        return out
+
+
+def _pad_time(x: np.ndarray, span: int) -> np.ndarray:
+    pad = span - x.shape[2]
+    if pad == 0:
+        return x
+    widths = [(0, 0)] * x.ndim
+    widths[2] = (0, pad)
+    return np.pad(x, widths)
+
+
+def _assemble(
+    arrays: dict[str, np.ndarray],
+    is_end: np.ndarray,
+    root_pose: np.ndarray,
+    agent_mask: np.ndarray,
+    track_index: np.ndarray,
+    origin: np.ndarray,
+    cfg: TreeConfig,
+) -> ScenarioTree:
+    """Keep the nodes on a path to an end node, re-index, renormalise probabilities."""
+    parent, depth = arrays["parent"], arrays["depth"]
+    alive = is_end.copy()
+    alive[0] = True
+    for d in range(int(depth.max()), 0, -1):  # propagate "has an end node below" upwards, per depth
+        at = np.flatnonzero((depth == d) & alive)
+        alive[parent[at]] = True
+    idx = np.flatnonzero(alive)
+    new_index = np.cumsum(alive) - 1
+    new_parent = np.where(parent[idx] >= 0, new_index[np.maximum(parent[idx], 0)], -1)
+    prob = renormalize_probabilities(new_parent, arrays["weight"][idx], depth[idx])
+    t_start, t_end = arrays["t_start"][idx], arrays["t_end"][idx]
+    span = max(int((t_end - t_start).max()), 1)
+    tree = ScenarioTree(
+        parent=new_parent.astype(np.int64),
+        depth=depth[idx],
+        t_start=t_start,
+        t_end=t_end,
+        prob=prob,
+        means=np.ascontiguousarray(arrays["means"][idx, :, :span]),
+        covs=np.ascontiguousarray(arrays["covs"][idx, :, :span]),
+        mode=arrays["mode"][idx],
+        root_pose=root_pose,
+        agent_mask=agent_mask,
+        agent_track_index=track_index,
+        origin=origin,
+        dt_s=cfg.dt_s,
+    )
+    return tree
+
+
+def _predict_frontier(
+    predictor: Predictor,
+    root: RootObservation,
+    frontier: _Frontier,
+    cfg: TreeConfig,
+    origin0: np.ndarray,
+    device: torch.device,
+    depth: int,
+) -> tuple[_Candidates, int, float]:
+    """Predict all frontier nodes (chunked) and return their candidate children in the root frame."""
+    m = frontier.size
+    horizon = cfg.horizon_steps
+    steps = int((horizon - frontier.t0).max())
+    means_parts, covs_parts, prob_parts = [], [], []
+    calls, t_net = 0, 0.0
+    for lo in range(0, m, cfg.chunk_size):
+        hi = min(m, lo + cfg.chunk_size)
+        if depth == 0:
+            inputs = root.inputs
+        else:
+            history = pseudo_history(root.history, origin0, frontier.t0[lo:hi], frontier.path[lo:hi], cfg)
+            inputs = root.builder(history)
+            if inputs.batch_size != hi - lo or inputs.num_agents != root.inputs.num_agents:
+                raise ValueError(
+                    f"observation builder returned {inputs.batch_size} scenes x {inputs.num_agents} agents, "
+                    f"expected {hi - lo} x {root.inputs.num_agents}"
+                )
+        inputs_dev = inputs.to(device)
+        t0 = time.perf_counter()
+        with torch.inference_mode():
+            out = predictor(inputs_dev, use_route=cfg.use_route)
+            if device.type == "cuda":
+                torch.cuda.synchronize(device)
+            t_net += time.perf_counter() - t0
+            calls += 1
+            if out.means.shape[3] < steps:
+                raise ValueError(
+                    f"tree.horizon_steps={horizon}: the predictor gives only {out.means.shape[3]} steps, "
+                    f"{steps} are needed"
+                )
+            # local frame of each agent of scene b -> root frame, in one rotation + translation
+            pose = _agent_pose_in_root(
+                inputs.agent_pose.detach().cpu().double().numpy(), inputs.origin.detach().cpu().double().numpy(), origin0
+            )
+            means, covs = _rigid_transform(out.means[..., :steps, :], out.covs[..., :steps, :, :], pose)
+            means = means.double().cpu().numpy()
+            covs = covs.double().cpu().numpy()
+            probs = out.probs.double().cpu().numpy()
+        means_parts.append(means)
+        covs_parts.append(covs)
+        prob_parts.append(probs)
+    means = np.concatenate(means_parts)  # [M, K, A, S, 2]
+    covs = np.concatenate(covs_parts)
+    probs = np.concatenate(prob_parts)  # [M, K]
+    if cfg.accumulate_covariance:
+        covs = covs + frontier.cov0[:, None, :, None]
+    k = means.shape[1]
+    parent = np.repeat(np.arange(m), k)
+    cand = _Candidates(
+        parent=parent,
+        mode=np.tile(np.arange(k), m),
+        weight=frontier.weight[parent] * probs.reshape(-1),
+        means=means.reshape(m * k, *means.shape[2:]),
+        covs=covs.reshape(m * k, *covs.shape[2:]),
+    )
+    return cand, calls, t_net
+
+
+def pseudo_history(
+    root_history: AgentHistory,
+    origin0: np.ndarray,
+    t0: np.ndarray,
+    path: np.ndarray,
+    cfg: TreeConfig,
+) -> AgentHistory:
+    """UpdateObser: the root history shifted by ``t0`` steps with the path means appended.
+
+    Vectorised over the ``M`` pseudo-observations. Predicted steps get velocities from finite
+    differences and headings from the motion direction (the previous heading is kept below
+    ``min_heading_speed_mps``); an agent's predicted steps are valid iff it is observed at the
+    root's current step.
+
+    Args:
+        root_history: ``M = 1`` history, map frame, ``H`` steps.
+        origin0: float64 ``[3]`` root scene frame in the map frame.
+        t0: int ``[M]`` current step of each pseudo-observation (``1 <= t0 <= T``).
+        path: float64 ``[M, A, T', 2]`` path means over steps ``1 .. T'`` in the root frame.
+        cfg: for ``dt_s`` and ``min_heading_speed_mps``.
+    Returns:
+        :class:`AgentHistory` with ``M`` scenes and ``H`` steps, map frame.
+    """
+    m, a, t_max, _ = path.shape
+    h = root_history.num_steps
+    c, s = np.cos(origin0[2]), np.sin(origin0[2])
+    rot0 = np.array([[c, -s], [s, c]])
+    path_map = path @ rot0.T + origin0[:2]  # [M, A, T', 2]
+    pos = np.concatenate([np.broadcast_to(root_history.positions, (m, a, h, 2)), path_map], axis=2)  # [M, A, H+T', 2]
+    disp = pos[:, :, h:] - pos[:, :, h - 1 : -1]  # [M, A, T', 2]
+    vel_pred = disp / cfg.dt_s
+    moving = np.linalg.norm(vel_pred, axis=-1) >= cfg.min_heading_speed_mps  # [M, A, T']
+    head_pred = np.arctan2(disp[..., 1], disp[..., 0])
+    heading = np.concatenate([np.broadcast_to(root_history.headings, (m, a, h)), head_pred], axis=2)
+    defined = np.concatenate([np.ones((m, a, h), dtype=bool), moving], axis=2)
+    fill = np.where(defined, np.arange(h + t_max)[None, None, :], 0)
+    fill = np.maximum.accumulate(fill, axis=2)  # index of the latest defined heading
+    heading = np.take_along_axis(heading, fill, axis=2)
+    vel = np.concatenate([np.broadcast_to(root_history.velocities, (m, a, h, 2)), vel_pred], axis=2)
+    now_valid = root_history.valid[:, :, -1:]  # [1, A, 1]
+    valid = np.concatenate(
+        [np.broadcast_to(root_history.valid, (m, a, h)), np.broadcast_to(now_valid, (m, a, t_max))], axis=2
+    )
+    window = np.asarray(t0, dtype=np.int64)[:, None] + np.arange(h)[None, :]  # [M, H] indices into H+T'
+    w3 = window[:, None, :]
+    return AgentHistory(
+        positions=np.take_along_axis(pos, w3[..., None], axis=2),
+        headings=np.take_along_axis(heading, w3, axis=2),
+        velocities=np.take_along_axis(vel, w3[..., None], axis=2),
+        valid=np.take_along_axis(valid, w3, axis=2),
+    )
+
+
+def _agent_pose_in_root(agent_pose: np.ndarray, origins: np.ndarray, origin0: np.ndarray) -> np.ndarray:
+    """Agent poses ``[B, A, 3]`` given in each scene frame ``origins [B, 3]`` -> the root frame ``origin0``.
+
+    Composed in float64 (map-frame coordinates can be large).
+    """
+    dtheta = origins[:, 2] - origin0[2]  # [B]
+    c, s = np.cos(dtheta)[:, None], np.sin(dtheta)[:, None]
+    c0, s0 = np.cos(origin0[2]), np.sin(origin0[2])
+    d = origins[:, :2] - origin0[:2]
+    tx = (c0 * d[:, 0] + s0 * d[:, 1])[:, None]
+    ty = (-s0 * d[:, 0] + c0 * d[:, 1])[:, None]
+    x, y = agent_pose[..., 0], agent_pose[..., 1]
+    return np.stack([c * x - s * y + tx, s * x + c * y + ty, agent_pose[..., 2] + dtheta[:, None]], -1)
+
+
+def _rigid_transform(
+    means: torch.Tensor, covs: torch.Tensor, pose: np.ndarray
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Local-frame ``means [B, K, A, S, 2]`` / ``covs [B, K, A, S, 2, 2]`` into the frame where the
+    agents' poses are ``pose [B, A, 3]`` (elementwise 2x2 algebra, on the predictor's device)."""
+    p = torch.as_tensor(pose, dtype=means.dtype, device=means.device)[:, None, :, None]  # [B, 1, A, 1, 3]
+    c, s = torch.cos(p[..., 2]), torch.sin(p[..., 2])
+    x, y = means[..., 0], means[..., 1]
+    out_means = torch.stack([c * x - s * y + p[..., 0], s * x + c * y + p[..., 1]], -1)
+    a, d = covs[..., 0, 0], covs[..., 1, 1]
+    b = 0.5 * (covs[..., 0, 1] + covs[..., 1, 0])
+    cc, ss, cs = c * c, s * s, c * s
+    xx = cc * a - 2 * cs * b + ss * d
+    yy = ss * a + 2 * cs * b + cc * d
+    xy = cs * (a - d) + (cc - ss) * b
+    out_covs = torch.stack([torch.stack([xx, xy], -1), torch.stack([xy, yy], -1)], -2)
+    return out_means, out_covs
+
+
+def _map_to_frame(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    """Map-frame points ``[..., 2]`` into the frame ``origin = (x, y, yaw)``."""
+    c, s = np.cos(origin[2]), np.sin(origin[2])
+    d = np.asarray(points, dtype=np.float64) - origin[:2]
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], -1)
+
+
+def _extend_polyline(polyline: np.ndarray, length_m: float) -> np.ndarray:
+    """Append a point ``length_m`` past the end along the last non-degenerate segment."""
+    if len(polyline) < 2:
+        return polyline
+    seg = np.diff(polyline, axis=0)
+    seg_len = np.linalg.norm(seg, axis=-1)
+    good = np.flatnonzero(seg_len > 1e-9)
+    if good.size == 0:
+        return polyline
+    direction = seg[good[-1]] / seg_len[good[-1]]
+    return np.concatenate([polyline, polyline[-1:] + length_m * direction], axis=0)
+
+
+def _point_polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Euclidean distance from points ``[C, 2]`` to a polyline ``[R, 2]``, float64 ``[C]``."""
+    if len(polyline) == 1:
+        return np.linalg.norm(points - polyline[0], axis=-1)
+    a, b = polyline[:-1], polyline[1:]  # [R-1, 2]
+    ab = b - a
+    denom = np.maximum((ab**2).sum(-1), 1e-12)
+    u = np.clip(((points[:, None, :] - a[None]) * ab[None]).sum(-1) / denom[None], 0.0, 1.0)  # [C, R-1]
+    closest = a[None] + u[..., None] * ab[None]
+    return np.linalg.norm(points[:, None, :] - closest, axis=-1).min(axis=1)
+
+
+def _keep_best_if_all_pruned(
+    keep: np.ndarray, parent: np.ndarray, weight: np.ndarray, num_parents: int
+) -> tuple[np.ndarray, int]:
+    """Re-admit each parent's most probable candidate where pruning removed all of them."""
+    kept = np.bincount(parent[keep], minlength=num_parents)
+    empty = kept == 0
+    if not empty.any():
+        return keep, 0
+    order = np.lexsort((-weight, parent))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = parent[order][1:] != parent[order][:-1]
+    best = np.full(num_parents, -1, dtype=np.int64)
+    best[parent[order][first]] = order[first]
+    readmit = best[empty & (best >= 0)]
+    keep = keep.copy()
+    keep[readmit] = True
+    return keep, int(len(readmit))
+
+
+def _device_of(predictor: object) -> torch.device:
+    if isinstance(predictor, torch.nn.Module):
+        tensor = next(predictor.parameters(), None)
+        if tensor is None:
+            tensor = next(predictor.buffers(), None)
+        if tensor is not None:
+            return tensor.device
+    return torch.device("cpu")

@@ -1,0 +1,232 @@
+"""AIME / SS / BF-SRCH on one code path, with the analytic reference predictor.
+
+The scene is a straight road placed in the map frame by a rigid motion, so the root frame, each
+pseudo-observation's frame and the map frame all differ; the analytic predictor then has known
+answers (straight constant-velocity paths, linearly growing sigma).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+import pytest
+import torch
+from tree_factory import CountingPredictor, ManeuverPredictor, road_route, road_scenario
+
+from mind.data.features import FeatureConfig
+from mind.tree import (
+    AgentHistory,
+    aime_config,
+    bf_srch_config,
+    build_aime_tree,
+    build_bf_tree,
+    build_ss_tree,
+    build_tree,
+    root_observation_from_scenario,
+    ss_config,
+)
+from mind.tree.builder import pseudo_history
+from mind.tree.config import TreeConfig
+
+FEATURES = FeatureConfig(history_steps=20, max_lanes=8, lane_points=10, route_points=8)
+# (x, y, vx, vy) in the road frame: ego, oncoming on the left, slower on the right, behind
+AGENTS = [(0.0, 0.0, 8.0, 0.0), (30.0, 3.5, -8.0, 0.0), (20.0, -3.5, 6.0, 0.0), (-15.0, 0.0, 9.0, 0.0)]
+
+
+@pytest.fixture(scope="module")
+def root():
+    return root_observation_from_scenario(road_scenario(AGENTS), FEATURES, route=road_route())
+
+
+def softmax(x):
+    e = np.exp(np.asarray(x, float) - np.max(x))
+    return e / e.sum()
+
+
+def test_root_inputs_match_the_builder_on_the_root_history(root):
+    rebuilt = root.builder(root.history)
+    for name in ("agent_hist", "agent_pose", "agent_mask", "lane_pose", "rpe", "route_points", "origin"):
+        torch.testing.assert_close(getattr(rebuilt, name), getattr(root.inputs, name), atol=1e-4, rtol=0)
+
+
+def test_ss_has_exactly_k_leaves_in_the_root_frame(root):
+    logits = [0.0, 1.0, -0.5, 0.3, 0.0, 2.0]
+    pred = CountingPredictor(ManeuverPredictor([0, 1, -1, 0, 0.5, -0.5], [0, 0, 0, 0.1, -0.1, 0.05], logits))
+    res = build_ss_tree(pred, root)
+    tree = res.tree.validate()
+    assert tree.num_leaves == 6 and tree.max_depth == 1
+    assert pred.batch_sizes == [1] and res.stats.network_calls == (1,)
+    np.testing.assert_allclose(tree.prob[tree.leaves()], softmax(logits), atol=1e-6)
+    assert (tree.t_end[1:] == 60).all()
+    # mode 0 = constant velocity: the ego (root frame = its own pose) drives along +x at 8 m/s
+    leaf0 = tree.leaves()[tree.mode[tree.leaves()] == 0][0]
+    t = np.arange(1, 61) * 0.1
+    np.testing.assert_allclose(tree.means[leaf0, 0, :, 0], 8.0 * t, atol=1e-3)
+    np.testing.assert_allclose(tree.means[leaf0, 0, :, 1], 0.0, atol=1e-3)
+    # every agent continues its own velocity in the root frame
+    v_root = np.array([[a[2], a[3]] for a in AGENTS])
+    cols = root.inputs.agent_track_index[0].numpy()
+    expected = tree.root_pose[:, None, :2] + v_root[cols][:, None, :] * t[None, :, None]
+    np.testing.assert_allclose(tree.means[leaf0], expected, atol=2e-3)
+
+
+@pytest.mark.parametrize(("k", "depth"), [(4, 2), (3, 3)])
+def test_bf_srch_without_pruning_has_k_pow_depth_leaves(root, k, depth):
+    pred = CountingPredictor(ManeuverPredictor([0.0, 1.0, -1.0, 0.5][:k], [0.0, 0.1, -0.1, 0.0][:k]))
+    cfg = bf_srch_config(max_depth=depth, horizon_steps=10 * depth + 5)
+    res = build_bf_tree(pred, root, cfg)
+    tree = res.tree.validate()
+    assert tree.num_leaves == k**depth
+    assert tree.max_depth == depth
+    assert pred.batch_sizes == [k**d for d in range(depth)]
+    np.testing.assert_allclose(tree.prob[tree.leaves()], 1.0 / k**depth, atol=1e-9)
+    assert (tree.t_end[tree.leaves()] == 10 * depth + 5).all()
+    # every branch happens exactly every 10 steps
+    internal = np.flatnonzero(tree.num_children > 0)[1:]
+    assert set(tree.t_end[internal] - tree.t_start[internal]) == {10}
+
+
+def test_bf_chunking_gives_the_same_tree(root):
+    pred = ManeuverPredictor([0.0, 1.0, -1.0], [0.0, 0.1, -0.1])
+    big = build_bf_tree(pred, root, bf_srch_config(max_depth=3, horizon_steps=30, chunk_size=512))
+    counting = CountingPredictor(pred)
+    small = build_bf_tree(counting, root, bf_srch_config(max_depth=3, horizon_steps=30, chunk_size=4))
+    assert counting.batch_sizes == [1, 3, 4, 4, 1]
+    assert small.stats.network_calls == (1, 1, 3)
+    np.testing.assert_allclose(small.tree.means, big.tree.means, atol=1e-5)
+    np.testing.assert_array_equal(small.tree.parent, big.tree.parent)
+
+
+def test_pseudo_observations_continue_straight_motion_and_accumulate_covariance(root):
+    """K = 1 constant velocity: the concatenated path over 4 pseudo-observations is the straight line,
+    and each node's covariance is its own plus its parent's at the branch time."""
+    pred = ManeuverPredictor([0.0], [0.0], sigma0=0.1, sigma_rate=0.5)
+    res = build_bf_tree(pred, root, bf_srch_config(max_depth=4, horizon_steps=40))
+    tree = res.tree.validate()
+    assert tree.num_leaves == 1 and tree.num_nodes == 5
+    means, covs = tree.trajectory(int(tree.leaves()[0]))
+    t = np.arange(1, 41) * 0.1
+    v_root = np.array([[a[2], a[3]] for a in AGENTS])[root.inputs.agent_track_index[0].numpy()]
+    expected = tree.root_pose[:, None, :2] + v_root[:, None, :] * t[None, :, None]
+    np.testing.assert_allclose(means, expected, atol=5e-3)
+    sig = (0.1 + 0.5 * np.arange(1, 11) * 0.1) ** 2  # own variance at span steps 1..10
+    expected_var = np.concatenate([sig + d * sig[-1] for d in range(4)])
+    np.testing.assert_allclose(covs[:, :, 0, 0], np.broadcast_to(expected_var, (4, 40)), rtol=1e-5)
+    np.testing.assert_allclose(covs[:, :, 0, 1], 0.0, atol=1e-6)
+
+
+def test_aime_issues_one_network_call_per_depth(root):
+    pred = CountingPredictor(
+        ManeuverPredictor([0.0, 1.0, -1.0], [0.0, 0.15, -0.15], [0.5, 0.0, 0.0], sigma0=0.1, sigma_rate=1.0)
+    )
+    cfg = aime_config(accumulate_covariance=False, route_deviation_m=None)
+    res = build_aime_tree(pred, root, cfg)
+    tree = res.tree.validate()
+    # sigma(k) = 0.1 + 0.1 k: ratio to step 1 exceeds 9 first at k = 18 -> branches every 18 steps
+    assert set(tree.t_end[tree.policies()]) == {18}
+    depths = len(res.stats.network_calls)
+    assert depths == 4  # nodes start at 0, 18, 36, 54; the last ones end at the horizon
+    assert res.stats.network_calls == (1,) * depths
+    assert len(pred.batch_sizes) == depths
+    assert pred.batch_sizes == list(res.stats.nodes_predicted)
+    assert tree.max_depth <= cfg.max_depth
+    assert tree.total_leaf_probability() == pytest.approx(1.0)
+    assert (tree.t_end[tree.leaves()] == 60).all()
+
+
+def test_nodes_at_max_depth_that_would_branch_are_abandoned(root):
+    # mode 0 never branches (slow sigma growth), mode 1 branches every 18 steps
+    pred = ManeuverPredictor([0.0, 1.0], [0.0, 0.1], sigma0=0.1, sigma_rate=[0.05, 1.0])
+    cfg = aime_config(max_depth=2, accumulate_covariance=False, merge=False, route_deviation_m=None, prob_floor=0.0)
+    res = build_tree(pred, root, cfg)
+    tree = res.tree.validate()
+    assert res.stats.abandoned == 1
+    assert tree.num_leaves == 2 and tree.max_depth == 2
+    leaves = tree.leaves()
+    np.testing.assert_array_equal(tree.mode[leaves], [0, 0])
+    np.testing.assert_allclose(tree.prob[leaves], [0.5, 0.5])  # renormalised after the drop
+    for d_max in (1, 2, 3, 4):
+        deep = build_tree(pred, root, aime_config(max_depth=d_max, accumulate_covariance=False, route_deviation_m=None))
+        assert deep.tree.validate().max_depth <= d_max
+
+
+def test_all_abandoned_keeps_them_truncated(root, caplog):
+    pred = ManeuverPredictor([0.0, 1.0], [0.0, 0.1], sigma0=0.1, sigma_rate=1.0)
+    with caplog.at_level(logging.WARNING, logger="mind.tree.builder"):
+        res = build_tree(pred, root, aime_config(max_depth=1, route_deviation_m=None))
+    assert "abandoned" in caplog.text
+    assert res.tree.validate().num_leaves == 2 and (res.tree.t_end[1:] == 60).all()
+
+
+def test_merging_keeps_the_most_probable_and_adds_probability(root):
+    # modes 0 and 1 are identical trajectories; mode 2 turns the ego left (other modality)
+    logits = [0.0, math.log(2.0), 0.0]
+    pred = ManeuverPredictor([0.0, 0.0, 0.0], [0.0, 0.0, 0.3], logits)
+    res = build_ss_tree(pred, root, ss_config(merge=True))
+    tree = res.tree.validate()
+    assert res.stats.merged == 1 and tree.num_leaves == 2
+    leaves = tree.leaves()
+    np.testing.assert_array_equal(tree.mode[leaves], [1, 2])
+    np.testing.assert_allclose(tree.prob[leaves], [0.75, 0.25], atol=1e-6)
+    mods = tree.leaf_modalities(math.pi / 6)
+    assert tuple(mods[0]) != tuple(mods[1])
+
+
+def test_pruning_by_probability_floor_and_route(root):
+    pred = ManeuverPredictor([0.0, 0.0, 1.0], [0.0, 0.02, 0.0], [0.0, 0.0, -10.0])
+    res = build_ss_tree(pred, root, ss_config(prob_floor=1e-3))
+    assert res.stats.pruned_prob == 1 and res.tree.num_leaves == 2
+    np.testing.assert_allclose(res.tree.prob[res.tree.leaves()], [0.5, 0.5])
+
+    turning = ManeuverPredictor([0.0, 0.0], [0.0, 0.4])  # mode 1 leaves the road (about 35 m off)
+    res = build_ss_tree(turning, root, ss_config(route_deviation_m=10.0))
+    assert res.stats.pruned_route == 1 and res.tree.num_leaves == 1
+    assert res.tree.mode[res.tree.leaves()[0]] == 0
+    off_road = root_observation_from_scenario(road_scenario(AGENTS), FEATURES, route=road_route(y=60.0))
+    res = build_ss_tree(turning, off_road, ss_config(route_deviation_m=10.0))
+    assert res.stats.prune_fallbacks == 1 and res.tree.num_leaves == 1  # the best one is kept
+    assert res.stats.pruned_route == 1
+
+
+def test_pseudo_history_shifts_and_appends_means():
+    h, a, t_max = 5, 3, 8
+    origin0 = np.array([50.0, -20.0, 0.5])
+    rng = np.random.default_rng(0)
+    hist = AgentHistory(
+        positions=rng.normal(size=(1, a, h, 2)),
+        headings=rng.normal(size=(1, a, h)),
+        velocities=rng.normal(size=(1, a, h, 2)),
+        valid=np.ones((1, a, h), bool),
+    )
+    hist.positions[0, 1, -1] = origin0[:2]  # agent 1 is now at the root origin ...
+    hist.valid[0, 2, -1] = False  # agent 2 not observed now: its predicted steps stay invalid
+    path = np.zeros((1, a, t_max, 2))
+    path[0, :, :, 0] = np.arange(1, t_max + 1) * 1.0  # 10 m/s along the root x axis
+    path[0, 1] = 0.0  # ... and stands still there
+    cfg = TreeConfig()
+    out = pseudo_history(hist, origin0, np.array([3]), path, cfg)
+    c, s = math.cos(0.5), math.sin(0.5)
+    to_map = lambda p: p @ np.array([[c, -s], [s, c]]).T + origin0[:2]  # noqa: E731
+    np.testing.assert_allclose(out.positions[0, :, :2], hist.positions[0, :, 3:])
+    np.testing.assert_allclose(out.positions[0, 0, 2:], to_map(path[0, 0, :3]))
+    np.testing.assert_allclose(out.velocities[0, 0, 3:], np.broadcast_to([10 * c, 10 * s], (2, 2)), atol=1e-9)
+    np.testing.assert_allclose(out.headings[0, 0, 3:], 0.5, atol=1e-12)  # motion direction
+    # a standing agent keeps its last observed heading
+    np.testing.assert_allclose(out.headings[0, 1, 3:], hist.headings[0, 1, -1])
+    assert out.valid[0, :2].all() and not out.valid[0, 2, 2:].any()
+
+
+def test_predictor_shorter_than_the_horizon_is_rejected(root):
+    pred = ManeuverPredictor([0.0], [0.0], num_steps=30)
+    with pytest.raises(ValueError, match="tree.horizon_steps"):
+        build_ss_tree(pred, root)
+
+
+def test_wrong_rule_for_the_method_is_rejected(root):
+    pred = ManeuverPredictor([0.0], [0.0])
+    with pytest.raises(ValueError, match="tree.branching"):
+        build_aime_tree(pred, root, ss_config())
+    with pytest.raises(ValueError, match="tree.branching"):
+        build_bf_tree(pred, root, aime_config())

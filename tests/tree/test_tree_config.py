@@ -1,0 +1,60 @@
+"""conf/planner/tree/*.yaml compose, instantiate into TreeConfig, take overrides, reject bad values."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import InstantiationException
+from hydra.utils import instantiate
+
+from mind.tree import aime_config, bf_srch_config, ss_config
+from mind.tree.config import BranchRule, TreeConfig
+
+CONF = Path(__file__).resolve().parents[2] / "conf"
+
+
+def tree_cfg(name: str, overrides: list[str] | None = None) -> TreeConfig:
+    with initialize_config_dir(config_dir=str(CONF / "planner" / "tree"), version_base="1.3"):
+        return instantiate(compose(config_name=name, overrides=overrides or []))
+
+
+@pytest.mark.parametrize(
+    ("name", "preset"), [("aime", aime_config), ("ss", ss_config), ("bf_srch", bf_srch_config)]
+)
+def test_yaml_matches_the_python_preset(name, preset):
+    cfg = tree_cfg(name)
+    assert isinstance(cfg, TreeConfig)
+    assert cfg == preset()
+    assert math.isclose(cfg.delta_rad, math.pi / 6)
+
+
+def test_command_line_overrides():
+    cfg = tree_cfg("aime", ["beta=5.0", "max_depth=3", "route_deviation_m=null", "branching=fixed"])
+    assert cfg.beta == 5.0 and cfg.max_depth == 3 and cfg.route_deviation_m is None
+    assert cfg.branching is BranchRule.FIXED
+
+
+@pytest.mark.parametrize(
+    ("override", "key"),
+    [
+        ("beta=0.5", "tree.beta"),
+        ("max_depth=0", "tree.max_depth"),
+        ("prob_floor=1.5", "tree.prob_floor"),
+        ("branching=sideways", "tree.branching"),
+        ("chunk_size=0", "tree.chunk_size"),
+        ("delta_rad=-1", "tree.delta_rad"),
+    ],
+)
+def test_bad_values_name_the_key(override, key):
+    with pytest.raises((ValueError, InstantiationException), match=key):
+        tree_cfg("aime", [override])
+
+
+def test_planner_drafts_compose_the_tree_group():
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose(overrides=["+planner=aime"])
+    tree = instantiate(cfg.planner.tree)
+    assert tree.name == "aime" and tree.horizon_steps == 50

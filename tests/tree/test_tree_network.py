@@ -1,0 +1,60 @@
+"""Smoke test: trees grown with a tiny randomly initialised ScenePredictor on a real AV2 sample."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from tree_factory import CountingPredictor
+
+from mind.data.av2 import load_scenario
+from mind.data.features import FeatureConfig
+from mind.model.network import NetworkConfig, ScenePredictor
+from mind.tree import (
+    aime_config,
+    bf_srch_config,
+    build_aime_tree,
+    build_bf_tree,
+    root_observation_from_scenario,
+)
+
+FEATURES = FeatureConfig(max_agents=12, max_lanes=32)
+
+
+@pytest.fixture(scope="module")
+def av2_root(av2_samples_dir):
+    scenario = load_scenario(sorted(p for p in av2_samples_dir.iterdir() if p.is_dir())[0])
+    return root_observation_from_scenario(scenario, FEATURES)
+
+
+@pytest.fixture(scope="module")
+def tiny_net():
+    torch.manual_seed(0)
+    cfg = NetworkConfig(
+        d_model=32, d_edge=16, num_heads=2, num_fusion_layers=1, d_ffn=64, agent_channels=(16, 32), lane_hidden=32
+    )
+    return ScenePredictor(cfg).eval()
+
+
+def test_aime_with_the_network_makes_one_call_per_depth(av2_root, tiny_net):
+    counting = CountingPredictor(tiny_net)
+    # a low beta makes the untrained network's slowly growing sigma trigger branching
+    cfg = aime_config(beta=2.0, max_depth=3, merge=False)
+    res = build_aime_tree(counting, av2_root, cfg)
+    tree = res.tree.validate()
+    depths = len(res.stats.network_calls)
+    assert depths >= 2
+    assert res.stats.network_calls == (1,) * depths
+    assert counting.batch_sizes == list(res.stats.nodes_predicted)
+    k = tiny_net.config.num_modes
+    assert all(1 <= b <= k * a for a, b in zip(counting.batch_sizes, counting.batch_sizes[1:]))
+    assert tree.max_depth <= 3
+    assert tree.total_leaf_probability() == pytest.approx(1.0)
+    assert np.isfinite(tree.means).all() and np.isfinite(tree.covs).all()
+    np.testing.assert_array_equal(tree.agent_track_index, av2_root.inputs.agent_track_index[0].numpy())
+
+
+def test_bf_with_the_network_has_k_pow_depth_leaves(av2_root, tiny_net):
+    res = build_bf_tree(tiny_net, av2_root, bf_srch_config(max_depth=2, horizon_steps=20))
+    assert res.tree.validate().num_leaves == tiny_net.config.num_modes**2
+    assert res.stats.network_calls == (1, 1)
