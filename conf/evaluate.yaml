@@ -1,0 +1,32 @@
+# python evaluate.py task=<prediction|aime_effectiveness|closed_loop> [predictor=...] [planner=...] [data=...]
+#   python evaluate.py print_config=true        # show the resolved tree
+#   python evaluate.py -m experiment=table2     # a paper table (see conf/experiment/)
+defaults:
+  - data: synthetic
+  - predictor: mind
+  - planner: aime
+  - task: prediction
+  - paths: default
+  - _self_
+
+task_name: evaluate
+seed: 0
+# the shipped checkpoint of the CPU-default joint model (see checkpoints/README.md)
+ckpt_path: ${paths.root_dir}/checkpoints/mind_cpu.ckpt
+print_config: false
+# in a multirun, jobs whose record.json is complete (same config) are skipped
+skip_complete: true
+# where table commands write (results/ in the repo)
+results_dir: ${paths.root_dir}/results
+
+hydra:
+  run:
+    dir: outputs/${task_name}/${task.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${task_name}/${task.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.override_dirname}
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [experiment, hydra.sweep.dir, results_dir, print_config]
