@@ -48,6 +48,7 @@ class CaseResult:
     ilqr_cost: float
     ipopt_wall_ms: float | None
     ipopt_cpu_ms: float | None
+    ipopt_build_ms: float | None
     ipopt_iterations: int | None
     ipopt_cost: float | None
     rel_cost_gap: float | None
@@ -70,11 +71,11 @@ def run_case(policies: int, leaves: int, repeats: int, ipopt_max_leaves: int) ->
         walls.append((time.perf_counter() - w0) * 1e3)
         plans.append(planner.plan(problem).total_ms)
     ilqr_cost = float(result.cost.sum())
-    ipopt_wall = ipopt_cpu = ipopt_cost = gap = None
+    ipopt_wall = ipopt_cpu = ipopt_cost = gap = ipopt_build = None
     ipopt_it = None
     if leaves <= ipopt_max_leaves:
-        ref = solve_ipopt(problem, cfg.ilqr)
-        ipopt_cpu = ref.solve_cpu_ms
+        ref = solve_ipopt(problem, cfg.ilqr, repeats=5)
+        ipopt_cpu, ipopt_build = ref.solve_cpu_ms, ref.build_ms
         ipopt_wall, ipopt_cost, ipopt_it = ref.solve_ms, ref.cost, ref.iterations
         gap = (ilqr_cost - ref.cost) / max(abs(ref.cost), 1e-12)
     wall_med = statistics.median(walls)
@@ -93,6 +94,7 @@ def run_case(policies: int, leaves: int, repeats: int, ipopt_max_leaves: int) ->
         ilqr_cost=ilqr_cost,
         ipopt_wall_ms=ipopt_wall,
         ipopt_cpu_ms=ipopt_cpu,
+        ipopt_build_ms=ipopt_build,
         ipopt_iterations=ipopt_it,
         ipopt_cost=ipopt_cost,
         rel_cost_gap=gap,
@@ -141,17 +143,19 @@ def main() -> None:
         f"load average at the end {' '.join(load)} on a 2-core machine shared with other jobs).",
         "All policies of a case are solved in one call. 25 steps at 0.2 s, 2 agents. Wall = median over "
         "repeats (min in brackets); CPU = the solving thread's CPU time (robust to other processes).",
-        "IPOPT: same NLP, same data and initial guess, exact Hessian, MUMPS; time of the solve only.",
+        "IPOPT: same NLP, same data and initial guess (zero controls), default options (output off), exact Hessian, "
+        "MUMPS; the NLP is built once beforehand (build ms) and only the solve is timed (median of 5).",
         "",
-        "| policies | leaves | steps | iLQR wall ms | iLQR CPU ms | plan ms (solve+select) | iterations | IPOPT ms "
-        "| IPOPT it | cost gap vs IPOPT | speed-up x (wall / CPU) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| policies | leaves | steps | iLQR wall ms | iLQR CPU ms | plan ms (solve+select) | iterations "
+        "| IPOPT wall / CPU ms | IPOPT build ms | IPOPT it | cost gap vs IPOPT | speed-up x (wall / CPU) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r.policies} | {r.leaves} | {r.steps} | {r.ilqr_wall_ms_median:.1f} ({r.ilqr_wall_ms_min:.1f}) | "
             f"{r.ilqr_cpu_ms_median:.1f} | {r.plan_wall_ms_median:.1f} | {r.iterations_max} | "
-            f"{_fmt(r.ipopt_wall_ms, '.1f')} | {_fmt(r.ipopt_iterations, 'd')} | {_fmt(r.rel_cost_gap, '+.1e')} | "
+            f"{_fmt(r.ipopt_wall_ms, '.1f')} / {_fmt(r.ipopt_cpu_ms, '.1f')} | {_fmt(r.ipopt_build_ms, '.0f')} | "
+            f"{_fmt(r.ipopt_iterations, 'd')} | {_fmt(r.rel_cost_gap, '+.1e')} | "
             f"{_fmt(r.speedup_wall, '.1f')} / {_fmt(r.speedup_cpu, '.1f')} |"
         )
     lines += ["", "Target: 6 policies / 30 leaves in <= 50 ms and >= 20x faster than IPOPT."]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import statistics
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -153,10 +154,14 @@ def solve_ipopt(
     problem: TrajectoryTreeProblem,
     config: ILQRConfig,
     initial_controls: np.ndarray | None = None,
-    tol: float = 1e-9,
-    max_iter: int = 1000,
+    repeats: int = 3,
 ) -> IpoptSolution:
-    """Solve ``problem`` as an NLP with IPOPT (module docstring)."""
+    """Solve ``problem`` as an NLP with IPOPT (module docstring).
+
+    IPOPT runs with its default options (only output switched off). The NLP (CasADi graph, its
+    derivatives and the IPOPT instance) is built once (``build_ms``); the solve from the initial
+    guess is then repeated ``repeats`` times and the median wall / thread CPU time is reported.
+    """
     t0 = time.perf_counter()
     solver = TreeILQR(config)
     n_steps, n_trees = problem.num_steps, problem.num_trees
@@ -175,17 +180,20 @@ def solve_ipopt(
     per_step = step_cost(x_var, u_var, ca.DM(params))
     objective = ca.sum2(per_step)
     nlp = {"x": ca.vertcat(ca.vec(x_var), ca.vec(u_var)), "f": objective, "g": g}
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": tol, "ipopt.max_iter": max_iter,
-            "ipopt.sb": "yes"}
+    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"}
     nlp_solver = ca.nlpsol("tree_nlp", "ipopt", nlp, opts)
     cost_fn = ca.Function("per_step", [x_var, u_var], [per_step])
 
     u_init = np.zeros((n_steps, 2)) if initial_controls is None else np.asarray(initial_controls, dtype=np.float64)
     x_init = solver.rollout(problem, torch.as_tensor(u_init, dtype=problem.dtype)).cpu().numpy()
     w0 = np.concatenate((x_init.reshape(-1), u_init.reshape(-1)))  # column-major vec of [6, S] == row-major [S, 6]
-    t1, c1 = time.perf_counter(), time.thread_time()
-    sol = nlp_solver(x0=w0, lbg=0, ubg=0)
-    t2, c2 = time.perf_counter(), time.thread_time()
+    t1 = time.perf_counter()
+    walls, cpus = [], []
+    for _ in range(max(1, repeats)):
+        w_start, c_start = time.perf_counter(), time.thread_time()
+        sol = nlp_solver(x0=w0, lbg=0, ubg=0)
+        cpus.append((time.thread_time() - c_start) * 1e3)
+        walls.append((time.perf_counter() - w_start) * 1e3)
     w = np.asarray(sol["x"]).reshape(-1)
     states = w[: 6 * n_steps].reshape(n_steps, 6)
     controls = w[6 * n_steps :].reshape(n_steps, 2)
@@ -198,8 +206,8 @@ def solve_ipopt(
         controls=controls,
         cost=float(sol["f"]),
         tree_cost=tree_cost,
-        solve_ms=(t2 - t1) * 1e3,
-        solve_cpu_ms=(c2 - c1) * 1e3,
+        solve_ms=float(np.median(walls)),
+        solve_cpu_ms=float(np.median(cpus)),
         build_ms=(t1 - t0) * 1e3,
         iterations=int(stats.get("iter_count", -1)),
         status=str(stats.get("return_status", "")),
@@ -216,19 +224,33 @@ class Comparison:
     rel_cost_gap: float  # (ilqr - ipopt) / |ipopt|
     max_position_diff_m: float
     max_speed_diff_mps: float
-    ilqr_ms: float
+    ilqr_ms: float  # median wall
+    ilqr_cpu_ms: float  # median thread CPU time
     ilqr_iterations: int
-    ipopt_ms: float
+    ipopt_ms: float  # median wall of the solve (NLP built beforehand)
+    ipopt_cpu_ms: float
+    ipopt_build_ms: float
     ipopt_iterations: int
     ipopt_status: str
+    speedup_wall: float
+    speedup_cpu: float
 
 
 def compare(problem: TrajectoryTreeProblem, config: ILQRConfig, repeats: int = 3) -> Comparison:
-    """Solve ``problem`` with both solvers from the same initial guess and compare."""
+    """Solve ``problem`` with both solvers from the same initial guess (zero controls) and compare.
+
+    Both are timed over ``repeats`` solves (medians, after one warm-up solve of the iLQR).
+    """
     solver = TreeILQR(config)
     result = solver.solve(problem)
-    ilqr_ms = min([result.timings.total_ms] + [solver.solve(problem).timings.total_ms for _ in range(repeats - 1)])
-    ref = solve_ipopt(problem, config)
+    walls, cpus = [], []
+    for _ in range(max(1, repeats)):
+        w0, c0 = time.perf_counter(), time.thread_time()
+        result = solver.solve(problem)
+        cpus.append((time.thread_time() - c0) * 1e3)
+        walls.append((time.perf_counter() - w0) * 1e3)
+    ilqr_ms, ilqr_cpu = statistics.median(walls), statistics.median(cpus)
+    ref = solve_ipopt(problem, config, repeats=repeats)
     ilqr_cost = float(result.cost.sum())
     states = result.states.detach().cpu().numpy()
     return Comparison(
@@ -239,10 +261,15 @@ def compare(problem: TrajectoryTreeProblem, config: ILQRConfig, repeats: int = 3
         max_position_diff_m=float(np.abs(states[:, :2] - ref.states[:, :2]).max()),
         max_speed_diff_mps=float(np.abs(states[:, 2] - ref.states[:, 2]).max()),
         ilqr_ms=ilqr_ms,
+        ilqr_cpu_ms=ilqr_cpu,
         ilqr_iterations=int(result.iterations.max()),
         ipopt_ms=ref.solve_ms,
+        ipopt_cpu_ms=ref.solve_cpu_ms,
+        ipopt_build_ms=ref.build_ms,
         ipopt_iterations=ref.iterations,
         ipopt_status=ref.status,
+        speedup_wall=ref.solve_ms / ilqr_ms,
+        speedup_cpu=ref.solve_cpu_ms / ilqr_cpu,
     )
 
 
@@ -250,7 +277,8 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(1)
     config = load_planner_config().ilqr
-    rows = {name: compare(reference_problem(small=small), config) for name, small in (("small", True), ("reference", False))}
+    rows = {name: compare(reference_problem(small=small), config, repeats=15 if small else 9)
+            for name, small in (("small", True), ("reference", False))}
     RESULTS.mkdir(parents=True, exist_ok=True)
     payload = {"command": "python -m benchmarks.ipopt_reference", "config": "conf/planner/optim/ilqr.yaml",
                "cases": {k: asdict(v) for k, v in rows.items()}}
@@ -261,17 +289,22 @@ def main() -> None:
         "",
         "Command: `python -m benchmarks.ipopt_reference` (2-core CPU, float64, torch 1 thread).",
         "`reference`: trunk 5 steps + 3 branches x 20 steps (25 steps at 0.2 s), 2 agents; "
-        "`small`: trunk 3 + 2 branches x 7 steps. Same dynamics, costs, data and initial guess.",
+        "`small`: trunk 3 + 2 branches x 7 steps. Same dynamics, costs, data and initial guess (zero controls).",
+        "IPOPT: default options (output off), exact Hessian, MUMPS; the NLP is built once beforehand (build ms) and "
+        "the solve is timed alone. Times are medians over repeats: wall and the solving thread's CPU time "
+        "(the machine has 2 cores shared with other jobs).",
         "",
         "| case | steps | iLQR cost | IPOPT cost | rel. gap | max pos. diff (m) | max speed diff (m/s) "
-        "| iLQR ms | iLQR it | IPOPT ms | IPOPT it | IPOPT status |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| iLQR wall / CPU ms | iLQR it | IPOPT wall / CPU ms | IPOPT build ms | IPOPT it | IPOPT status "
+        "| speed-up x (wall / CPU) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, c in rows.items():
         lines.append(
             f"| {name} | {c.num_steps} | {c.ilqr_cost:.5f} | {c.ipopt_cost:.5f} | {c.rel_cost_gap:+.2e} | "
-            f"{c.max_position_diff_m:.3f} | {c.max_speed_diff_mps:.3f} | {c.ilqr_ms:.1f} | {c.ilqr_iterations} | "
-            f"{c.ipopt_ms:.1f} | {c.ipopt_iterations} | {c.ipopt_status} |"
+            f"{c.max_position_diff_m:.3f} | {c.max_speed_diff_mps:.3f} | {c.ilqr_ms:.1f} / {c.ilqr_cpu_ms:.1f} | "
+            f"{c.ilqr_iterations} | {c.ipopt_ms:.1f} / {c.ipopt_cpu_ms:.1f} | {c.ipopt_build_ms:.0f} | "
+            f"{c.ipopt_iterations} | {c.ipopt_status} | {c.speedup_wall:.1f} / {c.speedup_cpu:.1f} |"
         )
     (RESULTS / "ipopt_reference.md").write_text("\n".join(lines) + "\n")
     for name, c in rows.items():

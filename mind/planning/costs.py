@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+import numpy as np
 import torch
 from scipy.stats import chi2
 
@@ -357,3 +358,174 @@ class MindCost:
         return CostDerivatives(
             lx=lx * wt[:, None], lxx=lxx * wt[:, None, None], lu=lu * wt[:, None], luu=luu * wt[:, None, None]
         )
+
+
+# ---------------------------------------------------------------------- float64 numpy kernels
+@dataclass(frozen=True)
+class NumpyCostTargets:
+    """:class:`CostTargets` as numpy arrays (same fields and shapes), for the CPU solver path.
+
+    ``ego_prec`` is stored as its three entries ``p00, p01, p11`` (``[S]`` each), ``agent_prec``
+    likewise (``[S, A]`` each).
+    """
+
+    weight: np.ndarray
+    ego_mean: np.ndarray
+    ego_p00: np.ndarray
+    ego_p01: np.ndarray
+    ego_p11: np.ndarray
+    agent_mean: np.ndarray
+    agent_p00: np.ndarray
+    agent_p01: np.ndarray
+    agent_p11: np.ndarray
+    agent_active: np.ndarray
+    seg_start: np.ndarray
+    seg_dir: np.ndarray
+    seg_inv_len2: np.ndarray
+    seg_heading: np.ndarray
+    seg_normal: np.ndarray
+    target_speed: np.ndarray
+
+    @classmethod
+    def from_targets(cls, t: CostTargets) -> NumpyCostTargets:
+        def n(a: torch.Tensor) -> np.ndarray:
+            return np.ascontiguousarray(a.detach().cpu().numpy())
+
+        return cls(
+            weight=n(t.weight), ego_mean=n(t.ego_mean), ego_p00=n(t.ego_prec[:, 0, 0]),
+            ego_p01=n(0.5 * (t.ego_prec[:, 0, 1] + t.ego_prec[:, 1, 0])), ego_p11=n(t.ego_prec[:, 1, 1]),
+            agent_mean=n(t.agent_mean), agent_p00=n(t.agent_prec[..., 0, 0]),
+            agent_p01=n(t.agent_prec[..., 0, 1]), agent_p11=n(t.agent_prec[..., 1, 1]),
+            agent_active=n(t.agent_active), seg_start=n(t.seg_start), seg_dir=n(t.seg_dir),
+            seg_inv_len2=n(t.seg_inv_len2), seg_heading=n(t.seg_heading), seg_normal=n(t.seg_normal),
+            target_speed=n(t.target_speed),
+        )
+
+
+def _np_relu(a: np.ndarray) -> np.ndarray:
+    return np.maximum(a, 0.0)
+
+
+
+class NumpyMindCost:
+    """The :class:`MindCost` step cost and its derivatives as numpy float64 kernels.
+
+    Same formulas as :meth:`MindCost.value` / :meth:`MindCost.derivatives` (checked against them
+    in the tests); used by the tree iLQR on the CPU, where numpy's per-operation overhead
+    (about 1 µs) is several times smaller than torch's on these small arrays.
+    """
+
+    def __init__(self, cost: MindCost) -> None:
+        self.weights = cost.weights
+        self.limits = cost.limits
+        self.wheelbase_m = cost.wheelbase_m
+        self.d_bnd = cost.d_bnd
+
+    @staticmethod
+    def _route(t: NumpyCostTargets, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Residual ``[..., S, K, 2]``, squared distance ``[..., S]``, nearest segment ``[..., S]``."""
+        rel = pos[..., None, :] - t.seg_start
+        proj = np.clip((rel * t.seg_dir).sum(-1) * t.seg_inv_len2, 0.0, 1.0)
+        res = rel - proj[..., None] * t.seg_dir
+        d2 = (res * res).sum(-1)
+        if d2.shape[-1] == 1:
+            return res, d2[..., 0], np.zeros(d2.shape[:-1], dtype=np.int64)
+        idx = d2.argmin(-1)
+        return res, np.take_along_axis(d2, idx[..., None], -1)[..., 0], idx
+
+    def _collision(self, t: NumpyCostTargets, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        diff = pos[..., None, :] - t.agent_mean
+        dx, dy = diff[..., 0], diff[..., 1]
+        pdx = t.agent_p00 * dx + t.agent_p01 * dy
+        pdy = t.agent_p01 * dx + t.agent_p11 * dy
+        dist = np.sqrt(dx * pdx + dy * pdy + self.weights.distance_eps)
+        hinge = _np_relu(self.d_bnd - dist) * t.agent_active
+        return pdx, pdy, dist, hinge
+
+    def value(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Weighted per-step cost ``[..., S]`` of ``x [..., S, 6]``, ``u [..., S, 2]``."""
+        w, lim = self.weights, self.limits
+        pos = x[..., S.X : S.Y + 1]
+        v, yaw, acc, steer = x[..., S.V], x[..., S.YAW], x[..., S.ACC], x[..., S.STEER]
+        _, d2min, idx = self._route(t, pos)
+        heading = t.seg_heading[..., 0] if t.seg_heading.shape[-1] == 1 else np.take_along_axis(
+            np.broadcast_to(t.seg_heading, (*idx.shape, t.seg_heading.shape[-1])), idx[..., None], -1)[..., 0]
+        head_res = np.remainder(yaw - heading + math.pi, 2 * math.pi) - math.pi
+        dv = v - t.target_speed
+        lat = v * v * np.tan(steer) / self.wheelbase_m
+        jerk, rate = u[..., U.JERK], u[..., U.STEER_RATE]
+        total = (w.route_lateral * d2min + w.route_heading * head_res * head_res + w.speed * dv * dv
+                 + w.accel * acc * acc + w.jerk * jerk * jerk + w.steer_rate * rate * rate
+                 + w.steer * steer * steer + w.lateral_accel * lat * lat)
+        # relu(x - hi)^2 + relu(lo - x)^2 == relu(|x - mid| - half)^2 for lo < hi
+        e_v = _np_relu(np.abs(v - 0.5 * (lim.speed_max_mps + lim.speed_min_mps))
+                       - 0.5 * (lim.speed_max_mps - lim.speed_min_mps))
+        e_a = _np_relu(np.abs(acc - 0.5 * (lim.accel_max_mps2 + lim.accel_min_mps2))
+                       - 0.5 * (lim.accel_max_mps2 - lim.accel_min_mps2))
+        e_s = _np_relu(np.abs(steer) - lim.steer_max_rad)
+        excess = e_v * e_v + e_a * e_a + e_s * e_s
+        ex, ey = pos[..., 0] - t.ego_mean[:, 0], pos[..., 1] - t.ego_mean[:, 1]
+        decision = t.ego_p00 * ex * ex + 2.0 * t.ego_p01 * ex * ey + t.ego_p11 * ey * ey
+        _, _, _, hinge = self._collision(t, pos)
+        total = total + w.limits * excess + w.decision * decision + w.collision * (hinge * hinge).sum(-1)
+        return total * t.weight
+
+    def derivatives(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> CostDerivatives:
+        """Weighted gradient and Gauss–Newton Hessian (numpy arrays in a :class:`CostDerivatives`)."""
+        w, lim = self.weights, self.limits
+        n_steps = x.shape[0]
+        pos = x[:, S.X : S.Y + 1]
+        v, yaw, acc, steer = x[:, S.V], x[:, S.YAW], x[:, S.ACC], x[:, S.STEER]
+        wt = t.weight
+        lx = np.zeros((n_steps, STATE_DIM))
+        lxx = np.zeros((n_steps, STATE_DIM, STATE_DIM))
+
+        res, _, idx = self._route(t, pos)
+        rows = np.arange(n_steps)
+        r_min = res[rows, idx]
+        normal = t.seg_normal[rows, idx]
+        heading = t.seg_heading[rows, idx]
+        head_res = np.remainder(yaw - heading + math.pi, 2 * math.pi) - math.pi
+        ex, ey = pos[:, 0] - t.ego_mean[:, 0], pos[:, 1] - t.ego_mean[:, 1]
+        gd = 2.0 * w.decision
+        pdx, pdy, dist, hinge = self._collision(t, pos)
+        inv_d = 1.0 / dist
+        gx_a, gy_a = pdx * inv_d, pdy * inv_d  # dD/dp [S, A]
+        wc = 2.0 * w.collision
+        on = (hinge > 0) * wc
+        wr = 2.0 * w.route_lateral
+        lx[:, S.X] = wr * r_min[:, 0] + gd * (t.ego_p00 * ex + t.ego_p01 * ey) - wc * (hinge * gx_a).sum(-1)
+        lx[:, S.Y] = wr * r_min[:, 1] + gd * (t.ego_p01 * ex + t.ego_p11 * ey) - wc * (hinge * gy_a).sum(-1)
+        lxx[:, S.X, S.X] = wr * normal[:, 0] * normal[:, 0] + gd * t.ego_p00 + (on * gx_a * gx_a).sum(-1)
+        hxy = wr * normal[:, 0] * normal[:, 1] + gd * t.ego_p01 + (on * gx_a * gy_a).sum(-1)
+        lxx[:, S.X, S.Y] = hxy
+        lxx[:, S.Y, S.X] = hxy
+        lxx[:, S.Y, S.Y] = wr * normal[:, 1] * normal[:, 1] + gd * t.ego_p11 + (on * gy_a * gy_a).sum(-1)
+
+        tan_st = np.tan(steer)
+        inv_l = 1.0 / self.wheelbase_m
+        lat = v * v * tan_st * inv_l
+        j_v = 2.0 * v * tan_st * inv_l
+        j_st = v * v * (1.0 + tan_st * tan_st) * inv_l
+        wl = 2.0 * w.lateral_accel
+        v_hi, v_lo = _np_relu(v - lim.speed_max_mps), _np_relu(lim.speed_min_mps - v)
+        a_hi, a_lo = _np_relu(acc - lim.accel_max_mps2), _np_relu(lim.accel_min_mps2 - acc)
+        st_ex = _np_relu(np.abs(steer) - lim.steer_max_rad)
+        wlim = 2.0 * w.limits
+        lx[:, S.V] = 2.0 * w.speed * (v - t.target_speed) + wl * lat * j_v + wlim * (v_hi - v_lo)
+        lx[:, S.YAW] = 2.0 * w.route_heading * head_res
+        lx[:, S.ACC] = 2.0 * w.accel * acc + wlim * (a_hi - a_lo)
+        lx[:, S.STEER] = 2.0 * w.steer * steer + wl * lat * j_st + wlim * st_ex * np.sign(steer)
+        lxx[:, S.V, S.V] = 2.0 * w.speed + wl * j_v * j_v + wlim * ((v_hi > 0) | (v_lo > 0))
+        cross = wl * j_v * j_st
+        lxx[:, S.V, S.STEER] = cross
+        lxx[:, S.STEER, S.V] = cross
+        lxx[:, S.YAW, S.YAW] = 2.0 * w.route_heading
+        lxx[:, S.ACC, S.ACC] = 2.0 * w.accel + wlim * ((a_hi > 0) | (a_lo > 0))
+        lxx[:, S.STEER, S.STEER] = 2.0 * w.steer + wl * j_st * j_st + wlim * (st_ex > 0)
+        lu = np.stack((2.0 * w.jerk * u[:, U.JERK], 2.0 * w.steer_rate * u[:, U.STEER_RATE]), -1)
+        luu = np.zeros((n_steps, CONTROL_DIM, CONTROL_DIM))
+        luu[:, U.JERK, U.JERK] = 2.0 * w.jerk
+        luu[:, U.STEER_RATE, U.STEER_RATE] = 2.0 * w.steer_rate
+        return CostDerivatives(lx=lx * wt[:, None], lxx=lxx * wt[:, None, None], lu=lu * wt[:, None],
+                               luu=luu * wt[:, None, None])

@@ -15,6 +15,12 @@ trajectory trees stored as a step graph sorted by time. One iteration:
    non-positive-definite ``Q_uu`` or a failed line search, decreased on success) and converges
    on its own (relative cost decrease below the tolerance).
 
+On the CPU (float64, kinematic bicycle, :class:`MindCost`; ``SolverConfig.backend = auto``) the
+loop runs as numpy float64 kernels (:class:`_NumpyTreeKernel`, :class:`~mind.planning.costs.NumpyMindCost`):
+same algorithm and iterates as the torch path, about 1 µs per array operation instead of 5–10 µs;
+the backward pass folds the bicycle's constant ``B`` into the Q-function (``Q_ue``, ``Q_uu`` are
+slices of ``P Â``), and layers without a branch point use views instead of gathers.
+
 The only Python loops run over time layers and iterations. A tree whose inputs are not finite,
 whose start state is outside the sanity bounds, or whose solution is not finite / leaves the
 sanity bounds is replaced by a braking plan (constant comfortable deceleration along the
@@ -31,9 +37,17 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
 import torch
 
-from mind.planning.costs import CostTargets, CostWeights, KinematicLimits, MindCost
+from mind.planning.costs import (
+    CostTargets,
+    CostWeights,
+    KinematicLimits,
+    MindCost,
+    NumpyCostTargets,
+    NumpyMindCost,
+)
 from mind.planning.dynamics import BicycleConfig, Dynamics, KinematicBicycle, LinearDynamics, S, U
 from mind.planning.trajectory_tree import TrajectoryTreeProblem
 
@@ -54,6 +68,8 @@ class SolverConfig:
         armijo: accepted if actual decrease > armijo * predicted decrease.
         reg_init, reg_min, reg_max, reg_factor: Levenberg–Marquardt ``mu`` on ``Q_uu``.
         dtype: ``float64`` (default) or ``float32``.
+        backend: ``auto`` (default: the numpy float64 kernel for float64 problems on the CPU with
+            the kinematic bicycle and :class:`MindCost`, torch otherwise) or ``torch`` (always torch).
     """
 
     max_iterations: int = 30
@@ -65,6 +81,7 @@ class SolverConfig:
     reg_max: float = 1e8
     reg_factor: float = 10.0
     dtype: str = "float64"
+    backend: str = "auto"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "line_search_steps", tuple(float(a) for a in self.line_search_steps))
@@ -80,6 +97,8 @@ class SolverConfig:
             raise ValueError(f"planner solver.reg_factor must be > 1, got {self.reg_factor!r}")
         if self.dtype not in _DTYPES:
             raise ValueError(f"planner solver.dtype must be one of {sorted(_DTYPES)}, got {self.dtype!r}")
+        if self.backend not in ("auto", "torch"):
+            raise ValueError(f"planner solver.backend must be 'auto' or 'torch', got {self.backend!r}")
 
     @property
     def torch_dtype(self) -> torch.dtype:
@@ -304,6 +323,228 @@ def _rollout(
             xs[:, n_trees + lo : n_trees + hi] = torch.matmul(xp, a_t) + torch.matmul(u, b_t)
 
 
+# ---------------------------------------------------------------------- CPU kernel (numpy float64)
+_ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class _NumpyLoopResult:
+    states: np.ndarray  # [S, 6]
+    controls: np.ndarray  # [S, 2]
+    cost: np.ndarray  # [B]
+    initial_cost: np.ndarray  # [B]
+    bad: np.ndarray  # [B] bool (input flags or non-finite initial cost)
+    iterations: np.ndarray  # [B] int64
+    converged: np.ndarray  # [B] bool
+    n_iter: int
+    times: tuple[float, float, float, float, float]  # setup, derivatives, backward, forward, line-search (s)
+
+
+class _NumpyTreeKernel:
+    """The solver loop of :class:`TreeILQR` for the kinematic bicycle and :class:`MindCost` on the CPU.
+
+    Same algorithm and arithmetic as the torch path (``_riccati``, ``_rollout`` and the loop in
+    :meth:`TreeILQR.solve`), written with numpy float64 arrays: on these small problems the
+    cost of one array operation (about 1 µs in numpy, 5–10 µs in torch) dominates, and a solve
+    is a few thousand of them. Loops run over time layers and iterations only.
+    """
+
+    def __init__(self, problem: TrajectoryTreeProblem, dt: float, wheelbase_m: float) -> None:
+        self.n_trees = problem.num_trees
+        self.n_steps = problem.num_steps
+        self.offsets = list(problem.layer_offsets)
+        self.parent_aug = problem.parent_aug.cpu().numpy()
+        self.tree = problem.step_tree.cpu().numpy()
+        self.onehot = np.zeros((self.n_steps, self.n_trees))
+        self.onehot[np.arange(self.n_steps), self.tree] = 1.0
+        self.dt = dt
+        self.inv_l = 1.0 / wheelbase_m
+        # per layer: parents (into [roots; steps]) as a slice when they are one increasing run (no branch
+        # point: plain views instead of gathers), and whether they are distinct (no summation needed)
+        self.layers: list[tuple[int, int, np.ndarray | slice, bool]] = []
+        for i in range(len(self.offsets) - 1):
+            lo, hi = self.offsets[i], self.offsets[i + 1]
+            par = self.parent_aug[lo:hi]
+            run = bool(np.all(par == par[0] + np.arange(hi - lo)))
+            self.layers.append((lo, hi, slice(int(par[0]), int(par[0]) + hi - lo) if run else par,
+                                run or np.unique(par).shape[0] == par.shape[0]))
+
+    def tree_sum(self, values: np.ndarray) -> np.ndarray:
+        """``[..., S]`` -> ``[..., B]``."""
+        return values @ self.onehot
+
+    def rollout(self, x0: np.ndarray, base: np.ndarray, k_x: np.ndarray | None, x_par_old: np.ndarray | None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """``base [nA, S, 2]``; with ``k_x [S, 2, 6]``: ``u = base - K (x_parent - x_par_old)``.
+
+        Returns states ``[nA, B+S, 6]`` (rows ``:B`` are the roots) and controls ``[nA, S, 2]``.
+        """
+        n_a, nb = base.shape[0], self.n_trees
+        xs = np.empty((n_a, nb + self.n_steps, 6))
+        xs[:, :nb] = x0
+        us = base if k_x is None else np.empty_like(base)
+        dt, inv_l = self.dt, self.inv_l
+        for lo, hi, par, _ in self.layers:
+            xp = xs[:, par]
+            if k_x is None:
+                u = base[:, lo:hi]
+            else:
+                u = us[:, lo:hi]
+                np.subtract(base[:, lo:hi], (k_x[lo:hi] @ (xp - x_par_old[lo:hi])[..., None])[..., 0], out=u)
+            vdt = xp[..., 2] * dt
+            yaw = xp[..., 3]
+            out = xs[:, nb + lo : nb + hi]
+            out[..., 0] = xp[..., 0] + np.cos(yaw) * vdt
+            out[..., 1] = xp[..., 1] + np.sin(yaw) * vdt
+            out[..., 2] = xp[..., 2] + dt * xp[..., 4]
+            out[..., 3] = yaw + np.tan(xp[..., 5]) * vdt * inv_l
+            out[..., 4:] = xp[..., 4:] + dt * u
+        return xs, us
+
+    def riccati(self, a_hat: np.ndarray, m_state: np.ndarray, l_ue: np.ndarray, r_uu: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Backward pass (see ``_riccati``) with the bicycle's constant ``B`` (``dt`` on jerk -> a and
+        steer rate -> steer) folded in: ``Q_ee = Â^T P Â``, ``Q_ue = dt (P Â)[a, steer] + l_ue``,
+        ``Q_uu = dt^2 P[a, steer][:, a, steer] + r_uu`` with ``Â = [[A, 0], [0, 1]]``.
+
+        ``a_hat [S, 7, 7]``, ``m_state [S, 7, 7]``, ``l_ue [S, 2, 7]`` (``l_u`` in column 6),
+        ``r_uu [S, 2, 2]`` (``l_uu + mu I``). Returns gains ``[S, 2, 7]``, ``Q_uu [S, 2, 2]``, ``det(Q_uu) [S]``.
+        """
+        nb, ne, dt = self.n_trees, 7, self.dt
+        a_hat_t = np.ascontiguousarray(a_hat.transpose(0, 2, 1))
+        value = np.zeros((nb + self.n_steps, ne, ne))
+        gains = np.empty((self.n_steps, 2, ne))
+        quu_all = np.empty((self.n_steps, 2, 2))
+        det_all = np.empty(self.n_steps)
+        ctrl = slice(S.ACC, S.STEER + 1)
+        for lo, hi, par, distinct in reversed(self.layers):
+            p = m_state[lo:hi] + value[nb + lo : nb + hi]
+            pa = p @ a_hat[lo:hi]
+            que = pa[:, ctrl] * dt + l_ue[lo:hi]
+            quu = quu_all[lo:hi]
+            np.add(p[:, ctrl, ctrl] * (dt * dt), r_uu[lo:hi], out=quu)
+            det = quu[:, 0, 0] * quu[:, 1, 1] - quu[:, 0, 1] * quu[:, 1, 0]
+            g = gains[lo:hi]
+            np.divide(quu[:, ::-1, ::-1].transpose(0, 2, 1) * _ADJ_SIGN @ que, det[:, None, None], out=g)
+            v_new = a_hat_t[lo:hi] @ pa - que.transpose(0, 2, 1) @ g
+            if distinct:
+                value[par] += v_new
+            else:
+                np.add.at(value, par, v_new)
+            det_all[lo:hi] = det
+        return gains, quu_all, det_all
+
+    def solve(self, cost: NumpyMindCost, targets: NumpyCostTargets, x0: np.ndarray, cands: np.ndarray,
+              bad: np.ndarray, cfg: SolverConfig) -> _NumpyLoopResult:
+        """The iteration loop of :meth:`TreeILQR.solve` (same acceptance, regularisation and stopping)."""
+        t_start = time.perf_counter()
+        nb, n_steps = self.n_trees, self.n_steps
+        nx, nu = 6, 2
+        tree = self.tree
+        xs, _ = self.rollout(x0, cands, None, None)
+        cand_cost = self.tree_sum(cost.value(targets, xs[:, nb:], cands))
+        cand_cost = np.where(np.isfinite(cand_cost), cand_cost, math.inf)
+        pick = cand_cost.argmin(0)
+        cost_now = cand_cost[pick, np.arange(nb)]
+        step_idx = np.arange(n_steps)
+        step_pick = pick[tree]
+        u = cands[step_pick, step_idx]
+        x = np.concatenate((xs[0, :nb], xs[step_pick, nb + step_idx]), axis=0)
+        initial_cost = cost_now.copy()
+        bad = bad | ~np.isfinite(cost_now)
+        cost_now = np.where(bad, 0.0, cost_now)
+
+        alphas = np.asarray(cfg.line_search_steps, dtype=np.float64)
+        mu = np.full(nb, cfg.reg_init)
+        mu_bump = cfg.reg_init if cfg.reg_init > 0 else 1e-6
+        active = ~bad
+        converged = np.zeros(nb, dtype=bool)
+        iterations = np.zeros(nb, dtype=np.int64)
+        dt = self.dt
+        f_aug = np.zeros((n_steps, nx + 1, nx + 1))  # Â = [[A, 0], [0, 1]]
+        f_aug[:, np.arange(nx + 1), np.arange(nx + 1)] = 1.0
+        f_aug[:, S.V, S.ACC] = dt
+        m_state = np.zeros((n_steps, nx + 1, nx + 1))
+        l_ue = np.zeros((n_steps, nu, nx + 1))
+        r_uu = np.zeros((n_steps, nu, nu))
+        t_deriv = t_back = t_fwd = t_ls = 0.0
+        n_iter = 0
+        t_setup = time.perf_counter() - t_start
+        for _ in range(cfg.max_iterations):
+            if not active.any():
+                break
+            n_iter += 1
+            t0 = time.perf_counter()
+            d = cost.derivatives(targets, x[nb:], u)
+            x_par = x[self.parent_aug]
+            v, yaw, tan_st = x_par[:, S.V], x_par[:, S.YAW], np.tan(x_par[:, S.STEER])
+            cos_yaw, sin_yaw = np.cos(yaw), np.sin(yaw)
+            f_aug[:, S.X, S.V] = dt * cos_yaw
+            f_aug[:, S.X, S.YAW] = -dt * v * sin_yaw
+            f_aug[:, S.Y, S.V] = dt * sin_yaw
+            f_aug[:, S.Y, S.YAW] = dt * v * cos_yaw
+            f_aug[:, S.YAW, S.V] = dt * tan_st * self.inv_l
+            f_aug[:, S.YAW, S.STEER] = dt * v * (1.0 + tan_st * tan_st) * self.inv_l
+            m_state[:, :nx, :nx] = d.lxx
+            m_state[:, :nx, nx] = d.lx
+            m_state[:, nx, :nx] = d.lx
+            mu_s = mu[tree]
+            r_uu[:] = d.luu
+            r_uu[:, U.JERK, U.JERK] += mu_s
+            r_uu[:, U.STEER_RATE, U.STEER_RATE] += mu_s
+            l_ue[:, :, nx] = d.lu
+            t1 = time.perf_counter()
+            gains, quu, det = self.riccati(f_aug, m_state, l_ue, r_uu)
+            t2 = time.perf_counter()
+            step_bad = ~((quu[:, 0, 0] > 0) & (det > 0)) | ~np.isfinite(gains).all((1, 2))
+            tree_pd = self.tree_sum(step_bad.astype(np.float64)) == 0
+            if not tree_pd.all():
+                gains = np.where(tree_pd[tree][:, None, None], gains, 0.0)
+            k_vec = gains[:, :, nx]
+            kqk = self.tree_sum((k_vec * (quu @ k_vec[..., None])[..., 0]).sum(-1))
+            predicted = (alphas - 0.5 * alphas * alphas)[:, None] * kqk
+            small_pred = tree_pd & (predicted[0] <= cfg.rel_tolerance * np.maximum(np.abs(cost_now), 1e-12))
+            if not (active & ~small_pred).any():
+                converged |= active
+                iterations += active
+                t_deriv += t1 - t0
+                t_back += t2 - t1
+                break
+            base = u[None] - alphas[:, None, None] * gains[None, :, :, nx]
+            xs_new, us_new = self.rollout(x0, base, gains[:, :, :nx], x_par)
+            t3 = time.perf_counter()
+            cost_new = self.tree_sum(cost.value(targets, xs_new[:, nb:], us_new))
+            cost_new = np.where(np.isfinite(cost_new), cost_new, math.inf)
+            decrease = cost_now[None] - cost_new
+            ok = (decrease > cfg.armijo * np.maximum(predicted, 0.0)) & (decrease > 0)
+            masked = np.where(ok, cost_new, math.inf)
+            best_alpha = masked.argmin(0)
+            best_cost = masked[best_alpha, np.arange(nb)]
+            accept = active & tree_pd & np.isfinite(best_cost)
+            step_accept = accept[tree]
+            sel = best_alpha[tree]
+            u = np.where(step_accept[:, None], us_new[sel, step_idx], u)
+            x[nb:] = np.where(step_accept[:, None], xs_new[sel, nb + step_idx], x[nb:])
+            rel = (cost_now - best_cost) / np.maximum(np.abs(cost_now), 1e-12)
+            cost_now = np.where(accept, best_cost, cost_now)
+            mu = np.where(accept, mu / cfg.reg_factor, np.maximum(mu * cfg.reg_factor, mu_bump))
+            mu = np.where(mu < cfg.reg_min, 0.0, mu)
+            iterations += active
+            done = active & ((accept & (rel < cfg.rel_tolerance)) | small_pred)
+            stalled = active & ~accept & (mu > cfg.reg_max)
+            converged |= done
+            active = active & ~done & ~stalled
+            t4 = time.perf_counter()
+            t_deriv += t1 - t0
+            t_back += t2 - t1
+            t_fwd += t3 - t2
+            t_ls += t4 - t3
+        return _NumpyLoopResult(
+            states=x[nb:], controls=u, cost=cost_now, initial_cost=initial_cost, bad=bad, iterations=iterations,
+            converged=converged, n_iter=n_iter, times=(t_setup, t_deriv, t_back, t_fwd, t_ls),
+        )
+
+
 class TreeILQR:
     """Batched tree iLQR (module docstring).
 
@@ -465,6 +706,39 @@ class TreeILQR:
         return gains, quu, pd
 
     # ------------------------------------------------------------------ solve
+    def _numpy_backend(self, problem: TrajectoryTreeProblem) -> bool:
+        """Whether :meth:`solve` runs the numpy float64 kernel (``SolverConfig.backend``)."""
+        return (
+            self.config.solver.backend == "auto"
+            and problem.device.type == "cpu"
+            and problem.dtype == torch.float64
+            and type(self.dynamics) is KinematicBicycle
+            and type(self.cost) is MindCost
+        )
+
+    def _solve_numpy(
+        self,
+        problem: TrajectoryTreeProblem,
+        targets: CostTargets,
+        x0: torch.Tensor,
+        cands: torch.Tensor,
+        bad: torch.Tensor,
+        t_start: float,
+    ) -> ILQRResult:
+        """:meth:`solve` through :class:`_NumpyTreeKernel` (same algorithm, numpy float64 arrays)."""
+        t_prep = time.perf_counter()
+        kernel = _NumpyTreeKernel(problem, self.dynamics.dt_s, self.dynamics.wheelbase_m)
+        with np.errstate(all="ignore"):
+            out = kernel.solve(NumpyMindCost(self.cost), NumpyCostTargets.from_targets(targets), x0.numpy(),
+                               cands.numpy(), bad.numpy(), self.config.solver)
+        t_setup, t_deriv, t_back, t_fwd, t_ls = out.times
+        return self._finalize(
+            problem, targets, torch.from_numpy(out.states), torch.from_numpy(out.controls),
+            torch.from_numpy(out.cost), torch.from_numpy(out.initial_cost), torch.from_numpy(out.iterations),
+            torch.from_numpy(out.converged), torch.from_numpy(out.bad), out.n_iter, t_start,
+            (t_prep - t_start) + t_setup, t_deriv, t_back, t_fwd, t_ls,
+        )
+
     def solve(
         self,
         problem: TrajectoryTreeProblem,
@@ -510,6 +784,8 @@ class TreeILQR:
             guess = None
         # candidates: the given guess and zero controls; each tree starts from its cheaper rollout
         cands = zeros[None] if guess is None else torch.stack((torch.nan_to_num(guess, nan=0.0, posinf=0.0, neginf=0.0), zeros))
+        if self._numpy_backend(problem):
+            return self._solve_numpy(problem, targets, x0, cands, bad, t_start)
         xs, _ = self._forward(x0, cands, None, None, torch.zeros(cands.shape[0], dtype=dtype, device=dev), offsets, parent_aug)
         cand_cost = self._tree_sum(self.cost.value(targets, xs[:, n_trees:], cands), tree, n_trees)
         cand_cost = torch.where(torch.isfinite(cand_cost), cand_cost, torch.full_like(cand_cost, math.inf))
@@ -597,8 +873,32 @@ class TreeILQR:
             t_fwd += t3 - t2
             t_ls += t4 - t3
 
+        return self._finalize(problem, targets, x[n_trees:], u, cost, initial_cost, iterations, converged, bad,
+                              n_iter, t_start, t_setup, t_deriv, t_back, t_fwd, t_ls)
+
+    def _finalize(
+        self,
+        problem: TrajectoryTreeProblem,
+        targets: CostTargets,
+        states: torch.Tensor,
+        controls: torch.Tensor,
+        cost: torch.Tensor,
+        initial_cost: torch.Tensor,
+        iterations: torch.Tensor,
+        converged: torch.Tensor,
+        bad: torch.Tensor,
+        n_iter: int,
+        t_start: float,
+        t_setup: float,
+        t_deriv: float,
+        t_back: float,
+        t_fwd: float,
+        t_ls: float,
+    ) -> ILQRResult:
+        """Sanity check, braking fallback of rejected trees, timings -> :class:`ILQRResult`."""
+        tree, n_trees, dev = problem.step_tree, problem.num_trees, problem.device
+        sync = dev.type == "cuda"
         t5 = time.perf_counter()
-        states, controls = x[n_trees:], u
         fallback = bad | self._unsane(problem, states, controls) | ~torch.isfinite(cost)
         if bool(fallback.any()):
             brake_x, brake_u = self.braking_plan(problem)

@@ -348,3 +348,32 @@ def test_cuda_matches_cpu(config: ILQRConfig) -> None:
     cpu = solver.solve(problem)
     gpu = solver.solve(problem.to("cuda"))
     torch.testing.assert_close(gpu.states.cpu(), cpu.states, atol=1e-8, rtol=0)
+
+
+def test_numpy_kernel_matches_torch_backend(config: ILQRConfig) -> None:
+    from mind.planning.costs import NumpyCostTargets, NumpyMindCost
+    from mind.planning.examples import forest_segments, split_leaves
+
+    problem = build_problem(forest_segments(split_leaves(9, 3)), ego_lateral_offset_m=0.5, ego_yaw_rad=0.03)
+    fast = TreeILQR(config)
+    slow = TreeILQR(dataclasses.replace(config, solver=dataclasses.replace(config.solver, backend="torch")))
+    assert fast._numpy_backend(problem) and not slow._numpy_backend(problem)
+    # the numpy cost kernels equal the torch ones on a perturbed trajectory
+    rng = np.random.default_rng(0)
+    u = torch.as_tensor(rng.normal(0.0, 0.5, (problem.num_steps, 2)))
+    x = fast.rollout(problem, u)
+    targets = fast.cost.prepare(problem)
+    np_cost, np_targets = NumpyMindCost(fast.cost), NumpyCostTargets.from_targets(targets)
+    np.testing.assert_allclose(np_cost.value(np_targets, x.numpy(), u.numpy()),
+                               fast.cost.value(targets, x, u).numpy(), rtol=1e-12, atol=1e-12)
+    d_np, d_t = np_cost.derivatives(np_targets, x.numpy(), u.numpy()), fast.cost.derivatives(targets, x, u)
+    for name in ("lx", "lxx", "lu", "luu"):
+        np.testing.assert_allclose(getattr(d_np, name), getattr(d_t, name).numpy(), rtol=1e-12, atol=1e-12)
+    # the whole solve: same iterates, same result
+    r_fast, r_slow = fast.solve(problem), slow.solve(problem)
+    assert r_fast.iterations.tolist() == r_slow.iterations.tolist()
+    assert r_fast.converged.tolist() == r_slow.converged.tolist()
+    np.testing.assert_allclose(r_fast.states.numpy(), r_slow.states.numpy(), atol=1e-9, rtol=0)
+    np.testing.assert_allclose(r_fast.cost.numpy(), r_slow.cost.numpy(), rtol=1e-12)
+    with pytest.raises(ValueError, match="solver.backend"):
+        SolverConfig(backend="jax")

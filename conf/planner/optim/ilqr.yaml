@@ -42,6 +42,7 @@ ilqr:
     reg_max: 1.0e8
     reg_factor: 10.0
     dtype: float64
+    backend: auto        # auto: numpy float64 kernel on the CPU (bicycle + MIND cost); torch: always torch
   fallback:
     _target_: mind.planning.ilqr.FallbackConfig
     brake_decel_mps2: 3.0
