@@ -72,6 +72,7 @@ _FOLLOW: Final[int] = int(Relation.FOLLOW)
 _MERGE: Final[int] = int(Relation.MERGE)
 _CROSS: Final[int] = int(Relation.CROSS)
 _OPPOSITE: Final[int] = int(Relation.OPPOSITE)
+_LANE_STEPS: Final[np.ndarray] = np.array([[-1, 0, 1]])
 
 
 @dataclass(frozen=True)
@@ -135,6 +136,29 @@ class DriverParams:
     def no_pairs(self) -> np.ndarray:
         return np.zeros((len(self.length_m),) * 2, bool)
 
+    @functools.cached_property
+    def idm_root(self) -> np.ndarray:
+        """``[A]`` IDM ``2 sqrt(a b)``."""
+        return 2.0 * np.sqrt(self.max_accel * self.comfort_decel)
+
+    @functools.cached_property
+    def half_length(self) -> np.ndarray:
+        return 0.5 * self.length_m
+
+    @functools.cached_property
+    def any_static(self) -> bool:
+        return bool(self.is_static.any())
+
+    @functools.cached_property
+    def agent_index(self) -> np.ndarray:
+        return np.arange(len(self.length_m))
+
+    @functools.cached_property
+    def index_below(self) -> np.ndarray:
+        """bool ``[A, A]``: column index < row index."""
+        idx = np.arange(len(self.length_m))
+        return idx[None, :] < idx[:, None]
+
 
 @dataclass(frozen=True)
 class PairView:
@@ -149,6 +173,62 @@ class PairView:
     has_conflicts: bool = True
     has_opposite: bool = True
 
+    # relation masks and constants derived once per route assignment (not fields)
+    @functools.cached_property
+    def opposite(self) -> np.ndarray:
+        return self.relation == _OPPOSITE
+
+    @functools.cached_property
+    def follow(self) -> np.ndarray:
+        return self.relation == _FOLLOW
+
+    @functools.cached_property
+    def shared(self) -> np.ndarray:
+        return (self.relation == _FOLLOW) | (self.relation == _MERGE)
+
+    @functools.cached_property
+    def conflict(self) -> np.ndarray:
+        return (self.relation == _CROSS) | (self.relation == _MERGE)
+
+    @functools.cached_property
+    def all_follow(self) -> bool:
+        """Every pair shares one lane from the start (a single route, e.g. the highway)."""
+        return bool(self.follow.all())
+
+    @functools.cached_property
+    def proj_sign(self) -> np.ndarray:
+        """``[A, A]`` ``-1`` on opposite pairs else ``+1``: ``proj = sign * s_j + proj_offset``."""
+        return np.where(self.opposite, -1.0, 1.0)
+
+    @functools.cached_property
+    def proj_offset(self) -> np.ndarray:
+        return np.where(self.opposite, self.offset_m, -self.offset_m)
+
+    @functools.cached_property
+    def lateral_offset(self) -> np.ndarray:
+        """``[A, A]`` ``lateral_m`` on opposite pairs else 0: ``lat = sign * d_j + lateral_offset``."""
+        return np.where(self.opposite, self.lateral_m, 0.0)
+
+    @functools.cached_property
+    def zone_end_t(self) -> np.ndarray:
+        return np.ascontiguousarray(self.zone_end_m.T)
+
+    @functools.cached_property
+    def decision_start_m(self) -> np.ndarray:
+        return self.zone_start_m - DECISION_RANGE_M
+
+    @functools.cached_property
+    def stop_line_m(self) -> np.ndarray:
+        return self.zone_start_m - STOP_MARGIN_M
+
+    @functools.cached_property
+    def yields(self) -> np.ndarray:
+        return self.priority < 0
+
+    @functools.cached_property
+    def equal_rights(self) -> np.ndarray:
+        return self.priority == 0
+
     @staticmethod
     def gather(layout: Layout, route: np.ndarray) -> PairView:
         pt = layout.pairs
@@ -156,6 +236,7 @@ class PairView:
         relation = pt.relation[ix]
         return PairView(
             has_conflicts=bool(np.any((relation == _CROSS) | (relation == _MERGE))),
+            has_opposite=bool(np.any(relation == _OPPOSITE)),
             relation=relation,
             zone_start_m=pt.zone_start_m[ix],
             zone_end_m=pt.zone_end_m[ix],
@@ -223,12 +304,20 @@ class SimState:
         return self.passing | (np.abs(self.d_target - self.d) > 0.1)
 
 
+_I8_ONE: Final = np.int8(1)
+_I8_MINUS_ONE: Final = np.int8(-1)
+_I8_ZERO: Final = np.int8(0)
+
+
 def _lookup(table: np.ndarray, route: np.ndarray, s: np.ndarray, ds: float) -> np.ndarray:
     """Linear interpolation of ``table[R, N, C]`` at arc lengths ``s [A]`` on routes ``route [A]`` -> ``[A, C]``."""
-    x = np.clip(s / ds, 0.0, table.shape[1] - 1.001)
+    n = table.shape[1]
+    x = np.minimum(np.maximum(s / ds, 0.0), n - 1.001)
     i0 = x.astype(np.int64)
     f = (x - i0)[:, None]
-    return table[route, i0] * (1.0 - f) + table[route, i0 + 1] * f
+    flat = table.reshape(-1, table.shape[2])
+    idx = route * n + i0
+    return flat[idx] * (1.0 - f) + flat[idx + 1] * f
 
 
 def idm_interaction(v, v_lead, gap, s0, headway, a_max, b):
@@ -241,65 +330,71 @@ def _idm_accel(v, v0, v_lead, gap, p_s0, p_t, a_max, b):
     return a_max * (1.0 - (v / np.maximum(v0, 0.1)) ** 4 - idm_interaction(v, v_lead, gap, p_s0, p_t, a_max, b))
 
 
-def _pair_geometry(state: SimState, p: DriverParams, act: np.ndarray, lateral: bool):
+def _pair_geometry(state: SimState, p: DriverParams, lateral: bool):
+    """Pair geometry ``[A, A]``: ``(proj, overlap, gap, ahead)``; ``proj[i, j]`` is agent ``j``'s
+    position on ``i``'s route (m), ``gap`` the bumper gap (m), ``overlap`` lateral overlap now or
+    at either agent's lateral target."""
     pv = state.pairs
     s, d = state.s, state.d
+    s_col = s[:, None]
     if pv.has_opposite:
-        opp = pv.relation == _OPPOSITE
-        proj = np.where(opp, pv.offset_m - s[None, :], s[None, :] - pv.offset_m)
+        sign = pv.proj_sign
+        proj = sign * s[None, :] + pv.proj_offset
     else:
-        opp = p.no_pairs
         proj = s[None, :] - pv.offset_m
-    if lateral and not np.array_equal(state.d_target, d):
+    if lateral:
         dt = state.d_target
-        lat = np.where(opp, pv.lateral_m - d[None, :], d[None, :])
-        lat_t = np.where(opp, pv.lateral_m - dt[None, :], dt[None, :])
-        # lateral overlap now or at either agent's lateral target (lane changes, passes)
-        sep = np.minimum(
-            np.minimum(np.abs(lat - d[:, None]), np.abs(lat_t - d[:, None])),
-            np.minimum(np.abs(lat - dt[:, None]), np.abs(lat_t - dt[:, None])),
-        )
-        overlap = sep < p.pair_width
-    elif lateral:  # nobody is moving sideways
-        lat = np.where(opp, pv.lateral_m - d[None, :], d[None, :]) if pv.has_opposite else d[None, :]
-        overlap = np.abs(lat - d[:, None]) < p.pair_width
+        lat = sign * d[None, :] + pv.lateral_offset if pv.has_opposite else d[None, :]
+        d_col = d[:, None]
+        if not (dt == d).all():
+            lat_t = sign * dt[None, :] + pv.lateral_offset if pv.has_opposite else dt[None, :]
+            dt_col = dt[:, None]
+            # lateral overlap now or at either agent's lateral target (lane changes, passes)
+            sep = np.minimum(
+                np.minimum(np.abs(lat - d_col), np.abs(lat_t - d_col)),
+                np.minimum(np.abs(lat - dt_col), np.abs(lat_t - dt_col)),
+            )
+            overlap = sep < p.pair_width
+        else:  # nobody is moving sideways
+            overlap = np.abs(lat - d_col) < p.pair_width
     else:  # every agent on its route centre
         overlap = p.all_pairs
-    pair_ok = act[:, None] & act[None, :] & p.off_diagonal
-    gap = proj - s[:, None] - p.pair_half_length
-    ahead = proj > s[:, None]
-    return opp, proj, overlap, pair_ok, p.pair_half_length, gap, ahead
+    gap = proj - s_col - p.pair_half_length
+    ahead = proj > s_col
+    return proj, overlap, gap, ahead
 
 
 def _decide(state, p, pv, pair_ok, front, rear, lead_follow_slow):
-    """Gap-acceptance decisions for conflicting pairs; returns (order, latched, entered, cleared)."""
-    rel = pv.relation
-    conflict = (rel == _CROSS) | (rel == _MERGE)
+    """Gap-acceptance decisions for conflicting pairs; returns (order, latched, entered, cleared).
+
+    ``lead_follow_slow`` is a callable giving bool ``[A, A]`` slow leaders on a shared lane
+    (evaluated only when some conflicting pair is within the decision range).
+    """
     de = pv.zone_start_m - front[:, None]
     entered = de < 0.0
     cleared = rear[:, None] > pv.zone_end_m
+    conf = pair_ok & pv.conflict & ~(cleared | cleared.T)
+    decide = conf & (np.minimum(de, de.T) < DECISION_RANGE_M)
+    keep = state.latched & conf
+    order0 = state.order
+    if not decide.any():  # nothing to decide: latched decisions stay, the others are reset
+        return np.where(keep, order0, _I8_ZERO), keep, entered, cleared
     v = state.v
-    queued = lead_follow_slow.any(axis=1)
+    queued = lead_follow_slow().any(axis=1)
     t_arr = np.maximum(de, 0.0) / np.maximum(v, 0.5)[:, None]
     t_arr = np.where(queued[:, None] & ~entered, 1e3, t_arr)
-    commit = de < v[:, None] ** 2 / (2.0 * COMMIT_BRAKE_MPS2) + 0.5
+    commit = de < (v**2 / (2.0 * COMMIT_BRAKE_MPS2) + 0.5)[:, None]
     t_j, commit_j = t_arr.T, commit.T
-    conf = pair_ok & conflict & ~cleared & ~cleared.T
-    near = np.minimum(de, de.T) < DECISION_RANGE_M
-    lower_idx = p.row_before_column
-    earlier = (t_arr < t_j) | ((t_arr == t_j) & lower_idx)
-    prio = pv.priority
-    cand = (prio < 0) | ((prio == 0) & ~earlier)
-    hyst_i = np.where(state.order == -1, DECISION_HYSTERESIS_S, 0.0)
-    hyst_j = np.where(state.order == 1, DECISION_HYSTERESIS_S, 0.0)
-    i_go = (t_j - t_arr) >= p.critical_gap_s[:, None] + hyst_i
-    j_go = (t_arr - t_j) >= p.critical_gap_s[None, :] + hyst_j
+    earlier = (t_arr < t_j) | ((t_arr == t_j) & p.row_before_column)
+    cand = pv.yields | (pv.equal_rights & ~earlier)
+    crit = p.critical_gap_s
+    i_go = (t_j - t_arr) >= crit[:, None] + np.where(order0 == -1, DECISION_HYSTERESIS_S, 0.0)
+    j_go = (t_arr - t_j) >= crit[None, :] + np.where(order0 == 1, DECISION_HYSTERESIS_S, 0.0)
     i_first = np.where(cand, i_go, ~j_go)
-    i_first = np.where(commit & commit_j, earlier, np.where(commit, True, np.where(commit_j, False, i_first)))
-    decide = conf & near
-    fresh = np.where(decide, np.where(i_first, 1, -1), 0).astype(np.int8)
-    keep = state.latched & conf
-    order = np.where(keep, state.order, fresh).astype(np.int8)
+    # both committed: the earlier goes first; one committed: it goes first
+    i_first = np.where(commit_j, commit & earlier, commit | i_first)
+    fresh = np.where(decide, np.where(i_first, _I8_ONE, _I8_MINUS_ONE), _I8_ZERO)
+    order = np.where(keep, order0, fresh)
     latched = keep | (decide & (commit | commit_j))
     return order, latched, entered, cleared
 
@@ -310,59 +405,69 @@ def _highway_lateral(state, world, p, mov, gap, ahead, pair_ok, half, front, v0_
     w = lay.lane_width_m
     n = lay.num_lanes
     s, d, v = state.s, state.d, state.v
+    has_ramp = lay.has_ramp
     centres = (np.arange(n + 1) - 1) * w  # K = n + 1 lanes, K index 0 is the acceleration lane
     reach = 0.5 * w + 0.5 * p.width_m[:, None] - 0.3
     occ = (np.abs(d[:, None] - centres[None, :]) < reach) | (np.abs(state.d_target[:, None] - centres[None, :]) < reach)
-    cur = np.clip(np.rint(state.d_target / w).astype(np.int64) + 1, 0, n)
-    cand = np.stack([cur - 1, cur, cur + 1], axis=1)  # right, stay, left  [A, 3]
-    in_aux_range = (s > lay.ramp_end_m) & (s < lay.aux_end_m) if lay.has_ramp else np.zeros_like(mov)
+    cur = np.minimum(np.maximum(np.rint(state.d_target / w).astype(np.int64) + 1, 0), n)
+    cand = cur[:, None] + _LANE_STEPS  # right, stay, left  [A, 3]
     valid = (cand >= 1) & (cand <= n)
     valid[:, 1] = True
-    occ_c = occ.T[np.clip(cand, 0, n)] & pair_ok[:, None, :]  # [A, 3, A]
+    occ_c = occ.T[np.minimum(np.maximum(cand, 0), n)] & pair_ok[:, None, :]  # [A, 3, A]
     g = gap[:, None, :]
-    lg = np.where(occ_c & ahead[:, None, :], g, np.inf)
+    ahead3 = ahead[:, None, :]
+    lg = np.where(occ_c & ahead3, g, np.inf)
     li = np.argmin(lg, axis=-1)
-    lgap = np.take_along_axis(lg, li[..., None], -1)[..., 0]
+    lgap = lg.min(axis=-1)
     lv = v[li]
-    if lay.has_ramp:
+    if has_ramp:
         wall = np.where(cand == 0, lay.aux_end_m - front[:, None], np.inf)
         use_wall = wall < lgap
         lgap = np.where(use_wall, wall, lgap)
         lv = np.where(use_wall, 0.0, lv)
-    bg = np.where(occ_c & ~ahead[:, None, :], -g - 2.0 * half[:, None, :], np.inf)
+    bg = np.where(occ_c & ~ahead3, -g - 2.0 * half[:, None, :], np.inf)
     fi = np.argmin(bg, axis=-1)
-    bgap = np.take_along_axis(bg, fi[..., None], -1)[..., 0]
+    bgap = bg.min(axis=-1)
     has_f = np.isfinite(bgap)
     pa = (p.desired_speed, p.min_gap_m, p.headway_s, p.max_accel, p.comfort_decel)
 
     def acc(i_v, i_v0, lead_v, lead_gap, who):
         return _idm_accel(i_v, i_v0, lead_v, lead_gap, pa[1][who], pa[2][who], pa[3][who], pa[4][who])
 
-    ar = np.arange(len(s))[:, None]
+    ar = p.agent_index[:, None]
     a_self = acc(v[:, None], v0_eff[:, None], lv, lgap, ar)
-    a_f_new = np.where(has_f, acc(v[fi], pa[0][fi], v[:, None], bgap, fi), 0.0)
-    a_f_old = np.where(has_f, acc(v[fi], pa[0][fi], lv, bgap + p.length_m[:, None] + lgap, fi), 0.0)
-    safe = (~has_f | ((a_f_new > -MOBIL_SAFE_BRAKE_MPS2) & (bgap > 1.0 + 0.3 * v[fi]))) & (lgap > 2.0 + 0.3 * v[:, None])
+    v_fi = v[fi]
+    v0_fi = pa[0][fi]
+    a_f_new = np.where(has_f, acc(v_fi, v0_fi, v[:, None], bgap, fi), 0.0)
+    a_f_old = np.where(has_f, acc(v_fi, v0_fi, lv, bgap + p.length_m[:, None] + lgap, fi), 0.0)
+    safe = (~has_f | ((a_f_new > -MOBIL_SAFE_BRAKE_MPS2) & (bgap > 1.0 + 0.3 * v_fi))) & (lgap > 2.0 + 0.3 * v[:, None])
     desired = p.desired_lane[:, None] + 1
     toward = np.where(p.desired_lane[:, None] >= 0, np.sign(desired - cur[:, None]) * (cand - cur[:, None]), 0)
     bias = 1.0 * toward
-    aux_now = cur == 0
-    bias = np.where(aux_now[:, None] & in_aux_range[:, None], np.where(cand == 1, 3.0, bias), bias)
+    if has_ramp:
+        in_aux_range = (s > lay.ramp_end_m) & (s < lay.aux_end_m)
+        aux_now = cur == 0
+        bias = np.where(aux_now[:, None] & in_aux_range[:, None], np.where(cand == 1, 3.0, bias), bias)
     gain = a_self - a_self[:, 1:2] + p.politeness[:, None] * (a_f_new - a_f_old) + bias
     ok = valid & safe & (gain > MOBIL_THRESHOLD_MPS2)
     ok[:, 1] = False
     gain = np.where(ok, gain, -np.inf)
     best = np.argmax(gain, axis=1)
     changing = np.abs(state.d_target - d) > 0.25
-    ramp_curve = p.is_ramp & (s < lay.ramp_end_m) if lay.has_ramp else np.zeros_like(mov)
-    eligible = mov & ~changing & (state.lane_change_timer <= 0.0) & ~ramp_curve & np.isfinite(gain.max(axis=1))
-    new_lane = np.where(eligible, cand[np.arange(len(s)), best], cur)
-    d_target = np.where(mov & ~ramp_curve, (new_lane - 1) * w, state.d_target)
+    eligible = mov & ~changing & (state.lane_change_timer <= 0.0) & np.isfinite(gain.max(axis=1))
+    if has_ramp:
+        ramp_curve = p.is_ramp & (s < lay.ramp_end_m)
+        eligible &= ~ramp_curve
+        steer = mov & ~ramp_curve
+    else:
+        steer = mov
+    new_lane = np.where(eligible, cand[p.agent_index, best], cur)
+    d_target = np.where(steer, (new_lane - 1) * w, state.d_target)
     timer = np.where(eligible, LANE_CHANGE_COOLDOWN_S, state.lane_change_timer - world.dt_s)
     return d_target, timer
 
 
-def _street_lateral(state, world, p, mov, opp, proj, pair_ok, ahead, front, rear):
+def _street_lateral(state, world, p, mov, proj, pair_ok, ahead, front, rear):
     """Passing the parked cars of route 0 through the oncoming lane; returns ``(d_target, passing)``."""
     lay = world.layout
     w = lay.lane_width_m
@@ -377,7 +482,7 @@ def _street_lateral(state, world, p, mov, opp, proj, pair_ok, ahead, front, rear
     d_need = world.pass_end_m + PASS_CLEAR_M + p.length_m - rear
     t_need = d_need / np.maximum(v, 5.0) + 0.5
     end_pt = world.pass_end_m + PASS_CLEAR_M + p.length_m
-    oncoming = opp & pair_ok & ahead
+    oncoming = state.pairs.opposite & pair_ok & ahead
     clear = (proj - 0.5 * p.length_m[None, :] - v[None, :] * t_need[:, None] - end_pt[:, None]
              > 0.5 * p.critical_gap_s[:, None] * v[None, :] + 5.0)
     ok = np.all(clear | ~oncoming, axis=1)
@@ -391,77 +496,93 @@ def step(state: SimState, world: World, p: DriverParams) -> SimState:
     lay = world.layout
     rt = lay.routes
     dt = world.dt_s
+    kind = lay.kind
     route, s, d, e, v = state.route, state.s, state.d, state.e, state.v
-    length_r = rt.length_m[route]
-    # agents due to appear enter when their route start is clear
-    pending = ~state.active & ~state.done & (state.step + 1 >= p.enter_step)
-    act0 = state.active
-    lateral = lay.kind is not ScenarioKind.INTERSECTION
-    opp, proj, overlap, pair_ok0, half, gap, ahead = _pair_geometry(state, p, act0 | pending, lateral)
-    if pending.any():
-        shared = (state.pairs.relation == _FOLLOW) | (state.pairs.relation == _MERGE)
-        near = shared & overlap & (np.abs(proj - s[:, None]) < half + 8.0 + v[:, None] * 1.5)
-        np.fill_diagonal(near, False)
-        earlier_pending = pending[None, :] & (np.arange(len(s))[None, :] < np.arange(len(s))[:, None])
-        pending = pending & ~(near & (act0[None, :] | earlier_pending)).any(axis=1)
-    act = act0 | pending
-    pair_ok = pair_ok0 & act[:, None] & act[None, :]
-    mov = act & ~p.is_static
-    front = s + 0.5 * p.length_m
-    rear = s - 0.5 * p.length_m
     pv = state.pairs
-    rel = pv.relation
+    half_len = p.half_length
+    # agents due to appear enter when their route start is clear
+    act0 = state.active
+    pending = ~act0 & ~state.done & (state.step + 1 >= p.enter_step)
+    proj, overlap, gap, ahead = _pair_geometry(state, p, kind is not ScenarioKind.INTERSECTION)
+    v_col = v[:, None]
+    if pending.any():
+        near = pv.shared & overlap & p.off_diagonal & (np.abs(proj - s[:, None]) < p.pair_half_length + 8.0 + v_col * 1.5)
+        earlier_pending = pending[None, :] & p.index_below
+        pending = pending & ~(near & (act0[None, :] | earlier_pending)).any(axis=1)
+        act = act0 | pending
+    else:
+        act = act0
+    pair_ok = act[:, None] & act[None, :] & p.off_diagonal
+    mov = act & ~p.is_static
+    front = s + half_len
+    rear = s - half_len
     k_ref, v_lim = _lookup(rt.profile, route, s, rt.ds_m).T
     v0_eff = np.minimum(p.desired_speed, v_lim)
 
-    shared = (rel == _FOLLOW) | (rel == _MERGE)
-    in_shared_j = (rear[None, :] < pv.zone_end_m.T) & (front[:, None] > pv.zone_start_m - DECISION_RANGE_M)
-    base_lead = pair_ok & overlap & ahead
-    follow_lead = base_lead & shared & in_shared_j & (rel == _FOLLOW)
-    slow = follow_lead & (v[None, :] < 2.0) & (gap < 10.0 + 1.5 * v[:, None])
+    in_shared_j = (rear[None, :] < pv.zone_end_t) & (front[:, None] > pv.decision_start_m)
+    base_lead = pair_ok & ahead if overlap is p.all_pairs else pair_ok & overlap & ahead
     if pv.has_conflicts:
+        def slow() -> np.ndarray:
+            return base_lead & pv.follow & in_shared_j & (v < 2.0)[None, :] & (gap < (10.0 + 1.5 * v)[:, None])
+
         order, latched, entered, cleared = _decide(state, p, pv, pair_ok, front, rear, slow)
     else:
         order, latched = state.order, state.latched
         entered = front[:, None] > pv.zone_start_m
-        cleared = rear[:, None] > pv.zone_end_m
     j_first = order == -1
-    lead = base_lead & (opp | (shared & in_shared_j & ((rel == _FOLLOW) | j_first | (entered & entered.T))))
-    conflict = (rel == _CROSS) | (rel == _MERGE)
-    stop = pair_ok & conflict & j_first & ~cleared.T & ~entered & ~lead
-    wait_extra = np.where(p.is_static[None, :] & ~state.passing[:, None], PARKED_WAIT_EXTRA_M, 0.0)
-    g_all = np.where(lead, gap - wait_extra, np.where(stop, pv.zone_start_m - STOP_MARGIN_M - front[:, None], np.inf))
-    v_lead = np.where(lead, np.where(opp, -v[None, :], v[None, :]), 0.0)
+    if pv.all_follow:  # shared and follow everywhere
+        lead_rule = in_shared_j
+    else:
+        lead_rule = pv.shared & in_shared_j & (pv.follow | j_first | (entered & entered.T))
+    if pv.has_opposite:
+        lead_rule = lead_rule | pv.opposite
+    lead = base_lead & lead_rule
+    if p.any_static:
+        wait_extra = np.where(p.is_static[None, :] & ~state.passing[:, None], PARKED_WAIT_EXTRA_M, 0.0)
+        lead_gap = gap - wait_extra
+    else:
+        lead_gap = gap
+    if pv.has_conflicts:
+        stop = pair_ok & pv.conflict & j_first & ~cleared.T & ~entered & ~lead
+        g_all = np.where(lead, lead_gap, np.where(stop, pv.stop_line_m - front[:, None], np.inf))
+    else:
+        g_all = np.where(lead, lead_gap, np.inf)
+    v_lead = np.where(lead, pv.proj_sign * v[None, :] if pv.has_opposite else v[None, :], 0.0)
 
     d_target, timer, passing = state.d_target, state.lane_change_timer, state.passing
-    if lay.kind is ScenarioKind.HIGHWAY:
+    wall = None
+    if kind is ScenarioKind.HIGHWAY:
         if state.step % LANE_CHOICE_PERIOD_STEPS == 0:
-            d_target, timer = _highway_lateral(state, world, p, mov, gap, ahead, pair_ok, half, front, v0_eff)
+            d_target, timer = _highway_lateral(state, world, p, mov, gap, ahead, pair_ok, p.pair_half_length, front,
+                                               v0_eff)
         else:
-            timer = state.lane_change_timer - world.dt_s
+            timer = state.lane_change_timer - dt
         if lay.has_ramp:
             in_aux = d < -0.5 * lay.lane_width_m
             wall = np.where(in_aux & (s < lay.aux_end_m), lay.aux_end_m - front, np.inf)
-            g_all = np.concatenate([g_all, wall[:, None]], axis=1)
-            v_lead = np.concatenate([v_lead, np.zeros((len(s), 1))], axis=1)
-    elif lay.kind is ScenarioKind.STREET and state.step % LANE_CHOICE_PERIOD_STEPS == 0:
-        d_target, passing = _street_lateral(state, world, p, mov, opp, proj, pair_ok, ahead, front, rear)
+    elif kind is ScenarioKind.STREET and state.step % LANE_CHOICE_PERIOD_STEPS == 0:
+        d_target, passing = _street_lateral(state, world, p, mov, proj, pair_ok, ahead, front, rear)
 
-    inter = idm_interaction(
-        v[:, None], v_lead, g_all, p.min_gap_m[:, None], p.headway_s[:, None],
-        p.max_accel[:, None], p.comfort_decel[:, None],
-    ).max(axis=1)
+    # IDM against the most constraining leader (interaction term (s*/gap)^2, maximised over leaders)
+    v_t = v * p.headway_s
+    s0 = p.min_gap_m[:, None]
+    root = p.idm_root
+    s_star = s0 + np.maximum(0.0, v_t[:, None] + v_col * (v_col - v_lead) / root[:, None])
+    inter = ((s_star / np.maximum(g_all, 0.05)) ** 2).max(axis=1)
+    if wall is not None:  # the end of the acceleration lane, a standing obstacle
+        s_wall = p.min_gap_m + np.maximum(0.0, v_t + v * v / root)
+        inter = np.maximum(inter, (s_wall / np.maximum(wall, 0.05)) ** 2)
     acc = p.max_accel * (1.0 - (v / np.maximum(v0_eff, 0.1)) ** 4 - inter)
     acc = np.where(v > v_lim, np.minimum(acc, 1.5 * (v_lim - v)), acc)
-    acc = np.clip(acc, -MAX_BRAKE_MPS2, p.max_accel)
+    acc = np.minimum(np.maximum(acc, -MAX_BRAKE_MPS2), p.max_accel)
     acc = np.where(mov, acc, 0.0)
 
     # lateral control (bicycle curvature command in the route frame)
     preview = np.maximum(3.0, 0.5 * v)
     e_max = np.minimum(0.3, MAX_LATERAL_SPEED_MPS / np.maximum(v, 1.0))
-    e_des = np.clip((d_target - d) / (3.0 * preview), -e_max, e_max)
+    e_des = np.minimum(np.maximum((d_target - d) / (3.0 * preview), -e_max), e_max)
     fb_max = np.minimum(MAX_FEEDBACK_CURVATURE, MAX_FEEDBACK_LAT_ACCEL_MPS2 / np.maximum(v, 0.1) ** 2)
-    kappa = k_ref + np.clip((e_des - e) / preview, -fb_max, fb_max)
+    kappa = k_ref + np.minimum(np.maximum((e_des - e) / preview, -fb_max), fb_max)
 
     v_new = np.where(mov, np.maximum(v + acc * dt, 0.0), v)
     travel = np.where(mov, 0.5 * (v + v_new) * dt, 0.0)
@@ -469,18 +590,19 @@ def step(state: SimState, world: World, p: DriverParams) -> SimState:
     s_new = s + ds
     d_new = d + travel * np.sin(e)
     e_new = e + travel * kappa - k_ref * ds
-    if lay.kind is ScenarioKind.HIGHWAY and lay.has_ramp:  # the ramp curve is followed exactly
+    if kind is ScenarioKind.HIGHWAY and lay.has_ramp:  # the ramp curve is followed exactly
         on_curve = p.is_ramp & (s_new < lay.ramp_end_m)
-        span = lay.ramp_end_m - lay.ramp_start_m
-        u = np.clip((s_new - lay.ramp_start_m) / span, 0.0, 1.0)
-        amp = lay.ramp_lateral_m + lay.lane_width_m
-        d_curve = -lay.lane_width_m + amp * 0.5 * (1.0 + np.cos(np.pi * u))
-        e_curve = np.arctan(-amp * 0.5 * np.pi / span * np.sin(np.pi * u))
-        d_new = np.where(on_curve, d_curve, d_new)
-        e_new = np.where(on_curve, e_curve, e_new)
-        d_target = np.where(on_curve, -lay.lane_width_m, d_target)
-    left = act & (s_new + 0.5 * p.length_m > length_r)
-    return SimState(
+        if on_curve.any():
+            span = lay.ramp_end_m - lay.ramp_start_m
+            u = np.minimum(np.maximum((s_new - lay.ramp_start_m) / span, 0.0), 1.0)
+            amp = lay.ramp_lateral_m + lay.lane_width_m
+            d_curve = -lay.lane_width_m + amp * 0.5 * (1.0 + np.cos(np.pi * u))
+            e_curve = np.arctan(-amp * 0.5 * np.pi / span * np.sin(np.pi * u))
+            d_new = np.where(on_curve, d_curve, d_new)
+            e_new = np.where(on_curve, e_curve, e_new)
+            d_target = np.where(on_curve, -lay.lane_width_m, d_target)
+    left = act & (s_new + half_len > rt.length_m[route])
+    return _new_state(
         step=state.step + 1,
         route=route,
         s=s_new,
@@ -497,6 +619,14 @@ def step(state: SimState, world: World, p: DriverParams) -> SimState:
         lane_change_timer=timer,
         pairs=pv,
     )
+
+
+def _new_state(**fields: object) -> SimState:
+    """A :class:`SimState` from all its fields (the frozen dataclass ``__init__`` costs a few
+    microseconds per field, which matters at one state per agent step)."""
+    st = object.__new__(SimState)
+    st.__dict__.update(fields)
+    return st
 
 
 def initial_state(layout: Layout, route: np.ndarray, s: np.ndarray, d: np.ndarray, v: np.ndarray,

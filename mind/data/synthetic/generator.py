@@ -389,17 +389,22 @@ def _redraw_intents(setup: _Setup, state: SimState, params: DriverParams, rng: n
 
 def _run(setup: _Setup, state: SimState, params: DriverParams, first: int, out: dict[str, np.ndarray],
          snapshot_at: int | None = None) -> tuple[SimState, SimState | None]:
-    """Record ``state`` at step ``first`` and step until the horizon, writing into ``out``."""
+    """Record ``state`` at step ``first`` and step until the horizon, writing into ``out``
+    (preallocated ``[T, A]`` buffers; ``maneuvering`` is filled from the recorded lateral targets)."""
     snap = None
+    world = setup.world
+    route, s, d, e, v = out["route"], out["s"], out["d"], out["e"], out["v"]
+    valid, d_target, passing = out["valid"], out["d_target"], out["passing"]
     for t in range(first, NUM_TOTAL_STEPS):
         if t > first:
-            state = step(state, setup.world, params)
-        out["route"][t], out["s"][t], out["d"][t], out["e"][t], out["v"][t] = (
-            state.route, state.s, state.d, state.e, state.v)
-        out["valid"][t] = state.active
-        out["maneuvering"][t] = state.maneuvering
+            state = step(state, world, params)
+        route[t], s[t], d[t], e[t], v[t] = state.route, state.s, state.d, state.e, state.v
+        valid[t], d_target[t], passing[t] = state.active, state.d_target, state.passing
         if t == snapshot_at:
             snap = state
+    # SimState.maneuvering over all recorded steps at once
+    sl = slice(first, NUM_TOTAL_STEPS)
+    out["maneuvering"][sl] = passing[sl] | (np.abs(d_target[sl] - d[sl]) > 0.1)
     return state, snap
 
 
@@ -407,21 +412,24 @@ def _rollout(setup: _Setup, future: tuple[SimState, DriverParams] | None = None,
              base: _Rollout | None = None) -> _Rollout:
     a = len(setup.state.s)
     t = NUM_TOTAL_STEPS
+    fields = ("route", "s", "d", "e", "v", "valid", "maneuvering")
     if base is None:
-        out = {k: np.zeros((t, a)) for k in ("s", "d", "e", "v")}
+        out = {k: np.zeros((t, a)) for k in ("s", "d", "e", "v", "d_target")}
         out["route"] = np.zeros((t, a), np.int64)
-        out["valid"] = np.zeros((t, a), bool)
-        out["maneuvering"] = np.zeros((t, a), bool)
+        for k in ("valid", "maneuvering", "passing"):
+            out[k] = np.zeros((t, a), bool)
         _, snap = _run(setup, setup.state, setup.params, 0, out, snapshot_at=NUM_OBSERVED_STEPS - 1)
         params = setup.params
     else:
-        out = {k: getattr(base, k).copy() for k in ("route", "s", "d", "e", "v", "valid", "maneuvering")}
+        out = {k: getattr(base, k).copy() for k in fields}
+        out["d_target"] = np.zeros((t, a))
+        out["passing"] = np.zeros((t, a), bool)
         snap = base.state_at_current
         state, params = future
         cur = NUM_OBSERVED_STEPS - 1
         state = step(state, setup.world, params)
         _run(setup, state, params, cur + 1, out)
-    return _Rollout(**out, state_at_current=snap, params=params)
+    return _Rollout(**{k: out[k] for k in fields}, state_at_current=snap, params=params)
 
 
 def oriented_box_overlaps(positions: np.ndarray, headings: np.ndarray, valid: np.ndarray,
