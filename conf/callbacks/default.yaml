@@ -1,0 +1,20 @@
+# best: lowest val/minFDE; last: rolling last.ckpt every N training steps and every epoch (mid-epoch
+# resume after a kill: `ckpt_path=<output_dir>/checkpoints/last.ckpt`).
+model_checkpoint:
+  _target_: lightning.pytorch.callbacks.ModelCheckpoint
+  dirpath: ${paths.output_dir}/checkpoints
+  filename: "best-epoch{epoch:03d}-minFDE{val/minFDE:.3f}"
+  auto_insert_metric_name: false
+  monitor: val/minFDE
+  mode: min
+  save_top_k: 1
+  save_last: false
+last_checkpoint:
+  _target_: mind.model.lit_module.RollingLastCheckpoint
+  dirpath: ${paths.output_dir}/checkpoints
+  save_top_k: 0
+  save_last: true
+  every_n_train_steps: 200
+lr_monitor:
+  _target_: lightning.pytorch.callbacks.LearningRateMonitor
+  logging_interval: step

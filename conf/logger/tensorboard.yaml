@@ -1,0 +1,9 @@
+# CSV is always written; TensorBoard in addition.
+defaults:
+  - csv
+  - _self_
+tensorboard:
+  _target_: lightning.pytorch.loggers.TensorBoardLogger
+  save_dir: ${paths.output_dir}/tensorboard
+  name: null
+  default_hp_metric: false

@@ -1,0 +1,26 @@
+# python train.py [data=synthetic|...] [model=cpu|paper|marginal] [trainer=cpu|gpu|ddp]
+#                 [logger=csv|tensorboard|wandb] [callbacks=default|none] [ckpt_path=...]
+defaults:
+  - data: synthetic
+  - model: cpu
+  - trainer: cpu
+  - logger: csv
+  - callbacks: default
+  - paths: default
+  - _self_
+
+task_name: train
+seed: 42
+# resume a killed run from a checkpoint (e.g. <output_dir>/checkpoints/last.ckpt)
+ckpt_path: null
+# torch intra-op threads (null: torch's default)
+torch_threads: null
+
+hydra:
+  run:
+    dir: outputs/${task_name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: multirun/${task_name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

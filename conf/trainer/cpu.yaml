@@ -1,0 +1,17 @@
+_target_: lightning.pytorch.Trainer
+default_root_dir: ${paths.output_dir}
+accelerator: cpu
+devices: 1
+max_epochs: 10
+max_steps: -1
+gradient_clip_val: 5.0
+gradient_clip_algorithm: norm
+precision: 32-true
+log_every_n_steps: 10
+check_val_every_n_epoch: 1
+limit_train_batches: null
+limit_val_batches: null
+num_sanity_val_steps: 1
+enable_progress_bar: true
+enable_model_summary: true
+deterministic: false

@@ -1,0 +1,129 @@
+"""ScenePredictor behaviour: invariances, masking, route conditioning, SPD covariances."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from model_configs import tiny_net
+from scene_factory import make_scene_inputs
+
+from mind.data.features import relative_pose_encoding
+from mind.model.baselines import ConstantVelocityConfig, ConstantVelocityPredictor
+from mind.model.network import NetworkConfig, ScenePredictor
+from mind.types import DT_S
+
+
+def _build(**overrides) -> ScenePredictor:
+    torch.manual_seed(0)
+    cfg = {k: v for k, v in tiny_net(**overrides)["config"].items() if k != "_target_"}
+    return ScenePredictor(NetworkConfig(**cfg)).eval()
+
+
+def _transform_poses(pose: torch.Tensor, theta: float, t: tuple[float, float]) -> torch.Tensor:
+    c, s = math.cos(theta), math.sin(theta)
+    x = c * pose[..., 0] - s * pose[..., 1] + t[0]
+    y = s * pose[..., 0] + c * pose[..., 1] + t[1]
+    return torch.stack([x, y, pose[..., 2] + theta], -1)
+
+
+@pytest.mark.parametrize("num_neighbors", [0, 5], ids=["full", "knn"])
+def test_prediction_invariant_to_rigid_motion_of_scene(num_neighbors: int) -> None:
+    net = _build(num_neighbors=num_neighbors)
+    x = make_scene_inputs(batch=2, agents=6, lanes=8, seed=3)
+    theta, t = 1.1, (37.5, -81.2)
+    agent_pose = _transform_poses(x.agent_pose.double(), theta, t).float()
+    lane_pose = _transform_poses(x.lane_pose.double(), theta, t).float()
+    mask = torch.cat([x.agent_mask, x.lane_mask], 1)
+    moved = x.replace(agent_pose=agent_pose, lane_pose=lane_pose,
+                      rpe=relative_pose_encoding(torch.cat([agent_pose, lane_pose], 1), mask))
+    with torch.no_grad():
+        ref = net(x).to_scene_frame(x.agent_pose)
+        out = net(moved).to_scene_frame(moved.agent_pose)
+    rot = torch.tensor([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+    expected_means = ref.means @ rot.T + torch.tensor(t)
+    valid = x.agent_mask[:, None, :, None].expand(ref.means.shape[:-1])
+    assert (out.means - expected_means)[valid].abs().max() < 1e-4
+    assert (out.covs - rot @ ref.covs @ rot.T)[valid].abs().max() < 1e-4
+    torch.testing.assert_close(out.logits, ref.logits, atol=1e-5, rtol=0)
+
+
+def test_padding_tokens_do_not_influence_real_agents() -> None:
+    net = _build(num_neighbors=6)
+    x = make_scene_inputs(batch=2, agents=6, lanes=8, seed=4)
+    gen = torch.Generator().manual_seed(0)
+    pad_a, pad_l = ~x.agent_mask, ~x.lane_mask
+    tok_pad = torch.cat([pad_a, pad_l], 1)
+    pair_pad = (tok_pad[:, :, None] | tok_pad[:, None, :])[..., None]
+    noisy_rpe = x.rpe + torch.randn(x.rpe.shape, generator=gen).abs() * pair_pad
+    garbage = x.replace(
+        agent_hist=x.agent_hist + torch.randn(x.agent_hist.shape, generator=gen) * pad_a[..., None, None],
+        lane_points=x.lane_points + torch.randn(x.lane_points.shape, generator=gen) * pad_l[..., None, None],
+        rpe=noisy_rpe,
+    )
+    with torch.no_grad():
+        ref, out = net(x), net(garbage)
+    valid = x.agent_mask[:, None].expand(ref.means.shape[:3])
+    torch.testing.assert_close(out.means[valid], ref.means[valid], atol=1e-5, rtol=0)
+    torch.testing.assert_close(out.logits, ref.logits, atol=1e-5, rtol=0)
+
+
+def test_nearest_neighbour_attention_with_all_tokens_equals_full_attention() -> None:
+    x = make_scene_inputs(batch=2, agents=5, lanes=6, seed=5)
+    with torch.no_grad():
+        full = _build(num_neighbors=0)(x)
+        knn = _build(num_neighbors=10)(x)  # N = 11 tokens, 9 or 10 real per scene -> all real ones
+    torch.testing.assert_close(knn.means, full.means, atol=1e-5, rtol=0)
+
+
+def test_route_command_changes_only_the_ego() -> None:
+    net = _build()
+    with torch.no_grad():  # make the route injection clearly non-zero
+        for p in net.route_inject.parameters():
+            p.add_(torch.randn_like(p) * 0.5)
+    x = make_scene_inputs(batch=2, agents=6, lanes=8, seed=6)
+    with torch.no_grad():
+        cond, uncond = net(x, use_route=True), net(x, use_route=False)
+        masked = net(x.replace(route_mask=torch.zeros(2, dtype=torch.bool)), use_route=True)
+    assert (cond.means[:, :, 0] - uncond.means[:, :, 0]).abs().max() > 1e-3
+    torch.testing.assert_close(cond.means[:, :, 1:], uncond.means[:, :, 1:], atol=0, rtol=0)
+    torch.testing.assert_close(masked.means, uncond.means, atol=0, rtol=0)
+    torch.testing.assert_close(masked.logits, uncond.logits, atol=0, rtol=0)
+
+
+def test_covariances_spd_and_growing_and_shapes() -> None:
+    net = _build()
+    with torch.no_grad():
+        net.traj_head.net[-1].bias.add_(torch.randn_like(net.traj_head.net[-1].bias) * 3)
+        pred = net(make_scene_inputs(batch=2, agents=6, lanes=8, seed=7))
+    assert pred.means.shape == (2, 3, 6, 60, 2) and pred.covs.shape == (2, 3, 6, 60, 2, 2)
+    eig = torch.linalg.eigvalsh(pred.covs.double())
+    assert eig.min() >= 0.05**2 * (1 - 1e-4)
+    torch.testing.assert_close(pred.covs, pred.covs.transpose(-1, -2))
+    growth = torch.linalg.eigvalsh((pred.covs[..., 1:, :, :] - pred.covs[..., :-1, :, :]).double())
+    assert growth.min() >= -1e-6 * pred.covs.abs().max()  # each step adds a PSD action covariance (float32)
+    assert torch.isfinite(pred.logits).all() and pred.logits.shape == (2, 3)
+
+
+def test_network_config_errors_name_the_key() -> None:
+    with pytest.raises(ValueError, match="'d_model'"):
+        NetworkConfig(d_model=30, num_heads=4)
+    with pytest.raises(ValueError, match="'num_neighbors'"):
+        NetworkConfig(num_neighbors=-1)
+    with pytest.raises(ValueError, match="unknown model config keys"):
+        ScenePredictor({"d_modell": 64})
+
+
+def test_constant_velocity_baseline_extrapolates_straight_motion() -> None:
+    x = make_scene_inputs(batch=1, agents=3, lanes=2, seed=8, padding=False)
+    hist = x.agent_hist.clone()
+    hist[0, 0, -1, 4:6] = torch.tensor([10.0, 0.0])
+    hist[0, 1, -1, 4:6] = torch.tensor([3.0, -4.0])
+    hist[0, 2, -1, 6] = 0.0  # not observed now: stands still
+    pred = ConstantVelocityPredictor(ConstantVelocityConfig(speed_factors=(1.0, 0.5)))(x.replace(agent_hist=hist))
+    t = torch.arange(1, 61) * DT_S
+    torch.testing.assert_close(pred.means[0, 0, 0, :, 0], 10.0 * t)
+    torch.testing.assert_close(pred.means[0, 1, 1, :, 1], -0.5 * 4.0 * t)
+    assert pred.means[0, :, 2].abs().max() == 0
+    assert torch.linalg.eigvalsh(pred.covs).min() > 0 and pred.probs.shape == (1, 2)
