@@ -8,6 +8,8 @@ defaults:
   - task: prediction
   - paths: default
   - _self_
+  # one file per paper table (conf/experiment/), applied last: python evaluate.py -m experiment=table2
+  - experiment: null
 
 task_name: evaluate
 seed: 0

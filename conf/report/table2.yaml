@@ -1,9 +1,13 @@
 # Table II of the paper: effectiveness of AIME against single shot (SS) and brute-force search
 # (BF-SRCH), 50 sequences per scenario kind, same network and delta for all methods.
 #   python evaluate.py -m experiment=table2 planner=ss,aime,bf_srch data.kind=highway,street,intersection
+# Jobs: mind.tasks.aime_effectiveness (conf/task/aime_effectiveness.yaml); each job's metrics.json
+# holds means over its sequences under the metric keys below.
 # Coverage: share of BF-SRCH's distinct interaction modalities the method's leaves contain
-# (the job reports a fraction; scale 100 shows percent). Comp.Cost: wall time divided by the SS
-# row of the same kind (relative_to), as in the paper. Network calls: ours only.
+# (the job reports a fraction; scale 100 shows percent). Ours counts the agents near the ego in
+# the modality tuple (task.modality_agents), the paper all moving agents. Comp.Cost: tree build
+# wall time divided by the SS row of the same kind (relative_to), as in the paper. Network calls:
+# ours only.
 name: table2
 title: "Table II: AIME effectiveness"
 reference: "MIND paper, Table II"
