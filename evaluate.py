@@ -7,6 +7,7 @@ Each run writes ``record.json`` and ``metrics.json`` into its Hydra run dir
 from __future__ import annotations
 
 import logging
+from typing import Any
 
 import hydra
 from hydra.utils import instantiate
@@ -18,14 +19,27 @@ log = logging.getLogger(__name__)
 
 
 @hydra.main(config_path="conf", config_name="evaluate", version_base="1.3")
-def main(cfg: DictConfig) -> None:
+def main(cfg: DictConfig) -> float | None:
     if cfg.get("print_config", False):
         from mind.utils.printing import print_config_tree
 
         print_config_tree(cfg)
-        return
+        return None
     task_fn = instantiate(cfg.task.runner)
-    run_task(cfg, task_fn, task_name=str(cfg.task.name))
+    metrics = run_task(cfg, task_fn, task_name=str(cfg.task.name))
+    return objective_value(metrics, cfg.get("objective"))
+
+
+def objective_value(metrics: dict[str, Any] | None, key: str | None) -> float | None:
+    """The metric a sweeper optimises; ``key`` may name a nested entry as ``a.b`` (e.g. ``overall.avg_min_fde6``)."""
+    if metrics is None or key is None:
+        return None
+    value: Any = metrics
+    for part in str(key).split("."):
+        if not isinstance(value, dict) or part not in value:
+            raise KeyError(f"objective {key!r} not among the run's metrics ({sorted(metrics)})")
+        value = value[part]
+    return float(value)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,6 @@ Examples::
 from __future__ import annotations
 
 import logging
-from pathlib import Path
 
 import hydra
 import lightning as L
@@ -21,6 +20,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 
 from mind.model.lit_module import ScenePredictionModule, check_state_dict, load_checkpoint_file
+from mind.tasks.runner import run_task
 
 log = logging.getLogger(__name__)
 
@@ -61,10 +61,16 @@ def train(cfg: DictConfig) -> dict[str, float]:
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="train")
-def main(cfg: DictConfig) -> None:
-    log.info("output dir: %s", Path.cwd())
+def main(cfg: DictConfig) -> float | None:
+    if cfg.get("print_config", False):
+        from mind.utils.printing import print_config_tree
+
+        print_config_tree(cfg)
+        return None
     log.debug("config:\n%s", OmegaConf.to_yaml(cfg))
-    train(cfg)
+    metrics = run_task(cfg, lambda c, _out: train(c), task_name="train")
+    objective = cfg.get("objective")
+    return None if metrics is None or objective is None else metrics.get(objective)
 
 
 if __name__ == "__main__":

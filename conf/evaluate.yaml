@@ -16,6 +16,8 @@ seed: 0
 # the shipped checkpoint of the CPU-default joint model (see checkpoints/README.md)
 ckpt_path: ${paths.root_dir}/checkpoints/mind_cpu.ckpt
 print_config: false
+# metric returned to a Hydra sweeper (Optuna), e.g. sim/avg_speed_mps or overall.avg_min_fde6
+objective: null
 # in a multirun, jobs whose record.json is complete (same config) are skipped
 skip_complete: true
 # where table commands write (results/ in the repo)

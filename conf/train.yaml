@@ -13,6 +13,12 @@ task_name: train
 seed: 42
 # resume a killed run from a checkpoint (e.g. <output_dir>/checkpoints/last.ckpt)
 ckpt_path: null
+# print the resolved config tree and exit
+print_config: false
+# metric returned to a Hydra sweeper (e.g. Optuna), e.g. val/minFDE
+objective: null
+# in a multirun, jobs whose record.json is complete (same config) are skipped
+skip_complete: true
 # torch intra-op threads (null: torch's default)
 torch_threads: null
 

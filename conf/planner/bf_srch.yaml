@@ -1,10 +1,14 @@
-# Planner variant "bf_srch" (draft): the bf_srch scenario-tree builder + the contingency-planning optimiser.
+# Planner "bf_srch": brute-force-search tree (branch every 1 s to depth 5: 6^5 leaves, slow) + contingency planning.
+# Built with hydra.utils.instantiate (_partial_: the task passes the loaded predictor and data.features).
 # Planning uses the first 5 s of the tree (horizon_steps 50); Table II overrides it back to 60.
 defaults:
   - tree: bf_srch
   - optim: ilqr
+  - bridge: default
   - _self_
 
+_target_: mind.planning.planners.NetworkTreePlanner
+_partial_: true
 name: bf_srch
 tree:
   horizon_steps: 50

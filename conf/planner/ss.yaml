@@ -1,10 +1,14 @@
-# Planner variant "ss" (draft): the ss scenario-tree builder + the contingency-planning optimiser.
+# Planner "ss": single-shot tree of the scene network + contingency planning (Table II name; same as nn_cp).
+# Built with hydra.utils.instantiate (_partial_: the task passes the loaded predictor and data.features).
 # Planning uses the first 5 s of the tree (horizon_steps 50); Table II overrides it back to 60.
 defaults:
   - tree: ss
   - optim: ilqr
+  - bridge: default
   - _self_
 
+_target_: mind.planning.planners.NetworkTreePlanner
+_partial_: true
 name: ss
 tree:
   horizon_steps: 50

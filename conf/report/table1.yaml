@@ -10,6 +10,12 @@ title: "Table I: joint prediction (K = 6)"
 reference: "MIND paper, Table I (AV2 motion-forecasting test split); ours on the evaluated split of each job"
 aggregate: mean
 rows:
+  - name: split
+    source: data
+    labels:
+      synthetic: synthetic test split
+      av2_samples: AV2 samples (4)
+      av2_test: AV2 test split (paper)
   - name: method
     source: predictor
     labels:
@@ -23,7 +29,8 @@ columns:
   - {key: fde, metric: overall/avg_min_fde6, header: avgMinFDE6 (m), fmt: .2f}
   - {key: mr, metric: overall/actor_mr6, header: actorMR6, fmt: .2f}
   - {key: cr, metric: overall/actor_cr6, header: actorCR6, fmt: .3f}
+  - {key: brier, metric: overall/avg_brier_min_fde6, header: avgBrierMinFDE6 (m), fmt: .2f}
 paper:
-  fjmp: {ade: 0.81, fde: 1.89, mr: 0.23, cr: 0.01}
-  ffinet: {ade: 0.77, fde: 1.77, mr: 0.24, cr: 0.02}
-  mind: {ade: 0.70, fde: 1.62, mr: 0.20, cr: 0.009}
+  av2_test/fjmp: {ade: 0.81, fde: 1.89, mr: 0.23, cr: 0.01}
+  av2_test/ffinet: {ade: 0.77, fde: 1.77, mr: 0.24, cr: 0.02}
+  av2_test/mind: {ade: 0.70, fde: 1.62, mr: 0.20, cr: 0.009}

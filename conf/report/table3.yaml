@@ -1,7 +1,9 @@
-# Table III of the paper: closed-loop planning in three interactive AV2 intersection scenarios.
-#   python evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime scenario=scen1,scen2,scen3
+# Table III of the paper: closed-loop planning (conf/experiment/table3.yaml).
+#   python evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime
+# Rows: Scen. I-III (AV2 samples, or their synthetic stand-ins when the samples are absent) and the
+# synthetic intersection suite (means over task.num_episodes episodes; ours only).
 # avgSpd (m/s, higher is better), maxAbsAcc and rmsAcc (m/s^2, lower is better) per episode;
-# collisions per episode is ours only (the paper reports none for these scenarios).
+# the collision share and the median planning latency are ours only.
 name: table3
 title: "Table III: closed-loop planning"
 reference: "MIND paper, Table III (AV2 validation scenarios I-III)"
@@ -9,7 +11,7 @@ aggregate: mean
 rows:
   - name: scenario
     source: scenario
-    labels: {scen1: Scen. I, scen2: Scen. II, scen3: Scen. III}
+    labels: {scen1: Scen. I, scen2: Scen. II, scen3: Scen. III, suite: Synthetic suite}
   - name: method
     source: planner
     labels: {mb_cp: MB+CP, nn_cp: NN+CP, aime: MIND}
@@ -17,7 +19,8 @@ columns:
   - {key: avg_spd, metric: sim/avg_speed_mps, header: avgSpd (m/s), fmt: .2f}
   - {key: max_abs_acc, metric: sim/max_abs_acc_mps2, header: maxAbsAcc (m/s^2), fmt: .2f}
   - {key: rms_acc, metric: sim/rms_acc_mps2, header: rmsAcc (m/s^2), fmt: .2f}
-  - {key: collisions, metric: sim/collisions, header: Collisions, fmt: .2f}
+  - {key: collisions, metric: sim/collisions, header: Collision share, fmt: .2f}
+  - {key: latency, metric: sim/latency_median_s, header: Median plan (ms), fmt: .0f, scale: 1000}
 paper:
   scen1/mb_cp: {avg_spd: 4.00, max_abs_acc: 1.53, rms_acc: 0.75}
   scen1/nn_cp: {avg_spd: 3.42, max_abs_acc: 1.65, rms_acc: 0.84}

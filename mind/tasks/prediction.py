@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import logging
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 import torch
+from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from omegaconf import DictConfig
 from tqdm import tqdm
@@ -58,16 +60,42 @@ def score_batch(batch: SceneInputs, pred: JointPrediction, first_index: int) -> 
     return out
 
 
-def evaluate_predictor(predictor: torch.nn.Module, loader, use_route: bool = True) -> list[ScenarioPredictionMetrics]:
+def ego_min_fde(batch: SceneInputs, pred: JointPrediction) -> np.ndarray:
+    """Ego (agent 0) minFDE over the K modes for scenes whose ego future is fully known, ``[B']`` m."""
+    known = (batch.agent_mask[:, 0] & batch.fut_valid[:, 0].all(-1)).cpu().numpy()
+    final = pred.means[:, :, 0, -1]  # [B, K, 2] local frame, like fut_pos
+    err = torch.linalg.norm(final - batch.fut_pos[:, None, 0, -1], dim=-1).min(dim=1).values
+    return err.detach().cpu().numpy()[known]
+
+
+@dataclass(frozen=True)
+class PredictionRun:
+    """Scored scenes plus the ego route-command ablation (ego minFDE6 with and without the route)."""
+
+    records: list[ScenarioPredictionMetrics]
+    ego_fde_route: np.ndarray
+    ego_fde_no_route: np.ndarray
+
+
+def evaluate_predictor(predictor: torch.nn.Module, loader, use_route: bool = True) -> PredictionRun:
     records: list[ScenarioPredictionMetrics] = []
+    ego_route: list[np.ndarray] = []
+    ego_plain: list[np.ndarray] = []
     seen = 0
     predictor.eval()
     with torch.no_grad():
         for batch in tqdm(loader, desc="prediction", unit="batch"):
             pred = predictor(batch, use_route=use_route)
             records.extend(score_batch(batch, pred, seen))
+            has_route = batch.route_mask.cpu().numpy()
+            ego_route.append(ego_min_fde(batch, predictor(batch, use_route=True))[has_route[_ego_known(batch)]])
+            ego_plain.append(ego_min_fde(batch, predictor(batch, use_route=False))[has_route[_ego_known(batch)]])
             seen += batch.batch_size
-    return records
+    return PredictionRun(records, np.concatenate(ego_route), np.concatenate(ego_plain))
+
+
+def _ego_known(batch: SceneInputs) -> np.ndarray:
+    return (batch.agent_mask[:, 0] & batch.fut_valid[:, 0].all(-1)).cpu().numpy()
 
 
 def summarise(records: list[ScenarioPredictionMetrics]) -> dict[str, Any]:
@@ -85,11 +113,30 @@ def run(cfg: DictConfig, out_dir: Path) -> dict[str, Any]:
     datamodule = instantiate(cfg.data)
     datamodule.setup("test")
     predictor = instantiate(cfg.predictor)
-    records = evaluate_predictor(predictor, datamodule.test_dataloader(), use_route=bool(cfg.task.use_route))
+    result = evaluate_predictor(predictor, datamodule.test_dataloader(), use_route=bool(cfg.task.use_route))
+    records = result.records
     if not records:
         raise ValueError("no scene with scored agents in the test split")
     atomic_write_text(out_dir / "scenarios.csv", pd.DataFrame([r.__dict__ for r in records]).to_csv(index=False))
     metrics = summarise(records)
-    metrics["predictor"] = str(cfg.predictor.get("name", cfg.predictor.get("_target_")))
+    metrics["ego"] = {
+        "num_scenes": int(len(result.ego_fde_route)),
+        "min_fde6_route": float(np.mean(result.ego_fde_route)) if len(result.ego_fde_route) else float("nan"),
+        "min_fde6_no_route": float(np.mean(result.ego_fde_no_route)) if len(result.ego_fde_no_route) else float("nan"),
+    }
+    metrics["predictor"] = HydraConfig.get().runtime.choices.get("predictor", "custom") if HydraConfig.initialized() else "custom"
+    if cfg.task.get("render_figure", False):
+        _render_fig8(cfg, predictor, out_dir)
     log.info("overall: %s", metrics["overall"])
     return metrics
+
+
+def _render_fig8(cfg: DictConfig, predictor: torch.nn.Module, out_dir: Path) -> None:
+    """Fig. 8: conditioned predictions of one synthetic intersection for left / straight / right."""
+    from mind.viz.conditioned import find_fork_scenario, render_fig8
+
+    fig = cfg.task.figure
+    scenario = find_fork_scenario(str(fig.kind), int(fig.seed))
+    out = Path(str(fig.out))
+    render_fig8(predictor, scenario, out)
+    log.info("Fig. 8 written to %s", out)

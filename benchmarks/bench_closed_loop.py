@@ -1,0 +1,133 @@
+"""Per-cycle planning latency of each planner in closed loop (DESIGN §9; target: MIND median <= 300 ms
+per cycle on 2 CPU cores with the CPU-default network).
+
+    python -m benchmarks.bench_closed_loop [--ckpt checkpoints/mind_cpu.ckpt] [--cycles 20] [--synthetic 3]
+
+Every planner (built from ``conf/planner/<name>.yaml``) drives closed-loop episodes of ``--cycles``
+planning cycles on the AV2 demo scenarios (``../shared/av2_samples``, log replay, ``conf/sim/av2_demos``)
+and on ``--synthetic`` generated intersections (reactive agents, ``conf/sim/synthetic``). Each
+cycle's wall time is split into tree building, trajectory-tree optimisation (bridge + batched
+iLQR) and selection (reward, argmax, output). Without ``--ckpt`` the CPU-default network
+(``conf/model/cpu.yaml``) is randomly initialised: the timings then reflect the architecture but
+not the tree sizes a trained network produces. BF-SRCH runs with ``--bf-depth`` (default 2; the
+paper's depth 5 has 7776 leaves). Writes ``results/benchmarks/closed_loop.{md,json}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import platform
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+
+from mind.data.index import ScenarioIndex
+from mind.data.synthetic import generate_scenario
+from mind.planning.planners import STAGES
+from mind.report.records import atomic_write_json, atomic_write_text
+from mind.tasks.closed_loop import EpisodeSpec, compose_closed_loop, simulate
+
+log = logging.getLogger("benchmarks.bench_closed_loop")
+REPO = Path(__file__).resolve().parents[1]
+AV2 = Path(os.environ.get("MIND_AV2_SAMPLES", REPO.parent / "shared" / "av2_samples"))
+OUT = REPO / "results" / "benchmarks"
+
+
+def _predictor(ckpt: Path | None):
+    if ckpt is not None:
+        from mind.model.lit_module import load_predictor
+
+        return load_predictor(ckpt).eval(), f"checkpoint {ckpt}"
+    torch.manual_seed(0)
+    net = instantiate(OmegaConf.load(REPO / "conf" / "model" / "cpu.yaml").net).eval()
+    return net, "CPU-default network (conf/model/cpu.yaml), random weights"
+
+
+def _stats(values_s: list[float]) -> dict[str, float]:
+    v = np.asarray(values_s, dtype=np.float64) * 1e3
+    if not len(v):
+        return {"median_ms": float("nan"), "p95_ms": float("nan"), "mean_ms": float("nan")}
+    return {"median_ms": float(np.median(v)), "p95_ms": float(np.percentile(v, 95)), "mean_ms": float(v.mean())}
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ckpt", type=Path, default=None, help="scene-predictor checkpoint (default: random CPU net)")
+    parser.add_argument("--planners", default="aime,nn_cp,mb_cp,bf_srch")
+    parser.add_argument("--cycles", type=int, default=20, help="planning cycles per episode")
+    parser.add_argument("--synthetic", type=int, default=3, help="synthetic intersection episodes")
+    parser.add_argument("--bf-depth", type=int, default=2, help="BF-SRCH depth (paper: 5)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (2 oversubscribes a shared 2-core machine)")
+    parser.add_argument("--out", type=Path, default=OUT)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("mind.planning.ilqr").setLevel(logging.ERROR)
+    torch.set_num_threads(args.threads)
+    predictor, net_label = _predictor(args.ckpt)
+    episodes: list[tuple[str, EpisodeSpec]] = []
+    if AV2.is_dir():
+        episodes += [("av2", EpisodeSpec("av2", i, 0)) for i in ScenarioIndex(AV2).scenario_ids]
+    episodes += [("synthetic", EpisodeSpec("synthetic", None, 9000 + k)) for k in range(args.synthetic)]
+    rows = []
+    for name in args.planners.split(","):
+        cfg = compose_closed_loop([f"planner={name}", "predictor=constant_velocity"])
+        suites = {s: instantiate(cfg.sim[s]) for s in ("av2", "synthetic")}
+        part = instantiate(cfg.planner)
+        kwargs = {}
+        if "tree" in part.keywords:
+            kwargs = {"predictor": predictor, "features": instantiate(cfg.data.features)}
+            if name == "bf_srch":
+                kwargs["tree"] = replace(part.keywords["tree"], max_depth=args.bf_depth)
+        planner = part(**kwargs)
+        per_group: dict[str, dict[str, list[float]]] = {}
+        for group, spec in episodes:
+            scenario = ScenarioIndex(AV2).load_id(spec.scenario_id) if spec.source == "av2" else generate_scenario(spec.kind, spec.seed)
+            suite = suites[spec.source]
+            h = suite.config.handover_time_s
+            suite = replace(suite, config=replace(suite.config, episode_length_s=round(h + args.cycles * 0.1, 1)))
+            t0 = time.perf_counter()
+            outcome = simulate(spec, scenario, planner, suite)
+            acc = per_group.setdefault(group, {"total": [], **{s: [] for s in STAGES}})
+            acc["total"] += list(outcome.episode.plan_latency_s)
+            for s in STAGES:
+                acc[s] += outcome.stage_s.get(s, [])
+            log.info("%s %s: %d cycles in %.1f s", name, scenario.scenario_id[:12], len(outcome.episode.plans),
+                     time.perf_counter() - t0)
+        for group, acc in per_group.items():
+            rows.append({"planner": name, "scenes": group, "cycles": len(acc["total"]),
+                         "total": _stats(acc["total"]), **{s: _stats(acc[s]) for s in STAGES}})
+    meta = {"network": net_label, "threads": args.threads, "cycles_per_episode": args.cycles,
+            "bf_srch_depth": args.bf_depth, "machine": platform.processor() or platform.machine(),
+            "torch": torch.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+    args.out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(args.out / "closed_loop.json", {"meta": meta, "rows": rows})
+    lines = [
+        "# Closed-loop planning latency per cycle",
+        "",
+        f"- command: `python -m benchmarks.bench_closed_loop {' '.join(argv or [])}`".rstrip(),
+        f"- network: {net_label}; torch threads: {args.threads}; {args.cycles} cycles per episode; BF-SRCH depth {args.bf_depth}",
+        f"- machine: {meta['machine']}, torch {meta['torch']}, {meta['date']}",
+        "- target: MIND (aime) median <= 300 ms per cycle on 2 CPU cores with the CPU-default network",
+        "",
+        "| planner | scenes | cycles | total median (ms) | total p95 (ms) | tree median | optimisation median | selection median |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['planner']} | {r['scenes']} | {r['cycles']} | {r['total']['median_ms']:.0f} | {r['total']['p95_ms']:.0f} | "
+            f"{r['tree_building']['median_ms']:.0f} | {r['trajectory_tree_optimisation']['median_ms']:.0f} | "
+            f"{r['selection']['median_ms']:.1f} |"
+        )
+    atomic_write_text(args.out / "closed_loop.md", "\n".join(lines) + "\n")
+    log.info("wrote %s", args.out / "closed_loop.md")
+
+
+if __name__ == "__main__":
+    main()

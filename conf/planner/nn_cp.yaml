@@ -1,0 +1,14 @@
+# Planner "nn_cp": NN+CP baseline: single-shot tree of the same network + the same contingency planner.
+# Built with hydra.utils.instantiate (_partial_: the task passes the loaded predictor and data.features).
+# Planning uses the first 5 s of the tree (horizon_steps 50); Table II overrides it back to 60.
+defaults:
+  - tree: ss
+  - optim: ilqr
+  - bridge: default
+  - _self_
+
+_target_: mind.planning.planners.NetworkTreePlanner
+_partial_: true
+name: nn_cp
+tree:
+  horizon_steps: 50

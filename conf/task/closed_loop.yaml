@@ -1,0 +1,41 @@
+# @package _global_
+# Closed-loop task (paper §VII-A, Table III; mind/tasks/closed_loop.py):
+#   python evaluate.py task=closed_loop planner=aime data=av2 data.root=../shared/av2_samples scenario=<scenario_id>
+#   python evaluate.py task=closed_loop planner=mb_cp data=synthetic scenario=3 render=true
+# Writes metrics.json (sim/... driving metrics, scenario, planner) into the run dir; render=true adds
+# episode.gif and speed_accel.png. This file sits at the global package because it adds the
+# top-level keys `scenario`, `render`, `data.root` and the two simulation suites `sim.av2`
+# (AV2 scenarios; swap with `sim@sim.av2=av2_reactive`) and `sim.synthetic` (generated scenes).
+defaults:
+  - /sim@sim.av2: av2_demos
+  - /sim@sim.synthetic: synthetic
+  - _self_
+
+# AV2 scenario id, synthetic seed, or an alias of task.aliases
+scenario: null
+render: false
+data:
+  # AV2 data root searched in every split (flat folders too); the DataModule's root by default
+  root: ${oc.select:data.av2.root,null}
+
+task:
+  name: closed_loop
+  runner:
+    _target_: mind.tasks.closed_loop.run
+    _partial_: true
+  # episodes of an alias with suite: true (Table III's synthetic suite)
+  num_episodes: 100
+  num_threads: null
+  progress: false
+  # Table III scenarios: the AV2 sample when data=av2 and the root holds it, else the synthetic seed.
+  # Scen. I-III are three of the four public MIND demo scenarios in ../shared/av2_samples:
+  #   scen1 24520ce8 (miami): dense intersection, several vehicles meet, slow ego (4 m/s target)
+  #   scen2 624a047f (austin): two-way intersection entry with crossing pedestrians, ego from standstill
+  #   scen3 08a8b0c9 (pittsburgh): ego turns through an intersection at ~5 m/s with oncoming traffic
+  # f4eaa49a (washington-dc) is left out: its ego waits in a queue of 97 vehicles and stops, so the
+  # episode measures car following rather than the intention / right-of-way inference of Table III.
+  aliases:
+    scen1: {av2: 24520ce8-038f-4e5e-a455-8c06877504ab, synthetic_seed: 101, kind: intersection}
+    scen2: {av2: 624a047f-598b-4d2f-ba4b-27e6699896dc, synthetic_seed: 102, kind: intersection}
+    scen3: {av2: 08a8b0c9-f93f-4ade-bcaa-e5348aeca381, synthetic_seed: 103, kind: intersection}
+    suite: {suite: true, first_seed: 5000, kind: intersection}

@@ -1,0 +1,360 @@
+"""Closed-loop task (paper §VII-A, Table III): one planner drives the ego through one episode.
+
+``python evaluate.py task=closed_loop planner=<aime|nn_cp|ss|bf_srch|mb_cp> data=<av2|synthetic> scenario=S``
+
+* ``data=av2 data.root=DIR scenario=<scenario_id>``: the scenario is looked up in every split under
+  ``DIR`` (:class:`~mind.data.index.ScenarioIndex`; a flat folder such as ``../shared/av2_samples``
+  works too) and simulated with ``sim.av2`` (``conf/sim/av2_demos.yaml`` by default: log replay,
+  hand-over at 4.0 s with the demo's target speed). ``data.root`` defaults to the DataModule's
+  ``data.av2.root``.
+* ``data=synthetic scenario=<seed>``: a generated scene of kind ``data.kind`` (intersection when
+  null) simulated with ``sim.synthetic`` (reactive agents, hand-over at 4.9 s).
+* ``scenario=<alias>`` (``task.aliases``, e.g. Table III's ``scen1``..``scen3``): an AV2 scenario
+  when ``data=av2`` and the root holds it, else its synthetic stand-in seed; an alias with
+  ``suite: true`` runs ``task.num_episodes`` synthetic episodes (seeds ``seed .. seed + n - 1``) and
+  reports their means.
+
+Writes ``metrics.json`` (via :func:`mind.tasks.runner.run_task`): every
+:class:`~mind.metrics.driving.DrivingMetrics` value as ``sim/<name>`` (means over the episodes of a
+suite), ``sim/collisions`` (share of episodes with a collision), median planning-stage times
+(``sim/<stage>_ms``), plus ``scenario``, ``planner``, ``source`` and ``scenario_ids``. With
+``render=true`` also ``episode.gif`` (map, agents, 2-sigma ellipses, scenario and trajectory trees)
+and ``speed_accel.png`` (the first episode of a suite).
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import logging
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from mind.data.index import ScenarioIndex
+from mind.data.scenario import Scenario
+from mind.metrics.driving import episode_metrics
+from mind.planning.planners import STAGES
+from mind.sim.env import Observation, Planner, PlanOutput
+from mind.sim.runner import Episode, SimSuite, run_episode
+from mind.types import ScenarioKind
+
+log = logging.getLogger(__name__)
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+CONF_DIR = REPO_ROOT / "conf"
+
+
+# ------------------------------------------------------------------------------------------------
+# what to simulate
+# ------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One episode to simulate.
+
+    Attributes:
+        source: ``"av2"`` or ``"synthetic"``.
+        scenario_id: AV2 id (``source == "av2"``); seed: synthetic seed (and world seed).
+        kind: synthetic scenario kind.
+    """
+
+    source: str
+    scenario_id: str | None
+    seed: int
+    kind: ScenarioKind = ScenarioKind.INTERSECTION
+
+
+@dataclass(frozen=True)
+class StudyPlan:
+    """What a closed-loop job runs: its label and episodes."""
+
+    label: str
+    episodes: tuple[EpisodeSpec, ...]
+
+
+def _kind(value: Any) -> ScenarioKind:
+    if value is None:
+        return ScenarioKind.INTERSECTION
+    try:
+        return ScenarioKind(str(value))
+    except ValueError as err:
+        raise ValueError(f"data.kind={value!r} is not one of {[k.value for k in ScenarioKind]}") from err
+
+
+def _seed_of(value: Any, key: str) -> int:
+    try:
+        return int(value)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{key}={value!r}: a synthetic scenario is given by an integer seed") from err
+
+
+def resolve_study(cfg: DictConfig) -> StudyPlan:
+    """Turn ``scenario`` / ``data`` / ``task`` settings into the episodes to run (module docstring).
+
+    Raises:
+        ValueError: no scenario given, or a value of the wrong kind (the message names the key).
+    """
+    scenario = cfg.get("scenario")
+    if scenario is None:
+        raise ValueError("scenario is not set: pass scenario=<AV2 id | synthetic seed | alias from task.aliases>")
+    source = str(cfg.data.get("source", "synthetic"))
+    if source not in ("av2", "synthetic"):
+        raise ValueError(f"data.source={source!r} must be 'av2' or 'synthetic' for the closed-loop task")
+    kind = _kind(cfg.data.get("kind"))
+    label = str(scenario)
+    aliases: Mapping[str, Any] = cfg.task.get("aliases") or {}
+    if label in aliases:
+        alias = aliases[label]
+        if alias.get("suite", False):
+            n = int(cfg.task.num_episodes)
+            if n < 1:
+                raise ValueError(f"task.num_episodes={n} must be >= 1")
+            first = int(alias.get("first_seed", 0)) + int(cfg.seed)
+            skind = _kind(alias.get("kind", kind.value))
+            return StudyPlan(label, tuple(EpisodeSpec("synthetic", None, first + i, skind) for i in range(n)))
+        av2_id = alias.get("av2")
+        root = cfg.data.get("root")
+        if source == "av2" and av2_id and root is not None and Path(str(root)).is_dir():
+            try:
+                ScenarioIndex(str(root)).find(str(av2_id))
+                return StudyPlan(label, (EpisodeSpec("av2", str(av2_id), int(cfg.seed)),))
+            except FileNotFoundError:
+                log.warning("alias %s: AV2 scenario %s not under %s; using its synthetic stand-in", label, av2_id, root)
+        elif source == "av2":
+            log.warning("alias %s: AV2 root %s not found; using its synthetic stand-in", label, root)
+        seed = _seed_of(alias.get("synthetic_seed"), f"task.aliases.{label}.synthetic_seed")
+        return StudyPlan(label, (EpisodeSpec("synthetic", None, seed + int(cfg.seed), _kind(alias.get("kind", "intersection"))),))
+    if source == "av2":
+        return StudyPlan(label, (EpisodeSpec("av2", label, int(cfg.seed)),))
+    return StudyPlan(label, (EpisodeSpec("synthetic", None, _seed_of(scenario, "scenario"), kind),))
+
+
+def load_episode_scenario(spec: EpisodeSpec, root: str | Path | None) -> Scenario:
+    """The scenario of one episode (AV2 from ``root``, or generated)."""
+    if spec.source == "av2":
+        if root is None:
+            raise ValueError("data.root is not set: point it at an AV2 folder (data.root=../shared/av2_samples)")
+        return ScenarioIndex(str(root)).load_id(str(spec.scenario_id))
+    from mind.data.synthetic import generate_scenario
+
+    return generate_scenario(spec.kind, spec.seed)
+
+
+# ------------------------------------------------------------------------------------------------
+# planners
+# ------------------------------------------------------------------------------------------------
+
+
+class StageRecorder:
+    """Wraps a planner and keeps every cycle's stage timings (seconds) by stage name."""
+
+    def __init__(self, inner: Planner) -> None:
+        self.inner = inner
+        self.stage_s: dict[str, list[float]] = {name: [] for name in STAGES}
+
+    def plan(self, obs: Observation) -> PlanOutput:
+        out = self.inner.plan(obs)
+        for t in out.timings:
+            self.stage_s.setdefault(t.name, []).append(float(t.seconds))
+        return out
+
+    def reset(self) -> None:
+        if hasattr(self.inner, "reset"):
+            self.inner.reset()
+
+
+def planner_factory(cfg: DictConfig, predictor_loader: Callable[[], Any]) -> Callable[[], Planner]:
+    """A function that builds a fresh planner from ``cfg.planner``.
+
+    The ``planner`` node is a ``_partial_`` ``_target_``; the runtime arguments it takes among
+    ``predictor`` (loaded once, lazily, by ``predictor_loader``) and ``features`` (``data.features``)
+    are passed in. Planners without a ``predictor`` argument (MB+CP) never load a checkpoint.
+    """
+    node = cfg.planner
+    if "_target_" not in node:
+        raise ValueError(f"planner={cfg.planner.get('name')!r}: the planner config has no _target_")
+    part = instantiate(node)
+    if not isinstance(part, functools.partial):
+        raise ValueError("planner: the planner config must set `_partial_: true` (it needs runtime arguments)")
+    params = inspect.signature(part.func).parameters
+    kwargs: dict[str, Any] = {}
+    if "predictor" in params and "predictor" not in part.keywords:
+        kwargs["predictor"] = predictor_loader()
+    if "features" in params and "features" not in part.keywords:
+        kwargs["features"] = instantiate(cfg.data.features)
+    return lambda: part(**kwargs)
+
+
+def _predictor_loader(cfg: DictConfig) -> Callable[[], Any]:
+    @functools.cache
+    def load() -> Any:
+        predictor = instantiate(cfg.predictor)
+        if isinstance(predictor, torch.nn.Module):
+            predictor.eval()
+        return predictor
+
+    return load
+
+
+# ------------------------------------------------------------------------------------------------
+# running
+# ------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class EpisodeOutcome:
+    """A simulated episode with its metrics and stage timings."""
+
+    spec: EpisodeSpec
+    scenario: Scenario
+    episode: Episode
+    metrics: dict[str, float]
+    stage_s: dict[str, list[float]]
+
+
+def simulate(spec: EpisodeSpec, scenario: Scenario, planner: Planner, suite: SimSuite, progress: bool = False,
+             keep_overlays: bool = False) -> EpisodeOutcome:
+    """Run one episode with a fresh planner state and score it."""
+    sim_cfg, agents_cfg = suite.for_scenario(scenario.scenario_id)
+    rec = StageRecorder(planner)
+    rec.reset()
+    episode = run_episode(scenario, rec, sim_cfg, agents_cfg, seed=spec.seed, progress=progress,
+                          keep_overlays=keep_overlays)
+    metrics = episode_metrics(episode, suite.metrics).as_dict()
+    return EpisodeOutcome(spec, scenario, episode, metrics, rec.stage_s)
+
+
+def summarise(outcomes: list[EpisodeOutcome]) -> dict[str, float]:
+    """Mean of every driving metric over the episodes as ``sim/<name>``, plus ``sim/collisions``
+    (share of episodes with a collision) and median stage times ``sim/<stage>_ms``."""
+    keys = outcomes[0].metrics.keys()
+    out: dict[str, float] = {}
+    for k in keys:
+        vals = np.array([o.metrics[k] for o in outcomes], dtype=np.float64)
+        finite = vals[np.isfinite(vals)]
+        out[f"sim/{k}"] = float(finite.mean()) if len(finite) else math.nan
+    out["sim/collisions"] = float(np.mean([bool(o.metrics["collision"]) for o in outcomes]))
+    for stage in STAGES:
+        vals = np.concatenate([np.asarray(o.stage_s.get(stage, []), dtype=np.float64) for o in outcomes])
+        out[f"sim/{stage}_ms"] = float(np.median(vals) * 1e3) if len(vals) else math.nan
+    lat = np.concatenate([o.episode.plan_latency_s for o in outcomes])
+    out["sim/latency_median_s"] = float(np.median(lat)) if len(lat) else math.nan
+    out["sim/latency_p95_s"] = float(np.percentile(lat, 95)) if len(lat) else math.nan
+    out["sim/num_episodes"] = float(len(outcomes))
+    return out
+
+
+def render_outcome(outcome: EpisodeOutcome, out_dir: Path, suite: SimSuite) -> list[Path]:
+    """``episode.gif`` and ``speed_accel.png`` of an outcome (needs its plan overlays)."""
+    from mind.viz.episode import plot_speed_accel, render_episode_gif
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    gif = render_episode_gif(outcome.episode, outcome.scenario.map, out_dir / "episode.gif")
+    png = plot_speed_accel(outcome.episode, out_dir / "speed_accel.png", suite.metrics.comfort)
+    return [gif, png]
+
+
+def run_study(cfg: DictConfig, out_dir: Path, predictor: Any | None = None) -> dict[str, Any]:
+    """Run the job described by ``cfg`` (module docstring); returns the metrics dict.
+
+    Args:
+        cfg: the composed ``evaluate.yaml`` config with ``task=closed_loop``.
+        out_dir: where renders go.
+        predictor: an already loaded predictor (skips ``cfg.predictor``).
+    """
+    torch.manual_seed(int(cfg.seed))
+    threads = cfg.task.get("num_threads")
+    if threads:
+        torch.set_num_threads(int(threads))
+    study = resolve_study(cfg)
+    loader = (lambda: predictor) if predictor is not None else _predictor_loader(cfg)
+    make = planner_factory(cfg, loader)
+    suites = {name: instantiate(cfg.sim[name]) for name in ("av2", "synthetic")}
+    render = bool(cfg.get("render", False))
+    root = cfg.data.get("root")
+    outcomes: list[EpisodeOutcome] = []
+    planner = make()
+    for i, spec in enumerate(study.episodes):  # episodes are independent closed loops
+        scenario = load_episode_scenario(spec, root)
+        suite = suites[spec.source]
+        keep = render and i == 0
+        outcome = simulate(spec, scenario, planner, suite, progress=bool(cfg.task.get("progress", False)), keep_overlays=keep)
+        outcomes.append(outcome)
+        m = outcome.metrics
+        log.info("%s %s (%s): avgSpd %.2f, maxAbsAcc %.2f, rmsAcc %.2f, collision %s, median plan %.0f ms",
+                 cfg.planner.get("name"), scenario.scenario_id, spec.source, m["avg_speed_mps"], m["max_abs_acc_mps2"],
+                 m["rms_acc_mps2"], bool(m["collision"]), 1e3 * m["latency_median_s"])
+        if keep:
+            render_outcome(outcome, out_dir, suite)
+    metrics: dict[str, Any] = summarise(outcomes)
+    metrics["scenario"] = study.label
+    metrics["planner"] = str(cfg.planner.get("name"))
+    metrics["source"] = study.episodes[0].source
+    metrics["scenario_ids"] = [o.scenario.scenario_id for o in outcomes]
+    return metrics
+
+
+def run(cfg: DictConfig, out_dir: Path) -> dict[str, Any]:
+    """Task entry point for :func:`mind.tasks.runner.run_task` (``task.runner``)."""
+    return run_study(cfg, Path(out_dir))
+
+
+# ------------------------------------------------------------------------------------------------
+# the demo
+# ------------------------------------------------------------------------------------------------
+
+
+def compose_closed_loop(overrides: list[str], output_dir: str | Path | None = None) -> DictConfig:
+    """``evaluate.yaml`` composed with ``task=closed_loop`` and ``overrides`` outside a Hydra app
+    (``paths.root_dir`` is this checkout, ``paths.output_dir`` is ``output_dir`` or the cwd), resolved."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    if GlobalHydra.instance().is_initialized():
+        GlobalHydra.instance().clear()
+    with initialize_config_dir(version_base="1.3", config_dir=str(CONF_DIR), job_name="closed_loop"):
+        paths = [f"paths.root_dir={REPO_ROOT}", f"paths.output_dir={Path(output_dir or Path.cwd()).resolve()}"]
+        cfg = compose(config_name="evaluate", overrides=["task=closed_loop", *paths, *overrides])
+    OmegaConf.resolve(cfg)
+    return cfg
+
+
+def run_demo_episode(ckpt_path: str | Path, out_dir: str | Path, seed: int = 0,
+                     overrides: tuple[str, ...] = ()) -> dict[str, Any]:
+    """One closed-loop MIND episode on a synthetic intersection, rendered into ``out_dir``.
+
+    Writes ``episode.gif``, ``speed_accel.png`` and ``metrics.json`` into ``out_dir``.
+
+    Args:
+        ckpt_path: the scene-predictor checkpoint (``checkpoints/mind_cpu.ckpt``).
+        out_dir: output folder (created).
+        seed: synthetic scenario seed.
+        overrides: extra Hydra overrides (e.g. ``("sim.synthetic.config.episode_length_s=7.0",)``).
+    Returns:
+        The metrics dict.
+    Raises:
+        FileNotFoundError: the checkpoint does not exist.
+    """
+    from mind.report.records import atomic_write_json
+
+    ckpt = Path(ckpt_path)
+    if not ckpt.is_file():
+        raise FileNotFoundError(f"checkpoint {ckpt} does not exist (train it or pass another ckpt_path)")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = compose_closed_loop(
+        ["planner=aime", "data=synthetic", f"scenario={int(seed)}", "render=true", f"ckpt_path={ckpt.resolve()}", *overrides],
+        output_dir=out,
+    )
+    metrics = run_study(cfg, out)
+    atomic_write_json(out / "metrics.json", metrics)
+    return metrics

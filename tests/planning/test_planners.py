@@ -1,0 +1,234 @@
+"""Planners (MIND / NN+CP / BF-SRCH / MB+CP) behind the sim's Planner protocol, and the tree bridge."""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+from hydra.utils import instantiate
+
+from mind.data.features import FeatureConfig
+from mind.data.index import ScenarioIndex
+from mind.data.scenario import Tracks
+from mind.data.synthetic import generate_scenario
+from mind.model.baselines import ConstantVelocityConfig, ConstantVelocityPredictor
+from mind.model.network import NetworkConfig, ScenePredictor
+from mind.planning.dynamics import S
+from mind.planning.model_based import ModelBasedConfig, ModelBasedPlanner, lane_paths, model_based_tree
+from mind.planning.planners import BridgeConfig, NetworkTreePlanner, tree_to_problem
+from mind.planning.reward import load_planner_config
+from mind.sim.agents import AgentsConfig
+from mind.sim.env import Planner, SimConfig, SimEnv
+from mind.tasks.closed_loop import compose_closed_loop
+from mind.tree import ss_config
+from mind.types import EGO_TRACK_ID
+
+FEATURES = FeatureConfig(max_agents=24, max_lanes=64)
+SYNTH_SIM = SimConfig(handover_time_s=4.9, episode_length_s=10.9, ego_box_offset_m=0.0)
+
+
+@pytest.fixture(scope="module")
+def tiny_net() -> ScenePredictor:
+    torch.manual_seed(0)
+    cfg = NetworkConfig(d_model=16, d_edge=8, num_heads=2, num_fusion_layers=1, d_ffn=32, num_neighbors=16,
+                        num_modes=3, agent_channels=(8, 16), lane_hidden=16, num_decoder_blocks=1)
+    return ScenePredictor(cfg).eval()
+
+
+@pytest.fixture(scope="module")
+def optim():
+    return load_planner_config(overrides=["ilqr.solver.max_iterations=6"])
+
+
+@functools.cache
+def _planner_cfg(name: str):
+    return compose_closed_loop([f"planner={name}", "predictor=constant_velocity"]).planner
+
+
+def make_planner(name: str, net, optim) -> Planner:
+    """The planner built from its conf/planner/<name>.yaml, with a fast solver and a tiny network."""
+    part = instantiate(_planner_cfg(name))
+    if name == "mb_cp":
+        return part(optim=optim)
+    tree = part.keywords["tree"]
+    if name == "bf_srch":  # tiny depth: 2 levels of 2 s
+        tree = replace(tree, max_depth=2, branch_interval_steps=20)
+    return part(predictor=net, features=FEATURES, optim=optim, tree=tree)
+
+
+def first_observation(scenario, cfg: SimConfig | None = None):
+    env = SimEnv(scenario, cfg or SimConfig(), AgentsConfig())
+    return env.observe(env.reset())
+
+
+@pytest.fixture(scope="module")
+def av2_observations(av2_samples_dir):
+    idx = ScenarioIndex(av2_samples_dir)
+    return [first_observation(idx.load_id(i)) for i in idx.scenario_ids]
+
+
+def _check_output(out, obs) -> None:
+    assert out.control.shape == (2,) and np.all(np.isfinite(out.control))
+    assert out.trajectory is not None and np.all(np.isfinite(out.trajectory))
+    # the plan starts at the observed ego state (map frame) and moves on from there
+    np.testing.assert_allclose(out.trajectory[0, [S.X, S.Y]], obs.ego_state[[S.X, S.Y]], atol=1e-6)
+    assert {t.name for t in out.timings} == {"tree_building", "trajectory_tree_optimisation", "selection"}
+    assert all(t.seconds >= 0 for t in out.timings)
+
+
+@pytest.mark.parametrize("name", ["aime", "nn_cp", "mb_cp", "bf_srch"])
+def test_planners_on_av2_samples(name, tiny_net, optim, av2_observations):
+    planner = make_planner(name, tiny_net, optim)
+    assert isinstance(planner, Planner)
+    for obs in av2_observations:
+        planner.reset()
+        out = planner.plan(obs)
+        _check_output(out, obs)
+        sel = planner.last.selection
+        # the executed policy is the argmax of the rewards over the non-fallback trees
+        score = torch.where(sel.result.fallback, torch.full_like(sel.rewards.total, -np.inf), sel.rewards.total)
+        if bool(torch.isfinite(score).any()):
+            assert sel.best_tree == int(torch.argmax(score))
+        np.testing.assert_allclose(out.control, sel.result.first_controls(sel.problem)[sel.best_tree].numpy())
+        # one trajectory tree per policy (root child) of the scenario tree
+        assert sel.problem.num_trees == len(planner.last.tree.policies())
+
+
+def _fuzz(scenario, mode: str):
+    t = scenario.tracks
+    cur = scenario.current_step
+    e = scenario.ego_index
+    if mode == "missing_history":
+        valid = t.valid.copy()
+        valid[:, : cur - 3] = False
+        valid[np.arange(t.num_agents) % 2 == 1, : cur] = False
+        return scenario.replace(tracks=replace(t, valid=valid))
+    if mode == "single_frame":
+        valid = np.zeros_like(t.valid)
+        valid[:, cur] = t.valid[:, cur]
+        valid[e] = t.valid[e]
+        return scenario.replace(tracks=replace(t, valid=valid))
+    if mode == "ego_only":
+        keep = np.array([e])
+    else:  # 300 agents: copies of the scene's agents shifted sideways
+        reps = int(np.ceil(300 / t.num_agents))
+        keep = np.tile(np.arange(t.num_agents), reps)[:300]
+    shift = (np.arange(len(keep)) // t.num_agents)[:, None, None] * np.array([0.0, 7.0])
+    ids = np.array([EGO_TRACK_ID if k == e and s == 0 else f"{t.track_ids[k]}-{i}" for i, (k, s) in
+                    enumerate(zip(keep, np.arange(len(keep)) // t.num_agents))], dtype=object)
+    ego_rows = np.flatnonzero(ids == EGO_TRACK_ID)
+    tracks = Tracks(track_ids=ids, object_types=t.object_types[keep], categories=t.categories[keep],
+                    positions=t.positions[keep] + shift, headings=t.headings[keep], velocities=t.velocities[keep],
+                    valid=t.valid[keep])
+    return scenario.replace(tracks=tracks, ego_index=int(ego_rows[0]), focal_index=int(ego_rows[0]))
+
+
+@pytest.mark.parametrize("mode", ["missing_history", "single_frame", "ego_only", "many_agents"])
+def test_planners_on_fuzzed_observations(mode, tiny_net, optim):
+    scenario = _fuzz(generate_scenario("intersection", 11), mode)
+    obs = first_observation(scenario, SYNTH_SIM)
+    if mode == "many_agents":
+        assert obs.scenario.tracks.num_agents == 300
+    for name in ("aime", "nn_cp", "mb_cp"):
+        planner = make_planner(name, tiny_net, optim)
+        out = planner.plan(obs)
+        _check_output(out, obs)
+        if mode == "ego_only":  # nothing to avoid: no agent reaches the iLQR
+            assert planner.last.policies.problem.agent_mean.shape[1] == 0
+
+
+def test_ss_bridge_subsamples_the_leaf_trajectories(optim):
+    """Single shot: K policies of one segment each; plan step j carries the tree's Gaussians at step 2j."""
+    obs = first_observation(generate_scenario("intersection", 4), SYNTH_SIM)
+    cv = ConstantVelocityPredictor(ConstantVelocityConfig(speed_factors=(0.5, 1.0, 1.5)))
+    planner = NetworkTreePlanner(cv, ss_config(horizon_steps=50), optim, features=FEATURES)
+    planner.plan(obs)
+    tree, pol = planner.last.tree, planner.last.policies
+    prob = pol.problem
+    assert prob.num_trees == 3 and prob.num_layers == 25 and prob.num_steps == 75
+    np.testing.assert_allclose(prob.step_weight.numpy(), 1.0)  # each policy is one certain scenario
+    for b, node in enumerate(pol.policy_nodes):
+        means, covs = tree.trajectory(int(node))
+        steps = (prob.step_tree == b).nonzero().squeeze(1)
+        order = prob.step_time[steps].argsort()
+        ego = prob.ego_mean[steps[order]].numpy()
+        np.testing.assert_allclose(ego, means[0, 1::2], atol=1e-5)
+        np.testing.assert_allclose(prob.ego_cov[steps[order]].numpy(), covs[0, 1::2] + 1e-4 * np.eye(2), atol=1e-5)
+
+
+def test_bridge_keeps_branches_and_conditions_on_the_policy(optim):
+    """A model-based tree (trunk + scenarios per policy): every policy's leaves sum to 1 and every
+    branch starts where its trunk ends."""
+    scen = generate_scenario("intersection", 7)
+    obs = first_observation(scen, SYNTH_SIM)
+    cfg = ModelBasedConfig()
+    from mind.planning.planners import route_window
+
+    route = route_window(obs.route, obs.ego_state[:2], 10.0, 120.0, 48)
+    tree = model_based_tree(obs, route, lane_paths(scen.map.lanes, cfg), cfg, 50)
+    x0 = np.zeros(6)
+    x0[S.V] = obs.ego_state[S.V]
+    pol, _ = tree_to_problem(tree, x0, np.array([[-10.0, 0.0], [100.0, 0.0]]), 8.0, np.full((tree.num_agents, 2), 2.0),
+                             0.2, BridgeConfig())
+    prob = pol.problem
+    assert prob.num_trees == 3  # go, keep, yield
+    seg_tree = prob.seg_tree.numpy()
+    leaves = np.setdiff1d(np.arange(prob.num_segments), prob.seg_parent.numpy())
+    np.testing.assert_allclose(np.bincount(seg_tree[leaves], weights=prob.seg_prob.numpy()[leaves]), 1.0)
+    trunk = prob.seg_parent.numpy() < 0
+    assert np.all(prob.seg_num_steps.numpy()[trunk] == cfg.branch_step // 2)
+    assert np.all(prob.seg_t_start.numpy()[~trunk] == cfg.branch_step // 2)
+    assert np.all(prob.seg_t_start.numpy()[~trunk] + prob.seg_num_steps.numpy()[~trunk] == 25)
+
+
+def test_model_based_hypotheses_follow_lanes_and_policies_order_speeds():
+    scen = generate_scenario("intersection", 7)
+    obs = first_observation(scen, SYNTH_SIM)
+    cfg = ModelBasedConfig()
+    from mind.planning.model_based import agent_hypotheses, ego_policies
+    from mind.planning.planners import route_window
+
+    paths = lane_paths(scen.map.lanes, cfg)
+    hyp = agent_hypotheses(obs, paths, cfg, 50)
+    np.testing.assert_allclose(hyp.prob.sum(1), 1.0)
+    # standard deviations grow with time
+    var = np.trace(hyp.covs, axis1=-2, axis2=-1)
+    assert np.all(np.diff(var, axis=-1) > 0)
+    route = route_window(obs.route, obs.ego_state[:2], 10.0, 120.0, 48)
+    mu, _ = ego_policies(obs, route, cfg, 50)
+    travelled = np.linalg.norm(mu[:, -1] - obs.ego_state[:2], axis=-1)
+    go, keep, yld = travelled
+    assert go >= keep - 1e-6 and keep >= yld - 1e-6
+    # a moving vehicle's lane hypotheses keep it near a lane centerline for the first second
+    lanes = paths.lane_xy.reshape(-1, 2)
+    first_s = hyp.means[:, :, 9][hyp.prob > 0]
+    near = np.linalg.norm(first_s[:, None] - lanes[None], axis=-1).min(1)
+    assert np.median(near) < 3.0
+
+
+def test_warm_start_shifts_the_previous_plan_by_the_elapsed_time(optim):
+    obs = first_observation(generate_scenario("intersection", 4), SYNTH_SIM)
+    planner = ModelBasedPlanner(optim)
+    planner.plan(obs)
+    ctrl = planner.memory.warm_controls
+    assert ctrl is not None and ctrl.shape == (25, 2) and planner.memory.cycles == 1
+    warm = planner._warm_start(obs.time_s + 0.2)  # one plan step later
+    np.testing.assert_allclose(warm.controls[0, :-1].numpy(), ctrl[1:])
+    half = planner._warm_start(obs.time_s + 0.1)
+    np.testing.assert_allclose(half.controls[0, :-1].numpy(), 0.5 * (ctrl[:-1] + ctrl[1:]))
+    planner.reset()
+    assert planner.memory.warm_controls is None and planner._warm_start(obs.time_s + 0.1) is None
+
+
+def test_bad_bridge_values_name_the_key():
+    with pytest.raises(ValueError, match="bridge.max_agents"):
+        BridgeConfig(max_agents=-1)
+    with pytest.raises(ValueError, match="model.profile_probs"):
+        ModelBasedConfig(profile_probs=(0.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="dt_s"):
+        from mind.planning.planners import plan_ratio
+
+        plan_ratio(0.15, 0.1)

@@ -1,0 +1,80 @@
+"""Closed-loop task: evaluate.py end to end, scenario resolution, the Table III experiment."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mind.tasks.closed_loop import compose_closed_loop, resolve_study, run_study
+
+REPO = Path(__file__).resolve().parents[2]
+FAST = ["predictor=constant_velocity", "planner.optim.ilqr.solver.max_iterations=5", "task.num_threads=1"]
+
+
+def _evaluate(args: list[str], timeout: int = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "evaluate.py", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout)
+
+
+def test_av2_episode_via_evaluate(av2_samples_dir, tmp_path):
+    run_dir = tmp_path / "run"
+    proc = _evaluate(["task=closed_loop", "planner=nn_cp", "data=av2", f"data.root={av2_samples_dir}",
+                      "scenario=08a8b0c9-f93f-4ade-bcaa-e5348aeca381", "sim.av2.config.episode_length_s=4.4",
+                      f"hydra.run.dir={run_dir}", *FAST])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert metrics["planner"] == "nn_cp" and metrics["source"] == "av2"
+    assert metrics["scenario"] == "08a8b0c9-f93f-4ade-bcaa-e5348aeca381"
+    assert metrics["sim/num_steps"] == 5.0  # 4.0 s -> 4.4 s: the hand-over state and 4 steps
+    assert metrics["sim/avg_speed_mps"] > 0.5  # the logged ego enters at ~4.7 m/s
+    for key in ("sim/max_abs_acc_mps2", "sim/rms_acc_mps2", "sim/collisions", "sim/tree_building_ms"):
+        assert key in metrics and metrics[key] == metrics[key]  # present and not NaN
+
+
+def test_synthetic_episode_renders(tmp_path):
+    run_dir = tmp_path / "run"
+    proc = _evaluate(["task=closed_loop", "planner=mb_cp", "data=synthetic", "scenario=3", "render=true",
+                      "sim.synthetic.config.episode_length_s=5.4", f"hydra.run.dir={run_dir}", *FAST])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert metrics["scenario_ids"] == ["synthetic-intersection-000003"] and metrics["planner"] == "mb_cp"
+    gif, png = run_dir / "episode.gif", run_dir / "speed_accel.png"
+    assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a") and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_unknown_av2_scenario_fails_with_the_id(av2_samples_dir, tmp_path):
+    cfg = compose_closed_loop(["data=av2", f"data.root={av2_samples_dir}", "scenario=not-a-scenario", *FAST])
+    with pytest.raises(FileNotFoundError, match="not-a-scenario"):
+        run_study(cfg, tmp_path)
+
+
+def test_aliases_resolve_to_av2_samples_or_synthetic_stand_ins(av2_samples_dir, tmp_path):
+    cfg = compose_closed_loop(["data=av2", f"data.root={av2_samples_dir}", "scenario=scen1"])
+    plan = resolve_study(cfg)
+    assert plan.label == "scen1" and plan.episodes[0].source == "av2"
+    assert plan.episodes[0].scenario_id == "24520ce8-038f-4e5e-a455-8c06877504ab"
+    cfg = compose_closed_loop(["data=av2", f"data.root={tmp_path / 'absent'}", "scenario=scen2"])
+    spec = resolve_study(cfg).episodes[0]
+    assert spec.source == "synthetic" and spec.seed == 102
+    cfg = compose_closed_loop(["data=synthetic", "scenario=suite", "task.num_episodes=3", "seed=1"])
+    assert [e.seed for e in resolve_study(cfg).episodes] == [5001, 5002, 5003]
+    cfg = compose_closed_loop(["data=synthetic", "scenario=17", "data.kind=street"])
+    spec = resolve_study(cfg).episodes[0]
+    assert (spec.seed, spec.kind.value) == (17, "street")
+    with pytest.raises(ValueError, match="scenario"):
+        resolve_study(compose_closed_loop(["data=synthetic"]))
+
+
+def test_table3_sweep_aggregates_into_a_table(av2_samples_dir, tmp_path):
+    sweep, results = tmp_path / "sweep", tmp_path / "results"
+    proc = _evaluate(["-m", "experiment=table3", "planner=mb_cp", "hydra.sweeper.params.scenario=scen3",
+                      f"data.root={av2_samples_dir}", "sim.av2.config.episode_length_s=4.3",
+                      f"hydra.sweep.dir={sweep}", f"results_dir={results}", *FAST], timeout=180)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    md = (results / "table3.md").read_text()
+    assert "Scen. III" in md and "MB+CP" in md and "2.24" in md  # our row beside the paper's
+    csv = (results / "table3.csv").read_text()
+    assert "scen3" in csv or "Scen. III" in csv

@@ -1,0 +1,58 @@
+"""Table I scoring: the scene-frame scoring of SceneInputs agrees with av2 on map-frame tracks."""
+
+import numpy as np
+import pytest
+from av2.datasets.motion_forecasting.eval import metrics as av2_metrics
+
+from mind.data.features import FeatureConfig, build_scene_inputs
+from mind.data.synthetic import generate_scenario
+from mind.model.baselines import ConstantVelocityPredictor
+from mind.tasks.prediction import evaluate_predictor, score_batch, summarise
+from mind.types import DT_S, TrackCategory
+
+CFG = FeatureConfig()
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    return [generate_scenario("intersection", 2_000_000 + i) for i in range(2)] + [
+        generate_scenario("highway", 2_000_100)
+    ]
+
+
+def _cv_map_frame(sc, idx):
+    """Constant-velocity forecast straight from the map-frame tracks (the reference)."""
+    t0 = sc.current_step
+    pos = sc.tracks.positions[idx, t0]
+    vel = sc.tracks.velocities[idx, t0]
+    steps = np.arange(1, 61) * DT_S
+    return pos[:, None] + vel[:, None] * steps[None, :, None]
+
+
+def test_scene_frame_scores_equal_av2_on_map_frame(scenes):
+    batch = build_scene_inputs(scenes, CFG)
+    pred = ConstantVelocityPredictor()(batch)
+    records = score_batch(batch, pred, 0)
+    assert len(records) == len(scenes)
+    for sc, rec in zip(scenes, records):
+        t = sc.tracks
+        scored = np.isin(t.categories, [TrackCategory.SCORED_TRACK, TrackCategory.FOCAL_TRACK])
+        scored &= t.valid[:, sc.current_step] & t.valid[:, sc.current_step + 1 :].all(1)
+        idx = np.flatnonzero(scored)
+        assert rec.num_actors == len(idx)
+        forecasts = _cv_map_frame(sc, idx)[:, None]  # [M, 1, 60, 2]
+        gt = t.positions[idx, sc.current_step + 1 :]
+        assert rec.min_fde == pytest.approx(float(av2_metrics.compute_world_fde(forecasts, gt).min()), abs=1e-3)
+        assert rec.min_ade == pytest.approx(float(av2_metrics.compute_world_ade(forecasts, gt).min()), abs=1e-3)
+
+
+def test_summary_groups_by_kind_and_ego_ablation(scenes):
+    batch = build_scene_inputs(scenes, CFG)
+    run = evaluate_predictor(ConstantVelocityPredictor(), [batch])
+    summary = summarise(run.records)
+    assert set(summary["per_kind"]) == {"intersection", "highway"}
+    assert summary["per_kind"]["highway"]["num_scenarios"] == 1
+    assert summary["overall"]["num_actors"] == sum(r.num_actors for r in run.records)
+    # constant velocity ignores the route command: both ego errors are identical and finite
+    np.testing.assert_allclose(run.ego_fde_route, run.ego_fde_no_route)
+    assert np.all(np.isfinite(run.ego_fde_route)) and len(run.ego_fde_route) > 0
