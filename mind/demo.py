@@ -1,6 +1,9 @@
 """Out-of-the-box demo (``python -m mind.demo``, ``make demo``).
 
-At this stage it exercises the data boundary end to end:
+The main job: one closed-loop MIND episode (AIME scenario trees + contingency planning with the
+shipped checkpoint ``checkpoints/mind_cpu.ckpt``) on a synthetic intersection with reactive
+agents, rendered into ``results/demo/episode.gif`` with ``speed_accel.png`` and
+``metrics.json``. Before it, the data boundary is exercised end to end:
 
 1. generate a small synthetic scenario set (``mind.data.synthetic.generate_scenario``), one or
    more seeds per :class:`~mind.types.ScenarioKind`;
@@ -13,8 +16,7 @@ At this stage it exercises the data boundary end to end:
    samples (``../shared/av2_samples`` or ``$MIND_AV2_SAMPLES``) when present as
    ``results/demo/av2_<id>.png``.
 
-When the synthetic generator is not installed, steps 1-3 are skipped with a warning and only
-the AV2 samples are rendered.
+``--scenes-only`` skips the episode.
 """
 
 from __future__ import annotations
@@ -32,16 +34,15 @@ from mind.viz.scene import save_scenario_png
 logger = logging.getLogger("mind.demo")
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+#: synthetic intersection seed of the demo episode (test-split seeds start at 2,000,000)
+DEMO_EPISODE_SEED = 2_000_003
 AV2_SAMPLES = Path(os.environ.get("MIND_AV2_SAMPLES", REPO_ROOT.parent / "shared" / "av2_samples"))
 
 
 def _synthetic_round_trip(cache: Path, out_dir: Path, seeds: int) -> list[Path]:
     """Generate, export, reload and render the synthetic set; returns the PNGs written."""
-    try:
-        from mind.data.synthetic import export_av2, generate_scenario
-    except ImportError as err:
-        logger.warning("synthetic generator not available (%s): rendering the AV2 samples only", err)
-        return []
+    from mind.data.synthetic import export_av2, generate_scenario
+
     generated = {}
     for kind in ScenarioKind:
         for seed in range(seeds):
@@ -96,6 +97,11 @@ def main(argv: list[str] | None = None) -> None:
         "--cache", type=Path, default=None, help="synthetic AV2 export folder (default: temporary)"
     )
     parser.add_argument("--seeds", type=int, default=2, help="synthetic scenarios per kind")
+    parser.add_argument("--ckpt", type=Path, default=REPO_ROOT / "checkpoints" / "mind_cpu.ckpt",
+                        help="scene-predictor checkpoint of the closed-loop episode")
+    parser.add_argument("--episode-seed", type=int, default=DEMO_EPISODE_SEED,
+                        help="synthetic intersection seed of the closed-loop episode")
+    parser.add_argument("--scenes-only", action="store_true", help="only render the scenario pictures")
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error(f"--seeds={args.seeds} must be >= 1")
@@ -109,6 +115,15 @@ def main(argv: list[str] | None = None) -> None:
         written = _synthetic_round_trip(args.cache, args.out, args.seeds)
     written += _render_av2_samples(args.out)
     logger.info("demo wrote %d pictures to %s", len(written), args.out)
+    if args.scenes_only:
+        return
+    from mind.tasks.closed_loop import run_demo_episode
+
+    logger.info("closed-loop MIND episode on synthetic intersection seed %d (%s)", args.episode_seed, args.ckpt)
+    metrics = run_demo_episode(args.ckpt, args.out, seed=args.episode_seed)
+    shown = {k: metrics[k] for k in sorted(metrics) if k.startswith("sim/")}
+    logger.info("episode metrics: %s", shown)
+    logger.info("episode written to %s (episode.gif, speed_accel.png, metrics.json)", args.out)
 
 
 if __name__ == "__main__":

@@ -21,8 +21,13 @@ hydra:
   sweeper:
     params:
       scenario: scen1,scen2,scen3,suite
+  sweep:
+    dir: multirun/table3
+    subdir: ${hydra.job.override_dirname}
   callbacks:
     aggregate:
       _target_: mind.report.callbacks.AggregateTablesCallback
       spec: table3
-      results_dir: ${results_dir}
+      # relative to the launch directory (callbacks are built before Hydra's runtime config)
+      results_dir: results
+      strict: false

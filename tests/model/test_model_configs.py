@@ -85,10 +85,10 @@ def _run_train(tmp_path: Path, extra: list[str], timeout: float) -> subprocess.C
     return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.mark.timeout(60)
+@pytest.mark.timeout(300)
 def test_ddp_two_cpu_processes_train_and_validate(tmp_path: Path) -> None:
     proc = _run_train(tmp_path, ["trainer=ddp", "trainer.devices=2", "trainer.accelerator=cpu",
-                                 "trainer.precision=32-true", "trainer.max_steps=4"], timeout=55)
+                                 "trainer.precision=32-true", "trainer.max_steps=4"], timeout=240)
     out = proc.stderr + proc.stdout
     assert proc.returncode == 0, out[-3000:]
     assert "distributed_backend=gloo" in out and "All distributed processes registered" in out

@@ -58,7 +58,7 @@ def test_aliases_resolve_to_av2_samples_or_synthetic_stand_ins(av2_samples_dir, 
     assert plan.episodes[0].scenario_id == "24520ce8-038f-4e5e-a455-8c06877504ab"
     cfg = compose_closed_loop(["data=av2", f"data.root={tmp_path / 'absent'}", "scenario=scen2"])
     spec = resolve_study(cfg).episodes[0]
-    assert spec.source == "synthetic" and spec.seed == 102
+    assert spec.source == "synthetic" and spec.seed == 3000102
     cfg = compose_closed_loop(["data=synthetic", "scenario=suite", "task.num_episodes=3", "seed=1"])
     assert [e.seed for e in resolve_study(cfg).episodes] == [5001, 5002, 5003]
     cfg = compose_closed_loop(["data=synthetic", "scenario=17", "data.kind=street"])
@@ -72,7 +72,7 @@ def test_table3_sweep_aggregates_into_a_table(av2_samples_dir, tmp_path):
     sweep, results = tmp_path / "sweep", tmp_path / "results"
     proc = _evaluate(["-m", "experiment=table3", "planner=mb_cp", "hydra.sweeper.params.scenario=scen3",
                       f"data.root={av2_samples_dir}", "sim.av2.config.episode_length_s=4.3",
-                      f"hydra.sweep.dir={sweep}", f"results_dir={results}", *FAST], timeout=180)
+                      f"hydra.sweep.dir={sweep}", f"hydra.callbacks.aggregate.results_dir={results}", *FAST], timeout=180)
     assert proc.returncode == 0, proc.stderr[-3000:]
     md = (results / "table3.md").read_text()
     assert "Scen. III" in md and "MB+CP" in md and "2.24" in md  # our row beside the paper's
