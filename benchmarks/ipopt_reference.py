@@ -2,7 +2,8 @@
 
 The same problem the iLQR solves is stated as a nonlinear program with states and controls of
 every step as variables (multiple shooting), the bicycle dynamics as equality constraints and the
-identical MIND step cost (same per-step data, prepared by :class:`mind.planning.costs.MindCost`).
+identical MIND step cost (same per-step data, prepared by :class:`mind.planning.costs.MindCost`;
+the collision term over the same ego footprint circles, ``MindCost.circle_offsets``).
 IPOPT starts from the same initial guess as the iLQR (the rollout of zero controls). The reference
 problem starts 0.6 m off the route centre with a 0.04 rad heading error, so the lateral (nonlinear)
 part of the dynamics matters.
@@ -66,7 +67,9 @@ def reference_problem(small: bool = False, dtype: torch.dtype = torch.float64) -
             ScenarioSegment(0, 20, 0.35, cut_in=False, lead_speed_mps=7.0, ego_speed_mps=6.5),
             ScenarioSegment(0, 20, 0.25, cut_in=True, lead_speed_mps=5.0, ego_speed_mps=3.0),
         ]
-    return build_problem(segs, ego_lateral_offset_m=0.6, ego_yaw_rad=0.04, dtype=dtype)
+    # target speed 6 m/s (the start speed): at 7 m/s the box footprint makes the cut-in branches
+    # overtake the slower car on either side, two mirror local optima within 1% of each other
+    return build_problem(segs, ego_lateral_offset_m=0.6, ego_yaw_rad=0.04, target_speed_mps=6.0, dtype=dtype)
 
 
 def _casadi_step_cost(cost: MindCost, n_agents: int, n_segments: int) -> ca.Function:
@@ -81,12 +84,14 @@ def _casadi_step_cost(cost: MindCost, n_agents: int, n_segments: int) -> ca.Func
     px, py, v, yaw, acc, steer = x[0], x[1], x[2], x[3], x[4], x[5]
     off = 7
     col = 0
-    for a in range(n_agents):
-        q = p[off + 6 * a : off + 6 * a + 6]  # mean(2), p00, p01, p11, active
-        dx, dy = px - q[0], py - q[1]
-        dist = ca.sqrt(q[2] * dx * dx + 2 * q[3] * dx * dy + q[4] * dy * dy + w.distance_eps)
-        hinge = ca.fmax(cost.d_bnd - dist, 0) * q[5]
-        col = col + hinge * hinge
+    for d_c in cost.circle_offsets:  # ego footprint circles along the heading
+        cx, cy = px + float(d_c) * ca.cos(yaw), py + float(d_c) * ca.sin(yaw)
+        for a in range(n_agents):
+            q = p[off + 6 * a : off + 6 * a + 6]  # mean(2), p00, p01, p11, active
+            dx, dy = cx - q[0], cy - q[1]
+            dist = ca.sqrt(q[2] * dx * dx + 2 * q[3] * dx * dy + q[4] * dy * dy + w.distance_eps)
+            hinge = ca.fmax(cost.d_bnd - dist, 0) * q[5]
+            col = col + hinge * hinge
     off += 6 * n_agents
     best = None
     head = None

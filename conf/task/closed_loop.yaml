@@ -6,6 +6,10 @@
 # episode.gif and speed_accel.png. This file sits at the global package because it adds the
 # top-level keys `scenario`, `render`, `data.root` and the two simulation suites `sim.av2`
 # (AV2 scenarios; swap with `sim@sim.av2=av2_reactive`) and `sim.synthetic` (generated scenes).
+# The planner's ego footprint offset (planner.optim.ilqr.costs.ego_offset_m) is set per episode from
+# the simulation suite that runs it (its config.ego_box_offset_m: 1.4 m on AV2, whose logs place the
+# ego at its rear axle; 0.0 on synthetic scenes), in mind/tasks/closed_loop.py, so an alias that falls
+# back to its synthetic stand-in gets the synthetic offset; change it through the sim config.
 defaults:
   - /sim@sim.av2: av2_demos
   - /sim@sim.synthetic: synthetic
@@ -34,8 +38,9 @@ task:
   #   scen3 08a8b0c9 (pittsburgh): ego turns through an intersection at ~5 m/s with oncoming traffic
   # f4eaa49a (washington-dc) is left out: its ego waits in a queue of 97 vehicles and stops, so the
   # episode measures car following rather than the intention / right-of-way inference of Table III.
+  # synthetic seeds >= 3,000,000 are outside every training/validation/test seed range
   aliases:
-    scen1: {av2: 24520ce8-038f-4e5e-a455-8c06877504ab, synthetic_seed: 101, kind: intersection}
-    scen2: {av2: 624a047f-598b-4d2f-ba4b-27e6699896dc, synthetic_seed: 102, kind: intersection}
-    scen3: {av2: 08a8b0c9-f93f-4ade-bcaa-e5348aeca381, synthetic_seed: 103, kind: intersection}
-    suite: {suite: true, first_seed: 5000, kind: intersection}
+    scen1: {av2: 24520ce8-038f-4e5e-a455-8c06877504ab, synthetic_seed: 3000101, kind: intersection}
+    scen2: {av2: 624a047f-598b-4d2f-ba4b-27e6699896dc, synthetic_seed: 3000102, kind: intersection}
+    scen3: {av2: 08a8b0c9-f93f-4ade-bcaa-e5348aeca381, synthetic_seed: 3000103, kind: intersection}
+    suite: {suite: true, first_seed: 3000000, kind: intersection}

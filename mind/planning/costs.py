@@ -14,15 +14,25 @@ the step's scenario probability ``w_s`` (paper §V):
 - decision (paper eq. l_dec): ``gamma * D^2(p; N_ego)``, the squared Mahalanobis distance of the
   ego position to that scenario's ego-decision Gaussian (covariance floored by
   ``decision_min_std_m^2``), proportional to its negative log-likelihood;
-- collision (paper eq. l_col): ``w_col * sum_agents max(D_bnd - D(p; N_agent'), 0)^2`` with
-  ``D_bnd = sqrt(chi2.ppf(1 - p, 2))``. The agent covariance is inflated by both footprints,
+- collision (paper eq. l_col): ``w_col * sum_circles sum_agents max(D_bnd - D(p_c; N_agent'), 0)^2``
+  with ``D_bnd = sqrt(chi2.ppf(1 - p, 2))``. The ego footprint (a ``length x width`` box whose
+  centre lies ``ego_offset_m`` ahead of the state's ``(x, y)`` along its heading; 1.4 m on AV2,
+  whose logs place the ego at its rear axle) is covered by ``C`` equal circles along the heading,
+  centred at ``p_c = (x, y) + d_c (cos yaw, sin yaw)`` with
+  ``d_c = ego_offset_m + (c + 1/2) length / C - length / 2`` and radius ``r_ego`` the half-diagonal
+  of a ``length / C x width`` sub-box (:attr:`CostWeights.ego_circle_offsets_m`,
+  :attr:`CostWeights.ego_circle_radius_m`). The agent covariance is inflated by both footprints,
   ``Sigma' = Sigma + ((r_ego + r_agent) / D_bnd)^2 I``, so that with a certain prediction the
-  boundary ``D = D_bnd`` lies exactly at the centre distance ``r_ego + r_agent``.
+  boundary ``D = D_bnd`` lies exactly at the centre distance ``r_ego + r_agent``. Its derivatives
+  w.r.t. ``x, y, yaw`` follow by the chain rule through ``dp_c / dyaw = d_c (-sin yaw, cos yaw)``.
 
 The paper also lists a MARC "safety" cost; here the Mahalanobis collision term is that safety
-cost (there is no second distance penalty). All Hessians are Gauss–Newton (positive
-semi-definite), so with positive jerk/steer-rate weights the iLQR's ``Q_uu`` is always positive
-definite.
+cost (there is no second distance penalty). Route, heading and decision terms stay at the state's
+reference point ``(x, y)`` (where the route and the ego-decision Gaussians are expressed). All
+Hessians are Gauss–Newton (positive semi-definite; for the collision term
+``2 w_col J^T grad_p D grad_p D^T J`` with ``J = dp_c / d(x, y, yaw)``, the curvature of the
+rotation left out), so with positive jerk/steer-rate weights the iLQR's ``Q_uu`` is always
+positive definite.
 """
 
 from __future__ import annotations
@@ -85,18 +95,36 @@ class CostWeights:
     decision_min_std_m: float = 0.5
     collision: float = 200.0
     collision_violation_prob: float = 0.05  # p
-    ego_radius_m: float = 1.5
+    ego_offset_m: float = 0.0  # ego box centre ahead of the state's (x, y) along the heading
+    ego_length_m: float = 4.6  # ego box (mind.types.BOX_SIZE_M of a vehicle)
+    ego_width_m: float = 1.9
+    ego_circles: int = 3  # circles covering the ego box along its heading
     distance_eps: float = 1e-6  # added under the Mahalanobis square root (dimensionless)
 
     def __post_init__(self) -> None:
+        if isinstance(self.ego_circles, bool) or not isinstance(self.ego_circles, int) or not 1 <= self.ego_circles <= 8:
+            raise ValueError(f"planner costs.ego_circles must be an int in [1, 8], got {self.ego_circles!r}")
         for f in fields(self):
-            _check_finite("planner costs", f.name, getattr(self, f.name), nonneg=True)
-        for key in ("jerk", "steer_rate", "decision_min_std_m", "ego_radius_m", "distance_eps"):
+            if f.name not in ("ego_circles", "ego_offset_m"):
+                _check_finite("planner costs", f.name, getattr(self, f.name), nonneg=True)
+        _check_finite("planner costs", "ego_offset_m", self.ego_offset_m)
+        for key in ("jerk", "steer_rate", "decision_min_std_m", "ego_length_m", "ego_width_m", "distance_eps"):
             _check_finite("planner costs", key, getattr(self, key), positive=True)
         if not 0.0 < self.collision_violation_prob < 1.0:
             raise ValueError(
                 f"planner costs.collision_violation_prob must be in (0, 1), got {self.collision_violation_prob}"
             )
+
+    @property
+    def ego_circle_offsets_m(self) -> tuple[float, ...]:
+        """``d_c`` (``C`` values, m): circle centres ahead of the state's ``(x, y)`` along the heading."""
+        n, length = self.ego_circles, self.ego_length_m
+        return tuple(self.ego_offset_m + (c + 0.5) * length / n - 0.5 * length for c in range(n))
+
+    @property
+    def ego_circle_radius_m(self) -> float:
+        """``r_ego`` (m): half-diagonal of one ``length / C x width`` sub-box, so the circles cover the box."""
+        return 0.5 * math.hypot(self.ego_length_m / self.ego_circles, self.ego_width_m)
 
     @property
     def mahalanobis_bound(self) -> float:
@@ -181,6 +209,14 @@ class MindCost:
         self.limits = limits
         self.wheelbase_m = float(wheelbase_m)
         self.d_bnd = weights.mahalanobis_bound
+        self.circle_offsets = np.asarray(weights.ego_circle_offsets_m, dtype=np.float64)  # [C] m
+
+    def circle_centres(self, x: torch.Tensor) -> torch.Tensor:
+        """Ego footprint circle centres ``[..., S, C, 2]`` of states ``x [..., S, 6]`` (module docstring)."""
+        d = torch.as_tensor(self.circle_offsets, dtype=x.dtype, device=x.device)
+        yaw = x[..., S.YAW]
+        heading = torch.stack((torch.cos(yaw), torch.sin(yaw)), -1)  # [..., S, 2]
+        return x[..., None, S.X : S.Y + 1] + d[:, None] * heading[..., None, :]
 
     # ------------------------------------------------------------------ preparation
     def prepare(self, problem: TrajectoryTreeProblem) -> CostTargets:
@@ -190,7 +226,7 @@ class MindCost:
         eye = torch.eye(2, dtype=dtype, device=device)
         ego_cov = torch.nan_to_num(problem.ego_cov, nan=1.0, posinf=1.0, neginf=1.0)
         ego_prec = _inv2(ego_cov + (w.decision_min_std_m**2) * eye)
-        rho = (w.ego_radius_m + problem.agent_radius) / self.d_bnd  # [S, A]
+        rho = (w.ego_circle_radius_m + problem.agent_radius) / self.d_bnd  # [S, A]
         agent_cov = torch.nan_to_num(problem.agent_cov, nan=1.0, posinf=1.0, neginf=1.0)
         agent_prec = _inv2(agent_cov + (rho * rho)[..., None, None] * eye)
         active = problem.agent_valid & torch.isfinite(problem.agent_mean).all(-1)
@@ -235,15 +271,17 @@ class MindCost:
         """Per-segment values ``[S, K]`` picked by ``idx [..., S]`` -> ``[..., S]``."""
         return torch.gather(values.expand(*idx.shape, values.shape[-1]), -1, idx[..., None]).squeeze(-1)
 
-    def _collision(self, t: CostTargets, pos: torch.Tensor):
-        """Returns ``P d [..., S, A, 2]``, Mahalanobis ``D [..., S, A]`` and hinge ``relu(D_bnd - D)``."""
-        diff = pos[..., None, :] - t.agent_mean  # [..., S, A, 2]
+    def _collision(self, t: CostTargets, centres: torch.Tensor):
+        """For circle centres ``[..., S, C, 2]``: ``P d [..., S, C, A, 2]``, Mahalanobis ``D [..., S, C, A]``
+        and hinge ``relu(D_bnd - D)`` (0 for inactive agents)."""
+        diff = centres[..., None, :] - t.agent_mean[:, None]  # [..., S, C, A, 2]
         dx, dy = diff[..., 0], diff[..., 1]
-        p00, p01, p11 = t.agent_prec[..., 0, 0], t.agent_prec[..., 0, 1], t.agent_prec[..., 1, 1]
+        prec = t.agent_prec[:, None]
+        p00, p01, p11 = prec[..., 0, 0], prec[..., 0, 1], prec[..., 1, 1]
         pdx = p00 * dx + p01 * dy
         pdy = p01 * dx + p11 * dy
         dist = torch.sqrt(dx * pdx + dy * pdy + self.weights.distance_eps)
-        hinge = torch.relu(self.d_bnd - dist) * t.agent_active
+        hinge = torch.relu(self.d_bnd - dist) * t.agent_active[:, None]
         return torch.stack((pdx, pdy), -1), dist, hinge
 
     def breakdown(self, t: CostTargets, x: torch.Tensor, u: torch.Tensor) -> CostBreakdown:
@@ -282,8 +320,8 @@ class MindCost:
         decision = w.decision * (
             t.ego_prec[..., 0, 0] * ex * ex + 2.0 * t.ego_prec[..., 0, 1] * ex * ey + t.ego_prec[..., 1, 1] * ey * ey
         )
-        _, _, hinge = self._collision(t, pos)
-        collision = w.collision * (hinge * hinge).sum(-1)
+        _, _, hinge = self._collision(t, self.circle_centres(x))
+        collision = w.collision * (hinge * hinge).sum((-1, -2))
         return CostBreakdown(route, speed, comfort, limits, decision, collision)
 
     def value(self, t: CostTargets, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
@@ -315,13 +353,6 @@ class MindCost:
         g_pos = g_pos + 2.0 * w.decision * pde
         h_pos = h_pos + 2.0 * w.decision * t.ego_prec
 
-        # collision: w * h^2, h = relu(D_bnd - D), dD/dp = P d / D
-        pd, dist, hinge = self._collision(t, pos)
-        grad_d = pd / dist[..., None]  # [S, A, 2]
-        g_pos = g_pos - 2.0 * w.collision * (hinge[..., None] * grad_d).sum(-2)
-        on = (hinge > 0).to(dtype)[..., None, None]
-        h_pos = h_pos + 2.0 * w.collision * (on * grad_d[..., :, None] * grad_d[..., None, :]).sum(-3)
-
         lx[:, S.X : S.Y + 1] = g_pos
         lxx[:, S.X : S.Y + 1, S.X : S.Y + 1] = h_pos
 
@@ -348,6 +379,22 @@ class MindCost:
         lxx[:, S.YAW, S.YAW] = 2.0 * w.route_heading
         lxx[:, S.ACC, S.ACC] = 2.0 * w.accel + wlim * ((a_hi > 0) | (a_lo > 0)).to(dtype)
         lxx[:, S.STEER, S.STEER] = 2.0 * w.steer + wl * j_st * j_st + wlim * (st_ex > 0).to(dtype)
+
+        # collision: w * h^2 per circle c and agent, h = relu(D_bnd - D(p_c)), dD/dp = P d / D,
+        # dp_c/d(x, y) = I, dp_c/dyaw = d_c (-sin yaw, cos yaw)
+        pd, dist, hinge = self._collision(t, self.circle_centres(x))
+        grad_p = pd / dist[..., None]  # [S, C, A, 2]
+        d = torch.as_tensor(self.circle_offsets, dtype=dtype, device=device)
+        dp_dyaw = d[:, None] * torch.stack((-torch.sin(yaw), torch.cos(yaw)), -1)[:, None, :]  # [S, C, 2]
+        grad_yaw = (grad_p * dp_dyaw[:, :, None, :]).sum(-1)  # [S, C, A]
+        jac = torch.cat((grad_p, grad_yaw[..., None]), -1)  # dD/d(x, y, yaw) [S, C, A, 3]
+        wc = 2.0 * w.collision
+        g_col = -wc * (hinge[..., None] * jac).sum((-2, -3))  # [S, 3]
+        on = (hinge > 0).to(dtype)[..., None, None]
+        h_col = wc * (on * jac[..., :, None] * jac[..., None, :]).sum((-3, -4))  # [S, 3, 3]
+        idx = torch.tensor([S.X, S.Y, S.YAW], device=device)
+        lx[:, idx] += g_col
+        lxx[:, idx[:, None], idx[None, :]] += h_col
 
         lu = torch.stack((2.0 * w.jerk * u[:, U.JERK], 2.0 * w.steer_rate * u[:, U.STEER_RATE]), -1)
         luu = torch.zeros(n_steps, CONTROL_DIM, CONTROL_DIM, dtype=dtype, device=device)
@@ -420,6 +467,13 @@ class NumpyMindCost:
         self.limits = cost.limits
         self.wheelbase_m = cost.wheelbase_m
         self.d_bnd = cost.d_bnd
+        self.circle_offsets = cost.circle_offsets
+
+    def circle_centres(self, x: np.ndarray) -> np.ndarray:
+        """Ego footprint circle centres ``[..., S, C, 2]`` of states ``x [..., S, 6]``."""
+        yaw = x[..., S.YAW]
+        heading = np.stack((np.cos(yaw), np.sin(yaw)), -1)
+        return x[..., None, S.X : S.Y + 1] + self.circle_offsets[:, None] * heading[..., None, :]
 
     @staticmethod
     def _route(t: NumpyCostTargets, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -433,13 +487,15 @@ class NumpyMindCost:
         idx = d2.argmin(-1)
         return res, np.take_along_axis(d2, idx[..., None], -1)[..., 0], idx
 
-    def _collision(self, t: NumpyCostTargets, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        diff = pos[..., None, :] - t.agent_mean
+    def _collision(self, t: NumpyCostTargets, centres: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``P d`` components, ``D`` and hinge ``[..., S, C, A]`` for circle centres ``[..., S, C, 2]``."""
+        diff = centres[..., None, :] - t.agent_mean[:, None]
         dx, dy = diff[..., 0], diff[..., 1]
-        pdx = t.agent_p00 * dx + t.agent_p01 * dy
-        pdy = t.agent_p01 * dx + t.agent_p11 * dy
+        p00, p01, p11 = t.agent_p00[:, None], t.agent_p01[:, None], t.agent_p11[:, None]
+        pdx = p00 * dx + p01 * dy
+        pdy = p01 * dx + p11 * dy
         dist = np.sqrt(dx * pdx + dy * pdy + self.weights.distance_eps)
-        hinge = _np_relu(self.d_bnd - dist) * t.agent_active
+        hinge = _np_relu(self.d_bnd - dist) * t.agent_active[:, None]
         return pdx, pdy, dist, hinge
 
     def value(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -466,8 +522,8 @@ class NumpyMindCost:
         excess = e_v * e_v + e_a * e_a + e_s * e_s
         ex, ey = pos[..., 0] - t.ego_mean[:, 0], pos[..., 1] - t.ego_mean[:, 1]
         decision = t.ego_p00 * ex * ex + 2.0 * t.ego_p01 * ex * ey + t.ego_p11 * ey * ey
-        _, _, _, hinge = self._collision(t, pos)
-        total = total + w.limits * excess + w.decision * decision + w.collision * (hinge * hinge).sum(-1)
+        _, _, _, hinge = self._collision(t, self.circle_centres(x))
+        total = total + w.limits * excess + w.decision * decision + w.collision * (hinge * hinge).sum((-1, -2))
         return total * t.weight
 
     def derivatives(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> CostDerivatives:
@@ -488,19 +544,14 @@ class NumpyMindCost:
         head_res = np.remainder(yaw - heading + math.pi, 2 * math.pi) - math.pi
         ex, ey = pos[:, 0] - t.ego_mean[:, 0], pos[:, 1] - t.ego_mean[:, 1]
         gd = 2.0 * w.decision
-        pdx, pdy, dist, hinge = self._collision(t, pos)
-        inv_d = 1.0 / dist
-        gx_a, gy_a = pdx * inv_d, pdy * inv_d  # dD/dp [S, A]
-        wc = 2.0 * w.collision
-        on = (hinge > 0) * wc
         wr = 2.0 * w.route_lateral
-        lx[:, S.X] = wr * r_min[:, 0] + gd * (t.ego_p00 * ex + t.ego_p01 * ey) - wc * (hinge * gx_a).sum(-1)
-        lx[:, S.Y] = wr * r_min[:, 1] + gd * (t.ego_p01 * ex + t.ego_p11 * ey) - wc * (hinge * gy_a).sum(-1)
-        lxx[:, S.X, S.X] = wr * normal[:, 0] * normal[:, 0] + gd * t.ego_p00 + (on * gx_a * gx_a).sum(-1)
-        hxy = wr * normal[:, 0] * normal[:, 1] + gd * t.ego_p01 + (on * gx_a * gy_a).sum(-1)
+        lx[:, S.X] = wr * r_min[:, 0] + gd * (t.ego_p00 * ex + t.ego_p01 * ey)
+        lx[:, S.Y] = wr * r_min[:, 1] + gd * (t.ego_p01 * ex + t.ego_p11 * ey)
+        lxx[:, S.X, S.X] = wr * normal[:, 0] * normal[:, 0] + gd * t.ego_p00
+        hxy = wr * normal[:, 0] * normal[:, 1] + gd * t.ego_p01
         lxx[:, S.X, S.Y] = hxy
         lxx[:, S.Y, S.X] = hxy
-        lxx[:, S.Y, S.Y] = wr * normal[:, 1] * normal[:, 1] + gd * t.ego_p11 + (on * gy_a * gy_a).sum(-1)
+        lxx[:, S.Y, S.Y] = wr * normal[:, 1] * normal[:, 1] + gd * t.ego_p11
 
         tan_st = np.tan(steer)
         inv_l = 1.0 / self.wheelbase_m
@@ -523,6 +574,26 @@ class NumpyMindCost:
         lxx[:, S.YAW, S.YAW] = 2.0 * w.route_heading
         lxx[:, S.ACC, S.ACC] = 2.0 * w.accel + wlim * ((a_hi > 0) | (a_lo > 0))
         lxx[:, S.STEER, S.STEER] = 2.0 * w.steer + wl * j_st * j_st + wlim * (st_ex > 0)
+
+        # collision per circle and agent (chain rule through dp_c/dyaw = d_c (-sin yaw, cos yaw))
+        pdx, pdy, dist, hinge = self._collision(t, self.circle_centres(x))
+        inv_d = 1.0 / dist
+        gx, gy = pdx * inv_d, pdy * inv_d  # dD/dp [S, C, A]
+        d = self.circle_offsets[:, None]
+        gyaw = gx * (-d * np.sin(yaw)[:, None, None]) + gy * (d * np.cos(yaw)[:, None, None])
+        wc = 2.0 * w.collision
+        on = (hinge > 0) * wc
+        hwc = hinge * wc
+        lx[:, S.X] += -(hwc * gx).sum((-1, -2))
+        lx[:, S.Y] += -(hwc * gy).sum((-1, -2))
+        lx[:, S.YAW] += -(hwc * gyaw).sum((-1, -2))
+        cols = ((S.X, gx), (S.Y, gy), (S.YAW, gyaw))
+        for m, (i, gi) in enumerate(cols):  # the 6 entries of the symmetric 3x3 Gauss-Newton block
+            for j, gj in cols[m:]:
+                h = (on * gi * gj).sum((-1, -2))
+                lxx[:, i, j] += h
+                if i != j:
+                    lxx[:, j, i] += h
         lu = np.stack((2.0 * w.jerk * u[:, U.JERK], 2.0 * w.steer_rate * u[:, U.STEER_RATE]), -1)
         luu = np.zeros((n_steps, CONTROL_DIM, CONTROL_DIM))
         luu[:, U.JERK, U.JERK] = 2.0 * w.jerk

@@ -11,7 +11,10 @@ The discrete kinematic bicycle integrates the state with an explicit Euler step 
     steer' = steer + dt * steer_rate
 
 State ``[x, y, v, yaw, a, steer]`` (m, m, m/s, rad, m/s², rad), control ``[jerk, steer_rate]``
-(m/s³, rad/s). Both models here share the :class:`Dynamics` protocol so the tree iLQR can also be
+(m/s³, rad/s). Optionally (the planner's hard kinematic limits) the new speed is floored,
+``v' = max(v', v_floor)``, and the new steering angle clamped, ``steer' = clip(steer', ±steer_limit)``;
+the Jacobians are then those of the clamped map (a clamped row does not depend on ``x`` or ``u``;
+a value exactly on the bound counts as free, so the solver can leave it). Both models here share the :class:`Dynamics` protocol so the tree iLQR can also be
 run on a linear system (used to check it against the exact finite-horizon LQR solution).
 """
 
@@ -89,11 +92,29 @@ class KinematicBicycle:
     state_dim: int = STATE_DIM
     control_dim: int = CONTROL_DIM
 
-    def __init__(self, config: BicycleConfig) -> None:
+    def __init__(self, config: BicycleConfig, steer_limit_rad: float = math.inf,
+                 speed_floor_mps: float = -math.inf) -> None:
+        """``steer_limit_rad`` (> 0, ``inf``: none) and ``speed_floor_mps`` (``-inf``: none): hard limits."""
+        if not (steer_limit_rad > 0) or math.isnan(speed_floor_mps) or speed_floor_mps == math.inf:
+            raise ValueError(f"KinematicBicycle: steer_limit_rad must be > 0 and speed_floor_mps < inf, "
+                             f"got {steer_limit_rad!r}, {speed_floor_mps!r}")
         self.config = config
         self.dt_s = float(config.dt_s)
         self.wheelbase_m = float(config.wheelbase_m)
+        self.steer_limit_rad = float(steer_limit_rad)
+        self.speed_floor_mps = float(speed_floor_mps)
         self._phase = torch.tensor([0.0, 0.5 * math.pi], dtype=torch.float64)
+
+    @property
+    def clamped(self) -> bool:
+        """Whether any hard limit is set."""
+        return math.isfinite(self.steer_limit_rad) or math.isfinite(self.speed_floor_mps)
+
+    def free_rows(self, x: torch.Tensor, u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(speed row free, steer row free)`` float masks ``[...]`` (1: the limit is not active)."""
+        v_pre = x[..., S.V] + self.dt_s * x[..., S.ACC]
+        st_pre = x[..., S.STEER] + self.dt_s * u[..., U.STEER_RATE]
+        return (v_pre >= self.speed_floor_mps).to(x.dtype), (st_pre.abs() <= self.steer_limit_rad).to(x.dtype)
 
     def step(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """One Euler step. ``x [..., 6]``, ``u [..., 2]`` -> ``[..., 6]``."""
@@ -102,10 +123,15 @@ class KinematicBicycle:
         heading = torch.cos(x[..., S.YAW : S.YAW + 1] - self._phase.to(dtype=x.dtype, device=x.device))
         yaw_rate = torch.tan(x[..., S.STEER : S.STEER + 1]) * v * (1.0 / self.wheelbase_m)
         rate = torch.cat((heading * v, x[..., S.ACC : S.ACC + 1], yaw_rate, u), dim=-1)
-        return torch.add(x, rate, alpha=self.dt_s)
+        out = torch.add(x, rate, alpha=self.dt_s)
+        if self.clamped:
+            out = torch.cat((out[..., : S.V], out[..., S.V : S.V + 1].clamp_min(self.speed_floor_mps),
+                             out[..., S.V + 1 : S.STEER],
+                             out[..., S.STEER :].clamp(-self.steer_limit_rad, self.steer_limit_rad)), dim=-1)
+        return out
 
     def jacobians(self, x: torch.Tensor, u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``A = df/dx [..., 6, 6]`` and ``B = df/du [..., 6, 2]`` (the latter is constant)."""
+        """``A = df/dx [..., 6, 6]`` and ``B = df/du [..., 6, 2]`` (constant unless a limit is active)."""
         dt = self.dt_s
         v = x[..., S.V]
         yaw = x[..., S.YAW]
@@ -124,6 +150,11 @@ class KinematicBicycle:
         b_mat = torch.zeros(*batch, STATE_DIM, CONTROL_DIM, dtype=x.dtype, device=x.device)
         b_mat[..., S.ACC, U.JERK] = dt
         b_mat[..., S.STEER, U.STEER_RATE] = dt
+        if self.clamped:
+            v_free, st_free = self.free_rows(x, u)
+            a_mat[..., S.V, :] *= v_free[..., None]
+            a_mat[..., S.STEER, :] *= st_free[..., None]
+            b_mat[..., S.STEER, :] *= st_free[..., None]
         return a_mat, b_mat
 
 

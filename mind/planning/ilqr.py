@@ -70,6 +70,10 @@ class SolverConfig:
         dtype: ``float64`` (default) or ``float32``.
         backend: ``auto`` (default: the numpy float64 kernel for float64 problems on the CPU with
             the kinematic bicycle and :class:`MindCost`, torch otherwise) or ``torch`` (always torch).
+        hard_limits: the default kinematic bicycle clamps its steering angle to
+            ``±limits.steer_max_rad`` and floors its speed at ``limits.speed_min_mps`` in every
+            rollout (box-constrained iLQR: clamped rows get zero Jacobians), so no solution can leave
+            them whatever the other costs ask; the squared-hinge barriers still shape the approach.
     """
 
     max_iterations: int = 30
@@ -82,8 +86,11 @@ class SolverConfig:
     reg_factor: float = 10.0
     dtype: str = "float64"
     backend: str = "auto"
+    hard_limits: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.hard_limits, bool):
+            raise ValueError(f"planner solver.hard_limits must be a bool, got {self.hard_limits!r}")
         object.__setattr__(self, "line_search_steps", tuple(float(a) for a in self.line_search_steps))
         if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) or self.max_iterations < 1:
             raise ValueError(f"planner solver.max_iterations must be an int >= 1, got {self.max_iterations!r}")
@@ -297,12 +304,15 @@ def _rollout(
     a_t: torch.Tensor,
     b_t: torch.Tensor,
     phase: torch.Tensor,
+    steer_limit: float,
+    speed_floor: float,
 ) -> None:
     """Forward pass over time layers, in place into ``xs [nA, B+S, n]`` and ``us [nA, S, m]``.
 
     ``mode`` 0: kinematic bicycle (``dt``, ``inv_wheelbase``); 1: linear ``x A^T + u B^T``.
     ``closed``: apply the feedback ``-K (x_parent - parent_old)`` to ``base``. ``phase = (0, pi/2)``
-    gives ``(cos(yaw), sin(yaw))`` as ``cos(yaw - phase)``.
+    gives ``(cos(yaw), sin(yaw))`` as ``cos(yaw - phase)``; the bicycle's new speed is floored at
+    ``speed_floor`` and its new steering angle clamped to ``±steer_limit`` (``inf``: no limit).
     """
     for i in range(len(offsets) - 1):
         lo = offsets[i]
@@ -318,7 +328,10 @@ def _rollout(
             heading = torch.cos(xp[:, :, 3:4] - phase)
             yaw_rate = torch.tan(xp[:, :, 5:6]) * v * inv_wheelbase
             rate = torch.cat((heading * v, xp[:, :, 4:5], yaw_rate, u), dim=-1)
-            xs[:, n_trees + lo : n_trees + hi] = torch.add(xp, rate, alpha=dt)
+            new = torch.add(xp, rate, alpha=dt)
+            new[:, :, 2] = new[:, :, 2].clamp_min(speed_floor)
+            new[:, :, 5] = new[:, :, 5].clamp(-steer_limit, steer_limit)
+            xs[:, n_trees + lo : n_trees + hi] = new
         else:
             xs[:, n_trees + lo : n_trees + hi] = torch.matmul(xp, a_t) + torch.matmul(u, b_t)
 
@@ -349,7 +362,8 @@ class _NumpyTreeKernel:
     is a few thousand of them. Loops run over time layers and iterations only.
     """
 
-    def __init__(self, problem: TrajectoryTreeProblem, dt: float, wheelbase_m: float) -> None:
+    def __init__(self, problem: TrajectoryTreeProblem, dt: float, wheelbase_m: float,
+                 steer_limit_rad: float = math.inf, speed_floor_mps: float = -math.inf) -> None:
         self.n_trees = problem.num_trees
         self.n_steps = problem.num_steps
         self.offsets = list(problem.layer_offsets)
@@ -359,6 +373,8 @@ class _NumpyTreeKernel:
         self.onehot[np.arange(self.n_steps), self.tree] = 1.0
         self.dt = dt
         self.inv_l = 1.0 / wheelbase_m
+        self.steer_limit = steer_limit_rad
+        self.speed_floor = speed_floor_mps
         # per layer: parents (into [roots; steps]) as a slice when they are one increasing run (no branch
         # point: plain views instead of gathers), and whether they are distinct (no summation needed)
         self.layers: list[tuple[int, int, np.ndarray | slice, bool]] = []
@@ -396,21 +412,24 @@ class _NumpyTreeKernel:
             out = xs[:, nb + lo : nb + hi]
             out[..., 0] = xp[..., 0] + np.cos(yaw) * vdt
             out[..., 1] = xp[..., 1] + np.sin(yaw) * vdt
-            out[..., 2] = xp[..., 2] + dt * xp[..., 4]
+            np.maximum(xp[..., 2] + dt * xp[..., 4], self.speed_floor, out=out[..., 2])
             out[..., 3] = yaw + np.tan(xp[..., 5]) * vdt * inv_l
             out[..., 4:] = xp[..., 4:] + dt * u
+            np.clip(out[..., 5], -self.steer_limit, self.steer_limit, out=out[..., 5])
         return xs, us
 
-    def riccati(self, a_hat: np.ndarray, m_state: np.ndarray, l_ue: np.ndarray, r_uu: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Backward pass (see ``_riccati``) with the bicycle's constant ``B`` (``dt`` on jerk -> a and
-        steer rate -> steer) folded in: ``Q_ee = Â^T P Â``, ``Q_ue = dt (P Â)[a, steer] + l_ue``,
-        ``Q_uu = dt^2 P[a, steer][:, a, steer] + r_uu`` with ``Â = [[A, 0], [0, 1]]``.
+    def riccati(self, a_hat: np.ndarray, m_state: np.ndarray, l_ue: np.ndarray, r_uu: np.ndarray,
+                b_diag: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Backward pass (see ``_riccati``) with the bicycle's diagonal ``B`` (``b_diag [S, 2]``: ``dt`` on
+        jerk -> a and steer rate -> steer, 0 where a hard limit is active) folded in: ``Q_ee = Â^T P Â``,
+        ``Q_ue = diag(b) (P Â)[a, steer] + l_ue``, ``Q_uu = diag(b) P[a, steer][:, a, steer] diag(b) + r_uu``
+        with ``Â = [[A, 0], [0, 1]]``.
 
         ``a_hat [S, 7, 7]``, ``m_state [S, 7, 7]``, ``l_ue [S, 2, 7]`` (``l_u`` in column 6),
         ``r_uu [S, 2, 2]`` (``l_uu + mu I``). Returns gains ``[S, 2, 7]``, ``Q_uu [S, 2, 2]``, ``det(Q_uu) [S]``.
         """
-        nb, ne, dt = self.n_trees, 7, self.dt
+        nb, ne = self.n_trees, 7
+        b_outer = b_diag[:, :, None] * b_diag[:, None, :]
         a_hat_t = np.ascontiguousarray(a_hat.transpose(0, 2, 1))
         value = np.zeros((nb + self.n_steps, ne, ne))
         gains = np.empty((self.n_steps, 2, ne))
@@ -420,9 +439,9 @@ class _NumpyTreeKernel:
         for lo, hi, par, distinct in reversed(self.layers):
             p = m_state[lo:hi] + value[nb + lo : nb + hi]
             pa = p @ a_hat[lo:hi]
-            que = pa[:, ctrl] * dt + l_ue[lo:hi]
+            que = pa[:, ctrl] * b_diag[lo:hi, :, None] + l_ue[lo:hi]
             quu = quu_all[lo:hi]
-            np.add(p[:, ctrl, ctrl] * (dt * dt), r_uu[lo:hi], out=quu)
+            np.add(p[:, ctrl, ctrl] * b_outer[lo:hi], r_uu[lo:hi], out=quu)
             det = quu[:, 0, 0] * quu[:, 1, 1] - quu[:, 0, 1] * quu[:, 1, 0]
             g = gains[lo:hi]
             np.divide(quu[:, ::-1, ::-1].transpose(0, 2, 1) * _ADJ_SIGN @ que, det[:, None, None], out=g)
@@ -467,6 +486,7 @@ class _NumpyTreeKernel:
         m_state = np.zeros((n_steps, nx + 1, nx + 1))
         l_ue = np.zeros((n_steps, nu, nx + 1))
         r_uu = np.zeros((n_steps, nu, nu))
+        b_diag = np.full((n_steps, nu), dt)
         t_deriv = t_back = t_fwd = t_ls = 0.0
         n_iter = 0
         t_setup = time.perf_counter() - t_start
@@ -485,6 +505,13 @@ class _NumpyTreeKernel:
             f_aug[:, S.Y, S.YAW] = dt * v * cos_yaw
             f_aug[:, S.YAW, S.V] = dt * tan_st * self.inv_l
             f_aug[:, S.YAW, S.STEER] = dt * v * (1.0 + tan_st * tan_st) * self.inv_l
+            # hard limits: a clamped row depends on neither the state nor the control
+            v_free = (v + dt * x_par[:, S.ACC] >= self.speed_floor).astype(np.float64)
+            st_free = (np.abs(x_par[:, S.STEER] + dt * u[:, U.STEER_RATE]) <= self.steer_limit).astype(np.float64)
+            f_aug[:, S.V, S.V] = v_free
+            f_aug[:, S.V, S.ACC] = dt * v_free
+            f_aug[:, S.STEER, S.STEER] = st_free
+            b_diag[:, U.STEER_RATE] = dt * st_free
             m_state[:, :nx, :nx] = d.lxx
             m_state[:, :nx, nx] = d.lx
             m_state[:, nx, :nx] = d.lx
@@ -494,7 +521,7 @@ class _NumpyTreeKernel:
             r_uu[:, U.STEER_RATE, U.STEER_RATE] += mu_s
             l_ue[:, :, nx] = d.lu
             t1 = time.perf_counter()
-            gains, quu, det = self.riccati(f_aug, m_state, l_ue, r_uu)
+            gains, quu, det = self.riccati(f_aug, m_state, l_ue, r_uu, b_diag)
             t2 = time.perf_counter()
             step_bad = ~((quu[:, 0, 0] > 0) & (det > 0)) | ~np.isfinite(gains).all((1, 2))
             tree_pd = self.tree_sum(step_bad.astype(np.float64)) == 0
@@ -520,7 +547,7 @@ class _NumpyTreeKernel:
             masked = np.where(ok, cost_new, math.inf)
             best_alpha = masked.argmin(0)
             best_cost = masked[best_alpha, np.arange(nb)]
-            accept = active & tree_pd & np.isfinite(best_cost)
+            accept = active & tree_pd & ~small_pred & np.isfinite(best_cost)  # as in TreeILQR.solve
             step_accept = accept[tree]
             sel = best_alpha[tree]
             u = np.where(step_accept[:, None], us_new[sel, step_idx], u)
@@ -556,7 +583,12 @@ class TreeILQR:
 
     def __init__(self, config: ILQRConfig, dynamics: Dynamics | None = None, cost: MindCost | None = None) -> None:
         self.config = config
-        self.dynamics: Dynamics = dynamics if dynamics is not None else KinematicBicycle(config.dynamics)
+        if dynamics is None:
+            hard = config.solver.hard_limits
+            dynamics = KinematicBicycle(config.dynamics,
+                                        steer_limit_rad=config.limits.steer_max_rad if hard else math.inf,
+                                        speed_floor_mps=config.limits.speed_min_mps if hard else -math.inf)
+        self.dynamics: Dynamics = dynamics
         self.cost = cost if cost is not None else MindCost(config.costs, config.limits, config.dynamics.wheelbase_m)
 
     # ------------------------------------------------------------------ helpers
@@ -673,11 +705,13 @@ class TreeILQR:
         if isinstance(dyn, KinematicBicycle):
             _rollout(xs, us, base, k_x, parent_old, offsets, parent_aug, n_trees, closed, 0,
                      float(dyn.dt_s), 1.0 / dyn.wheelbase_m, _EMPTY, _EMPTY,
-                     torch.tensor([0.0, 0.5 * math.pi], dtype=x0.dtype, device=x0.device))
+                     torch.tensor([0.0, 0.5 * math.pi], dtype=x0.dtype, device=x0.device),
+                     dyn.steer_limit_rad, dyn.speed_floor_mps)
         elif isinstance(dyn, LinearDynamics):
             a_t = dyn.a_matrix.to(dtype=x0.dtype, device=x0.device).T.contiguous()
             b_t = dyn.b_matrix.to(dtype=x0.dtype, device=x0.device).T.contiguous()
-            _rollout(xs, us, base, k_x, parent_old, offsets, parent_aug, n_trees, closed, 1, 0.0, 0.0, a_t, b_t, _EMPTY)
+            _rollout(xs, us, base, k_x, parent_old, offsets, parent_aug, n_trees, closed, 1, 0.0, 0.0, a_t, b_t, _EMPTY,
+                     math.inf, -math.inf)
         else:
             for i in range(len(offsets) - 1):
                 lo, hi = offsets[i], offsets[i + 1]
@@ -727,7 +761,8 @@ class TreeILQR:
     ) -> ILQRResult:
         """:meth:`solve` through :class:`_NumpyTreeKernel` (same algorithm, numpy float64 arrays)."""
         t_prep = time.perf_counter()
-        kernel = _NumpyTreeKernel(problem, self.dynamics.dt_s, self.dynamics.wheelbase_m)
+        dyn = self.dynamics
+        kernel = _NumpyTreeKernel(problem, dyn.dt_s, dyn.wheelbase_m, dyn.steer_limit_rad, dyn.speed_floor_mps)
         with np.errstate(all="ignore"):
             out = kernel.solve(NumpyMindCost(self.cost), NumpyCostTargets.from_targets(targets), x0.numpy(),
                                cands.numpy(), bad.numpy(), self.config.solver)
@@ -853,7 +888,9 @@ class TreeILQR:
             decrease = cost[None] - cost_new
             ok = (decrease > cfg.armijo * predicted.clamp_min(0.0)) & (decrease > 0)
             best_cost, best_alpha = torch.where(ok, cost_new, torch.full_like(cost_new, math.inf)).min(0)
-            accept = active & tree_pd & torch.isfinite(best_cost)
+            # a tree at a stationary point (small_pred) stops where it is, as in the all-trees break above,
+            # so a tree's iterates never depend on how long the other trees of the batch keep iterating
+            accept = active & tree_pd & ~small_pred & torch.isfinite(best_cost)
             step_accept = accept[tree]
             u = torch.where(step_accept[:, None], us_new[best_alpha[tree], step_idx], u)
             x_steps = torch.where(step_accept[:, None], xs_new[best_alpha[tree], n_trees + step_idx], x[n_trees:])
@@ -875,6 +912,28 @@ class TreeILQR:
 
         return self._finalize(problem, targets, x[n_trees:], u, cost, initial_cost, iterations, converged, bad,
                               n_iter, t_start, t_setup, t_deriv, t_back, t_fwd, t_ls)
+
+    def _effective_controls(
+        self, problem: TrajectoryTreeProblem, targets: CostTargets, states: torch.Tensor, controls: torch.Tensor,
+        cost: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Steer rates of steps whose steering hit the hard limit replaced by the applied ones
+        ``(steer' - steer) / dt`` (what the vehicle should execute); those trees' costs recomputed."""
+        dyn = self.dynamics
+        if not isinstance(dyn, KinematicBicycle) or not math.isfinite(dyn.steer_limit_rad):
+            return states, controls, cost
+        x_par = torch.cat((problem.x0, states), dim=0)[problem.parent_aug]
+        _, st_free = dyn.free_rows(x_par, controls)
+        hit = (st_free == 0) & torch.isfinite(states[:, S.STEER])
+        if not bool(hit.any()):
+            return states, controls, cost
+        applied = (states[:, S.STEER] - x_par[:, S.STEER]) / dyn.dt_s
+        controls = controls.clone()
+        controls[:, U.STEER_RATE] = torch.where(hit, applied, controls[:, U.STEER_RATE])
+        n_trees = problem.num_trees
+        new_cost = self._tree_sum(self.cost.value(targets, states, controls), problem.step_tree, n_trees)
+        changed = self._tree_any(hit, problem.step_tree, n_trees)
+        return states, controls, torch.where(changed, new_cost, cost)
 
     def _finalize(
         self,
@@ -899,6 +958,7 @@ class TreeILQR:
         tree, n_trees, dev = problem.step_tree, problem.num_trees, problem.device
         sync = dev.type == "cuda"
         t5 = time.perf_counter()
+        states, controls, cost = self._effective_controls(problem, targets, states, controls, cost)
         fallback = bad | self._unsane(problem, states, controls) | ~torch.isfinite(cost)
         if bool(fallback.any()):
             brake_x, brake_u = self.braking_plan(problem)

@@ -15,6 +15,9 @@ network trees, so that the same contingency planner (:mod:`mind.planning.planner
     with ``tau = v0 / (4 a_max)``, integrated in closed form;
   - *yield*: constant deceleration ``yield_decel_mps2`` to a stop.
 
+  Along a lane path the agent keeps its signed lateral offset from the centerline at the current
+  step (a car parked at the kerb, or driving off-centre, stays where it is across the lane).
+
   Agents matched to no lane (pedestrians, parked cars off the lanes) get one straight
   constant-velocity hypothesis along their heading. Each hypothesis carries a Gaussian whose
   standard deviations grow linearly with time, along (``sigma_lon_growth_mps``) and across
@@ -357,6 +360,11 @@ def agent_hypotheses(obs: Observation, paths: LanePaths, cfg: ModelBasedConfig, 
     dist_prof = speed_profiles(np.repeat(speed, hp), t, np.repeat(desired, hp), cfg.idm_max_accel_mps2, cfg.yield_decel_mps2)
     s = s0[:, None, None] + dist_prof  # [A*hp, 3, T]
     means, head = interpolate_batch(np.repeat(flat, n_prof, 0), np.repeat(arc, n_prof, 0), s.reshape(a * hp * n_prof, -1))
+    # keep the agent's signed offset from its path (a car parked at the kerb stays at the kerb)
+    foot, foot_head = interpolate_batch(flat, arc, s0[:, None])  # [A*hp, 1, 2], [A*hp, 1]
+    foot_normal = np.stack([-np.sin(foot_head[:, 0]), np.cos(foot_head[:, 0])], -1)
+    lat = np.repeat(((np.repeat(xy, hp, axis=0) - foot[:, 0]) * foot_normal).sum(-1), n_prof)  # [A*hp*3] m
+    means = means + lat[:, None, None] * np.stack([-np.sin(head), np.cos(head)], -1)
     sig_lon = cfg.sigma0_m + cfg.sigma_lon_growth_mps * t
     sig_lat = cfg.sigma0_m + cfg.sigma_lat_growth_mps * t
     covs = oriented_covs(head, np.broadcast_to(sig_lon, head.shape), np.broadcast_to(sig_lat, head.shape))

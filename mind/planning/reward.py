@@ -4,8 +4,10 @@ Per step ``s`` with state ``x_s`` and control ``u_s``::
 
     R_s = lambda_p(w_s) * (lambda_safe F_safe + lambda_eff F_eff + lambda_comf F_comf)
 
-- ``F_safe = -sum_agents relu(1 - D_a / D_safe)^2`` with ``D_a`` the Mahalanobis distance of the ego
-  position to agent ``a``'s footprint-inflated Gaussian (the same one as the collision cost);
+- ``F_safe = -sum_agents relu(1 - D_a / D_safe)^2`` with ``D_a = min_c D(p_c; N_a')`` the Mahalanobis
+  distance of the ego footprint's closest circle ``p_c`` to agent ``a``'s footprint-inflated Gaussian
+  (the same circles and Gaussians as the collision cost, :mod:`mind.planning.costs`), so each agent
+  counts once whichever part of the ego box comes near it;
 - ``F_eff = -|v - v_target|``;
 - ``F_comf = -(c_acc a^2 + c_jerk jerk^2 + c_steer_rate steer_rate^2 + c_lat (v^2 tan(steer)/L)^2)``;
 - ``lambda_p(w) = w ** prob_exponent`` with ``w`` the step's scenario probability (1 = plain
@@ -115,10 +117,10 @@ def tree_rewards(
 ) -> RewardTerms:
     """``Q(tau)`` of every tree for ``states [S, 6]``, ``controls [S, 2]``."""
     targets = solver.cost.prepare(problem)
-    pos = states[:, S.X : S.Y + 1]
-    diff = pos[:, None, :] - targets.agent_mean
-    q = (diff * (targets.agent_prec @ diff[..., None]).squeeze(-1)).sum(-1)
-    dist = torch.sqrt(q + solver.config.costs.distance_eps)
+    centres = solver.cost.circle_centres(states)  # [S, C, 2]
+    diff = centres[:, :, None, :] - targets.agent_mean[:, None]  # [S, C, A, 2]
+    q = (diff * (targets.agent_prec[:, None] @ diff[..., None]).squeeze(-1)).sum(-1)
+    dist = torch.sqrt(q + solver.config.costs.distance_eps).amin(1)  # closest circle [S, A]
     f_safe = -((torch.relu(1.0 - dist / reward.safe_mahalanobis) ** 2) * targets.agent_active).sum(-1)
     v = states[:, S.V]
     f_eff = -(v - targets.target_speed).abs()

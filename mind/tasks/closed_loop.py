@@ -172,17 +172,23 @@ class StageRecorder:
             self.inner.reset()
 
 
-def planner_factory(cfg: DictConfig, predictor_loader: Callable[[], Any]) -> Callable[[], Planner]:
+def planner_factory(cfg: DictConfig, predictor_loader: Callable[[], Any],
+                    ego_offset_m: float | None = None) -> Callable[[], Planner]:
     """A function that builds a fresh planner from ``cfg.planner``.
 
     The ``planner`` node is a ``_partial_`` ``_target_``; the runtime arguments it takes among
     ``predictor`` (loaded once, lazily, by ``predictor_loader``) and ``features`` (``data.features``)
     are passed in. Planners without a ``predictor`` argument (MB+CP) never load a checkpoint.
+    ``ego_offset_m`` (the simulator's ``ego_box_offset_m``), when given, replaces the planner's
+    ``optim.ilqr.costs.ego_offset_m`` so its collision footprint sits where the simulator's ego box is.
     """
     node = cfg.planner
     if "_target_" not in node:
         raise ValueError(f"planner={cfg.planner.get('name')!r}: the planner config has no _target_")
-    part = instantiate(node)
+    overrides: dict[str, Any] = {}
+    if ego_offset_m is not None and OmegaConf.select(node, "optim.ilqr.costs") is not None:
+        overrides["optim"] = {"ilqr": {"costs": {"ego_offset_m": float(ego_offset_m)}}}
+    part = instantiate(node, **overrides)
     if not isinstance(part, functools.partial):
         raise ValueError("planner: the planner config must set `_partial_: true` (it needs runtime arguments)")
     params = inspect.signature(part.func).parameters
@@ -277,15 +283,17 @@ def run_study(cfg: DictConfig, out_dir: Path, predictor: Any | None = None) -> d
         torch.set_num_threads(int(threads))
     study = resolve_study(cfg)
     loader = (lambda: predictor) if predictor is not None else _predictor_loader(cfg)
-    make = planner_factory(cfg, loader)
     suites = {name: instantiate(cfg.sim[name]) for name in ("av2", "synthetic")}
     render = bool(cfg.get("render", False))
     root = cfg.data.get("root")
     outcomes: list[EpisodeOutcome] = []
-    planner = make()
+    planners: dict[str, Planner] = {}  # one per simulation suite: its ego footprint offset
     for i, spec in enumerate(study.episodes):  # episodes are independent closed loops
         scenario = load_episode_scenario(spec, root)
         suite = suites[spec.source]
+        if spec.source not in planners:
+            planners[spec.source] = planner_factory(cfg, loader, suite.config.ego_box_offset_m)()
+        planner = planners[spec.source]
         keep = render and i == 0
         outcome = simulate(spec, scenario, planner, suite, progress=bool(cfg.task.get("progress", False)), keep_overlays=keep)
         outcomes.append(outcome)

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
@@ -125,3 +127,22 @@ def test_train_entry_point_resumes_and_refuses_other_architecture(tmp_path: Path
             train(_compose([*base, "model.net.config.d_model=32", f"ckpt_path={last}"]))
     finally:
         sys.path.remove(str(TEST_CONF.parent))
+
+
+@pytest.mark.timeout(300)
+def test_wandb_offline_run_writes_its_run_directory(tmp_path: Path) -> None:
+    proc = _run_train(tmp_path, ["logger=wandb", "trainer.max_steps=3"], timeout=240)
+    assert proc.returncode == 0, (proc.stderr + proc.stdout)[-3000:]
+    runs = sorted((tmp_path / "wandb").glob("offline-run-*/run-*.wandb"))
+    assert len(runs) == 1, "expected one offline run file to `wandb sync`"
+    # read the run back with wandb's own reader of the transaction log
+    wandb_cli = Path(sys.executable).with_name("wandb")
+    out = subprocess.run([str(wandb_cli), "leet", "inspect", "--json", str(runs[0])],
+                         capture_output=True, text=True, timeout=120, check=True).stdout
+    records = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+    history = [r["history"]["item"] for r in records if r.get("type") == "history"]
+    losses = [h["train/loss"] for h in history if "train/loss" in h]
+    assert losses and all(np.isfinite(losses))
+    assert max(h.get("trainer/global_step", 0) for h in history) >= 2
+    config = next(r["config"]["update"] for r in records if r.get("type") == "config")
+    assert config["net"]["config"]["d_model"] == 16  # the network config is logged with the run

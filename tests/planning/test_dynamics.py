@@ -70,3 +70,23 @@ def test_linear_dynamics_and_config_validation() -> None:
         BicycleConfig(dt_s=0.0)
     with pytest.raises(ValueError, match="B must be"):
         LinearDynamics(a, torch.ones(2, 1))
+
+
+def test_hard_limits_clamp_and_give_the_clamped_jacobians() -> None:
+    bike = KinematicBicycle(BicycleConfig(dt_s=0.2, wheelbase_m=2.8), steer_limit_rad=0.2, speed_floor_mps=0.0)
+    # rows: steer pushed past +limit, speed pushed below 0, both free
+    x = torch.tensor([[0.0, 0.0, 3.0, 0.1, 0.5, 0.15], [1.0, 2.0, 0.3, -0.2, -4.0, 0.0], [0.0, 0.0, 2.0, 0.0, 0.2, 0.05]],
+                     dtype=torch.float64)
+    u = torch.tensor([[0.0, 1.0], [0.5, -0.5], [0.3, 0.2]], dtype=torch.float64)
+    nxt = bike.step(x, u)
+    assert float(nxt[0, S.STEER]) == 0.2 and float(nxt[1, S.V]) == 0.0
+    free = KinematicBicycle(BicycleConfig(dt_s=0.2, wheelbase_m=2.8)).step(x, u)
+    torch.testing.assert_close(nxt[2], free[2], rtol=0, atol=0)
+    a_mat, b_mat = bike.jacobians(x, u)
+    assert float(a_mat[0, S.STEER].abs().sum()) == 0.0 and float(b_mat[0, S.STEER].abs().sum()) == 0.0
+    assert float(a_mat[1, S.V].abs().sum()) == 0.0
+    jac = torch.vmap(torch.func.jacrev(bike.step, argnums=(0, 1)))(x, u)
+    torch.testing.assert_close(a_mat, jac[0], rtol=0, atol=1e-12)
+    torch.testing.assert_close(b_mat, jac[1], rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="steer_limit_rad"):
+        KinematicBicycle(BicycleConfig(), steer_limit_rad=0.0)

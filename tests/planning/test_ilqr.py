@@ -249,7 +249,7 @@ def test_collision_cost_keeps_mahalanobis_bound(config: ILQRConfig) -> None:
         solver = TreeILQR(cfg)
         res = solver.solve(problem)
         targets = solver.cost.prepare(problem)
-        _, dist, _ = solver.cost._collision(targets, res.states[:, :2])
+        _, dist, _ = solver.cost._collision(targets, solver.cost.circle_centres(res.states))
         return float(dist.min())
 
     assert min_distance(strong) >= 0.995 * d_bnd
@@ -369,6 +369,16 @@ def test_numpy_kernel_matches_torch_backend(config: ILQRConfig) -> None:
     d_np, d_t = np_cost.derivatives(np_targets, x.numpy(), u.numpy()), fast.cost.derivatives(targets, x, u)
     for name in ("lx", "lxx", "lu", "luu"):
         np.testing.assert_allclose(getattr(d_np, name), getattr(d_t, name).numpy(), rtol=1e-12, atol=1e-12)
+    # also with the AV2 footprint (box centre 1.4 m ahead of the rear axle) and active collision hinges
+    av2 = MindCost(dataclasses.replace(config.costs, ego_offset_m=1.4), config.limits, config.dynamics.wheelbase_m)
+    t_av2 = av2.prepare(problem)
+    assert bool((av2._collision(t_av2, av2.circle_centres(x))[2] > 0).any())
+    np_av2, np_t_av2 = NumpyMindCost(av2), NumpyCostTargets.from_targets(t_av2)
+    np.testing.assert_allclose(np_av2.value(np_t_av2, x.numpy(), u.numpy()), av2.value(t_av2, x, u).numpy(),
+                               rtol=1e-12, atol=1e-12)
+    d_np, d_t = np_av2.derivatives(np_t_av2, x.numpy(), u.numpy()), av2.derivatives(t_av2, x, u)
+    for name in ("lx", "lxx", "lu", "luu"):
+        np.testing.assert_allclose(getattr(d_np, name), getattr(d_t, name).numpy(), rtol=1e-12, atol=1e-12)
     # the whole solve: same iterates, same result
     r_fast, r_slow = fast.solve(problem), slow.solve(problem)
     assert r_fast.iterations.tolist() == r_slow.iterations.tolist()
@@ -377,3 +387,27 @@ def test_numpy_kernel_matches_torch_backend(config: ILQRConfig) -> None:
     np.testing.assert_allclose(r_fast.cost.numpy(), r_slow.cost.numpy(), rtol=1e-12)
     with pytest.raises(ValueError, match="solver.backend"):
         SolverConfig(backend="jax")
+
+
+def test_hard_limits_hold_from_standstill_beside_the_route(config: ILQRConfig) -> None:
+    # standstill, 3 m beside the route and turned away from it: without the clamped rollout the
+    # Gauss-Newton steps at v ~ 0 ask for steering far beyond the limit and negative speeds
+    segs = [ScenarioSegment(-1, 5, 1.0, ego_speed_mps=0.0), ScenarioSegment(0, 20, 0.6, cut_in=True),
+            ScenarioSegment(0, 20, 0.4)]
+    problem = build_problem(segs, ego_speed_mps=0.0, ego_lateral_offset_m=3.0, ego_yaw_rad=0.6, target_speed_mps=8.0)
+    lim = config.limits
+    fast = TreeILQR(config)
+    slow = TreeILQR(dataclasses.replace(config, solver=dataclasses.replace(config.solver, backend="torch")))
+    r_fast, r_slow = fast.solve(problem), slow.solve(problem)
+    for res in (r_fast, r_slow):
+        assert not bool(res.fallback.any())
+        assert float(res.states[:, S.STEER].abs().max()) <= lim.steer_max_rad + 1e-12
+        assert float(res.states[:, S.V].min()) >= lim.speed_min_mps - 1e-12
+        # the reported controls reproduce the states (steer rates are the applied ones)
+        torch.testing.assert_close(fast.rollout(problem, res.controls), res.states, rtol=0, atol=1e-9)
+    assert r_fast.iterations.tolist() == r_slow.iterations.tolist()
+    np.testing.assert_allclose(r_fast.states.numpy(), r_slow.states.numpy(), atol=1e-9, rtol=0)
+    np.testing.assert_allclose(r_fast.cost.numpy(), r_slow.cost.numpy(), rtol=1e-10)
+    # the clamp is what keeps the limits: without it the same solve leaves them
+    soft = TreeILQR(dataclasses.replace(config, solver=dataclasses.replace(config.solver, hard_limits=False)))
+    assert float(soft.solve(problem).states[:, S.STEER].abs().max()) > 2.0 * lim.steer_max_rad

@@ -216,9 +216,9 @@ def test_warm_start_shifts_the_previous_plan_by_the_elapsed_time(optim):
     ctrl = planner.memory.warm_controls
     assert ctrl is not None and ctrl.shape == (25, 2) and planner.memory.cycles == 1
     warm = planner._warm_start(obs.time_s + 0.2)  # one plan step later
-    np.testing.assert_allclose(warm.controls[0, :-1].numpy(), ctrl[1:])
+    np.testing.assert_allclose(warm.controls[0, :-1].numpy(), ctrl[1:], atol=1e-12)
     half = planner._warm_start(obs.time_s + 0.1)
-    np.testing.assert_allclose(half.controls[0, :-1].numpy(), 0.5 * (ctrl[:-1] + ctrl[1:]))
+    np.testing.assert_allclose(half.controls[0, :-1].numpy(), 0.5 * (ctrl[:-1] + ctrl[1:]), rtol=1e-12, atol=1e-12)
     planner.reset()
     assert planner.memory.warm_controls is None and planner._warm_start(obs.time_s + 0.1) is None
 
@@ -232,3 +232,48 @@ def test_bad_bridge_values_name_the_key():
         from mind.planning.planners import plan_ratio
 
         plan_ratio(0.15, 0.1)
+
+
+
+def test_model_based_hypotheses_keep_the_offset_from_the_lane():
+    # a vehicle moved 1.2 m sideways off its lane (as a car parked at the kerb) keeps that offset:
+    # its lane hypotheses start at its position, not on the centerline 1.2 m away
+    scen = generate_scenario("intersection", 7)
+    obs = first_observation(scen, SYNTH_SIM)
+    cfg = ModelBasedConfig()
+    from mind.planning.model_based import agent_hypotheses
+
+    paths = lane_paths(scen.map.lanes, cfg)
+    tr, cur = obs.scenario.tracks, obs.scenario.current_step
+    hyp = agent_hypotheses(obs, paths, cfg, 50)
+    speed = np.linalg.norm(tr.velocities[hyp.track_index, cur], axis=-1)
+    row = int(np.flatnonzero((speed > 3.0) & ((hyp.prob > 0).sum(1) >= 3) & (tr.object_types[hyp.track_index] == 0))[0])
+    agent = int(hyp.track_index[row])
+    gap0 = np.linalg.norm(hyp.means[row, :, 0] - tr.positions[agent, cur], axis=-1)
+    heading = tr.headings[agent, cur]
+    shift = 1.2 * np.array([-np.sin(heading), np.cos(heading)])
+    positions = tr.positions.copy()
+    positions[agent, cur] += shift
+    moved = replace(obs, scenario=replace(obs.scenario, tracks=replace(tr, positions=positions)))
+    hyp2 = agent_hypotheses(moved, paths, cfg, 50)
+    row2 = int(np.flatnonzero(hyp2.track_index == agent)[0])
+    gap = np.linalg.norm(hyp2.means[row2, :, 0] - positions[agent, cur], axis=-1)
+    keep = hyp2.prob[row2] > 0
+    np.testing.assert_allclose(gap[keep], gap0[keep], atol=0.1)  # as close as before the move
+    # and the whole prediction moved sideways with it
+    side = ((hyp2.means[row2] - hyp.means[row]) @ np.array([-np.sin(heading), np.cos(heading)]))[keep, :10]
+    np.testing.assert_allclose(side, 1.2, atol=0.15)
+
+
+def test_closed_loop_planner_takes_the_simulator_ego_box_offset():
+    from mind.tasks.closed_loop import compose_closed_loop, planner_factory
+
+    cfg = compose_closed_loop(["planner=mb_cp", "data=synthetic", "scenario=3"])
+    suites = {name: instantiate(cfg.sim[name]) for name in ("av2", "synthetic")}
+    assert suites["av2"].config.ego_box_offset_m == 1.4 and suites["synthetic"].config.ego_box_offset_m == 0.0
+    for suite in suites.values():
+        planner = planner_factory(cfg, lambda: None, suite.config.ego_box_offset_m)()
+        costs = planner.contingency.config.ilqr.costs
+        assert costs.ego_offset_m == suite.config.ego_box_offset_m
+        # the middle circle sits on the simulator's box centre
+        np.testing.assert_allclose(np.median(planner.contingency.solver.cost.circle_offsets), costs.ego_offset_m)

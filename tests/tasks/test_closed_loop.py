@@ -60,7 +60,7 @@ def test_aliases_resolve_to_av2_samples_or_synthetic_stand_ins(av2_samples_dir, 
     spec = resolve_study(cfg).episodes[0]
     assert spec.source == "synthetic" and spec.seed == 3000102
     cfg = compose_closed_loop(["data=synthetic", "scenario=suite", "task.num_episodes=3", "seed=1"])
-    assert [e.seed for e in resolve_study(cfg).episodes] == [5001, 5002, 5003]
+    assert [e.seed for e in resolve_study(cfg).episodes] == [3000001, 3000002, 3000003]
     cfg = compose_closed_loop(["data=synthetic", "scenario=17", "data.kind=street"])
     spec = resolve_study(cfg).episodes[0]
     assert (spec.seed, spec.kind.value) == (17, "street")

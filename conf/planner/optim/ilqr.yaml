@@ -29,7 +29,14 @@ ilqr:
     decision_min_std_m: 0.5     # floor on the ego-decision std (m)
     collision: 200.0            # G(h) = collision * h^2, h = max(D_bnd - D, 0)
     collision_violation_prob: 0.05   # p: D_bnd = sqrt(chi2.ppf(1 - p, 2))
-    ego_radius_m: 1.5
+    # ego footprint: a length x width box whose centre lies ego_offset_m ahead of the state's (x, y)
+    # along the heading, covered by ego_circles equal circles (radius: half-diagonal of a
+    # length/ego_circles x width sub-box). The closed-loop task sets ego_offset_m per episode from its
+    # simulator's config.ego_box_offset_m (AV2: 1.4, the logged rear axle; synthetic: 0.0).
+    ego_offset_m: 0.0
+    ego_length_m: 4.6           # the simulator's vehicle box (mind.types.BOX_SIZE_M)
+    ego_width_m: 1.9
+    ego_circles: 3
     distance_eps: 1.0e-6
   solver:
     _target_: mind.planning.ilqr.SolverConfig
@@ -43,6 +50,7 @@ ilqr:
     reg_factor: 10.0
     dtype: float64
     backend: auto        # auto: numpy float64 kernel on the CPU (bicycle + MIND cost); torch: always torch
+    hard_limits: true    # clamp steer to ±limits.steer_max_rad and floor speed at limits.speed_min_mps in every rollout
   fallback:
     _target_: mind.planning.ilqr.FallbackConfig
     brake_decel_mps2: 3.0

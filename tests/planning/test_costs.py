@@ -1,0 +1,151 @@
+"""Ego footprint circles of the collision cost: placement, a front-bumper case, exact derivatives."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from mind.planning.costs import CostWeights, KinematicLimits, MindCost, NumpyCostTargets, NumpyMindCost
+from mind.planning.dynamics import S
+from mind.planning.examples import ScenarioSegment, build_problem
+from mind.planning.trajectory_tree import TrajectoryTreeProblem, footprint_radius
+
+AV2_OFFSET_M = 1.4  # conf/sim/av2.yaml ego_box_offset_m
+WHEELBASE_M = 2.8
+
+
+def _cost(**weights) -> MindCost:
+    return MindCost(CostWeights(**weights), KinematicLimits(), WHEELBASE_M)
+
+
+def _collision_only(**weights) -> MindCost:
+    """Every state cost but the collision term switched off (jerk / steer-rate only touch ``u``)."""
+    zero = dict(route_lateral=0.0, route_heading=0.0, speed=0.0, accel=0.0, steer=0.0, lateral_accel=0.0,
+                limits=0.0, decision=0.0)
+    return _cost(**{**zero, **weights})
+
+
+def _one_step_problem(agents_xy: np.ndarray, agent_size_m: tuple[float, float], std_m: float) -> TrajectoryTreeProblem:
+    """One planning step with the given agent means ``[A, 2]`` (isotropic std, one box size)."""
+    base = build_problem([ScenarioSegment(-1, 1, 1.0)])
+    n = len(agents_xy)
+    mean = torch.as_tensor(agents_xy, dtype=torch.float64)[None]
+    cov = (std_m**2) * torch.eye(2, dtype=torch.float64).expand(1, n, 2, 2).clone()
+    radius = footprint_radius(torch.tensor([agent_size_m], dtype=torch.float64)).expand(1, n).clone()
+    return dataclasses.replace(base, agent_mean=mean, agent_cov=cov, agent_radius=radius,
+                               agent_valid=torch.ones(1, n, dtype=torch.bool))
+
+
+def test_circles_cover_the_box_and_follow_the_heading() -> None:
+    w = CostWeights(ego_offset_m=AV2_OFFSET_M)
+    d = np.asarray(w.ego_circle_offsets_m)
+    np.testing.assert_allclose(d, AV2_OFFSET_M + np.array([-1.0, 0.0, 1.0]) * 4.6 / 3, atol=1e-12)
+    r = w.ego_circle_radius_m
+    # every corner of the box (rear at offset - L/2, front at offset + L/2) lies inside a circle
+    for lon in (AV2_OFFSET_M - 2.3, AV2_OFFSET_M + 2.3):
+        assert np.min(np.hypot(d - lon, 0.95)) <= r + 1e-12
+    cost = MindCost(w, KinematicLimits(), WHEELBASE_M)
+    yaw = 0.7
+    x = torch.tensor([[[3.0, -2.0, 5.0, yaw, 0.0, 0.0]]], dtype=torch.float64)
+    centres = cost.circle_centres(x)[0, 0]
+    expected = np.array([3.0, -2.0]) + d[:, None] * np.array([math.cos(yaw), math.sin(yaw)])
+    np.testing.assert_allclose(centres.numpy(), expected, atol=1e-12)
+    np.testing.assert_allclose(NumpyMindCost(cost).circle_centres(x.numpy())[0, 0], expected, atol=1e-12)
+    with pytest.raises(ValueError, match="costs.ego_circles"):
+        CostWeights(ego_circles=0)
+    with pytest.raises(ValueError, match="costs.ego_length_m"):
+        CostWeights(ego_length_m=0.0)
+    with pytest.raises(ValueError, match="costs.ego_offset_m"):
+        CostWeights(ego_offset_m=math.nan)
+
+
+def test_agent_ahead_of_the_front_bumper_is_penalised() -> None:
+    # AV2: the state is the rear axle, the box reaches 1.4 + 2.3 = 3.7 m ahead. A pedestrian 0.3 m
+    # ahead of the bumper is 4.0 m from the rear axle: out of reach of a rear-axle disc of 1.5 m.
+    ped = (0.6, 0.6)
+    r_ped = float(footprint_radius(np.array(ped)))
+    agent_x = AV2_OFFSET_M + 2.3 + 0.3
+    assert agent_x > 1.5 + r_ped + 1.0  # far outside the former single rear-axle circle
+    problem = _one_step_problem(np.array([[agent_x, 0.0], [100.0, 100.0]]), ped, std_m=0.05)
+    x = torch.tensor([[0.0, 0.0, 7.8, 0.0, 0.0, 0.0]], dtype=torch.float64)
+    u = torch.zeros(1, 2, dtype=torch.float64)
+    footprint = _cost(ego_offset_m=AV2_OFFSET_M)
+    at_axle = _cost(ego_offset_m=0.0)  # the same circles centred on the rear axle miss it
+    t = footprint.prepare(problem)
+    col = float(footprint.breakdown(t, x, u).collision[0])
+    assert col > 1.0
+    assert float(at_axle.breakdown(at_axle.prepare(problem), x, u).collision[0]) == 0.0
+    # the gradient pushes the ego back (descent direction -lx has a negative x component)
+    for d in (footprint.derivatives(t, x, u), NumpyMindCost(footprint).derivatives(NumpyCostTargets.from_targets(t),
+                                                                                  x.numpy(), u.numpy())):
+        lx = np.asarray(d.lx)[0]
+        assert lx[S.X] > 0.0 and abs(lx[S.Y]) < 1e-9 and abs(lx[S.YAW]) < 1e-9
+    # turning away moves the front circle off the pedestrian: yaw gradient picks a side
+    x_turned = x.clone()
+    x_turned[0, S.Y] = 0.3
+    lx = footprint.derivatives(t, x_turned, u).lx[0]
+    assert float(lx[S.Y]) < 0.0 and float(lx[S.YAW]) < 0.0  # agent on the right: go left / turn left
+
+
+def _random_states(n: int, rng: np.random.Generator) -> torch.Tensor:
+    x = np.zeros((n, 6))
+    x[:, S.X] = rng.uniform(-1.0, 1.0, n)
+    x[:, S.Y] = rng.uniform(-1.5, 1.5, n)
+    x[:, S.V] = rng.uniform(2.0, 8.0, n)
+    x[:, S.YAW] = rng.uniform(-0.6, 0.6, n)
+    x[:, S.ACC] = rng.normal(0.0, 1.0, n)
+    x[:, S.STEER] = rng.uniform(-0.15, 0.15, n)
+    return torch.as_tensor(x)
+
+
+def test_collision_derivatives_match_finite_differences(rng: np.random.Generator) -> None:
+    # agents around the front of the ego box: hinges active on several circles at once
+    problem = _one_step_problem(np.array([[4.2, 1.6], [3.0, -2.2], [-1.5, 2.0]]), (4.6, 1.9), std_m=0.4)
+    eps = 1e-6
+    cols, others = [S.X, S.Y, S.YAW], [S.V, S.ACC, S.STEER]
+    xs = _random_states(8, rng)
+    n_active = 0
+    for i in range(len(xs)):
+        x = xs[i : i + 1]
+        u = torch.as_tensor(rng.normal(0.0, 0.5, (1, 2)))
+        for cost in (_collision_only(ego_offset_m=AV2_OFFSET_M), _cost(ego_offset_m=AV2_OFFSET_M, collision=50.0)):
+            t = cost.prepare(problem)
+            d = cost.derivatives(t, x, u)
+            fd = torch.zeros(1, 6, dtype=torch.float64)
+            for k in range(6):
+                step = torch.zeros(6, dtype=torch.float64)
+                step[k] = eps
+                fd[:, k] = (cost.value(t, x + step, u) - cost.value(t, x - step, u)) / (2 * eps)
+            torch.testing.assert_close(d.lx, fd, rtol=1e-6, atol=1e-6)
+            # the numpy kernel equals torch
+            nc, nt = NumpyMindCost(cost), NumpyCostTargets.from_targets(t)
+            np.testing.assert_allclose(nc.value(nt, x.numpy(), u.numpy()), cost.value(t, x, u).numpy(),
+                                       rtol=1e-12, atol=1e-12)
+            d_np = nc.derivatives(nt, x.numpy(), u.numpy())
+            for name in ("lx", "lxx", "lu", "luu"):
+                np.testing.assert_allclose(getattr(d_np, name), getattr(d, name).numpy(), rtol=1e-12, atol=1e-12)
+        # Gauss-Newton block of the collision term alone: 2 w sum_(c, a) on * dD dD^T, with
+        # dD/d(x, y, yaw) by central differences of the per-circle Mahalanobis distances
+        cost = _collision_only(ego_offset_m=AV2_OFFSET_M)
+        t = cost.prepare(problem)
+        hinge = cost._collision(t, cost.circle_centres(x))[2]
+        n_active += int((hinge > 0).sum())
+        grads = []
+        for k in cols:
+            step = torch.zeros(6, dtype=torch.float64)
+            step[k] = eps
+            d_plus = cost._collision(t, cost.circle_centres(x + step))[1]
+            d_minus = cost._collision(t, cost.circle_centres(x - step))[1]
+            grads.append((d_plus - d_minus) / (2 * eps))
+        jac = torch.stack(grads, -1)  # [1, C, A, 3]
+        on = (hinge > 0).to(torch.float64)[..., None, None]
+        expected = 2.0 * cost.weights.collision * (on * jac[..., :, None] * jac[..., None, :]).sum((1, 2))
+        lxx = cost.derivatives(t, x, u).lxx
+        torch.testing.assert_close(lxx[:, cols][:, :, cols], expected, rtol=1e-6, atol=1e-5)
+        assert float(lxx[:, others].abs().max()) == 0.0 and float(lxx[:, :, others].abs().max()) == 0.0
+        assert bool((torch.linalg.eigvalsh(lxx) > -1e-9).all())  # positive semi-definite
+    assert n_active >= 2 * len(xs)  # the check exercises the collision term on several circles
