@@ -1,7 +1,8 @@
 """Evaluation entry point: ``python evaluate.py task=<prediction|aime_effectiveness|closed_loop> ...``.
 
 Each run writes ``record.json`` and ``metrics.json`` into its Hydra run dir
-(``hydra.run.dir=DIR`` places it). Paper tables: ``python evaluate.py -m experiment=tableN``.
+(``hydra.run.dir=DIR`` places it); ``logger=wandb`` / ``logger=tensorboard`` also logs it to a
+dashboard (:mod:`mind.report.dashboard`). Paper tables: ``python evaluate.py -m experiment=tableN``.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import hydra
 from hydra.utils import instantiate
 from omegaconf import DictConfig
 
+from mind.report.dashboard import log_evaluation
 from mind.tasks.runner import run_task
 
 log = logging.getLogger(__name__)
@@ -27,6 +29,7 @@ def main(cfg: DictConfig) -> float | None:
         return None
     task_fn = instantiate(cfg.task.runner)
     metrics = run_task(cfg, task_fn, task_name=str(cfg.task.name))
+    log_evaluation(cfg, metrics)  # logger=wandb|tensorboard (conf/logger); never fails the job
     return objective_value(metrics, cfg.get("objective"))
 
 

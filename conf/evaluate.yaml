@@ -7,6 +7,11 @@ defaults:
   - planner: aime
   - task: prediction
   - paths: default
+  # dashboards (conf/logger, the group train.py uses; mind/report/dashboard.py): none by default,
+  #   python evaluate.py ... logger=wandb        # offline wandb run in the run dir
+  #   python evaluate.py ... logger=tensorboard  # or both: logger=[wandb,tensorboard]
+  # metrics.json and the task's CSV files are written in every case
+  - logger: null
   - _self_
   # one file per paper table (conf/experiment/), applied last: python evaluate.py -m experiment=table2
   - experiment: null

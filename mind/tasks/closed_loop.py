@@ -17,7 +17,10 @@
 Writes ``metrics.json`` (via :func:`mind.tasks.runner.run_task`): every
 :class:`~mind.metrics.driving.DrivingMetrics` value as ``sim/<name>`` (means over the episodes of a
 suite), ``sim/collisions`` (share of episodes with a collision), median planning-stage times
-(``sim/<stage>_ms``), plus ``scenario``, ``planner``, ``source`` and ``scenario_ids``. With
+(``sim/<stage>_ms``), ``sim/score`` (one scalar to tune a planner on, higher is better:
+``sim/avg_speed_mps - 10 * sim/collisions - sim/rms_acc_mps2``, see :data:`SCORE_COLLISION_PENALTY`),
+plus ``scenario``, ``planner``, ``source`` and ``scenario_ids``; ``episodes.csv`` holds one row per
+episode (``scenario_id``, ``seed``, ``source``, ``kind`` and every driving metric). With
 ``render=true`` also ``episode.gif`` (map, agents, 2-sigma ellipses, scenario and trajectory trees)
 and ``speed_accel.png`` (the first episode of a suite).
 """
@@ -34,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
@@ -42,6 +46,7 @@ from mind.data.index import ScenarioIndex
 from mind.data.scenario import Scenario
 from mind.metrics.driving import episode_metrics
 from mind.planning.planners import STAGES
+from mind.report.records import atomic_write_text
 from mind.sim.env import Observation, Planner, PlanOutput
 from mind.sim.runner import Episode, SimSuite, run_episode
 from mind.types import ScenarioKind
@@ -50,6 +55,9 @@ log = logging.getLogger(__name__)
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CONF_DIR = REPO_ROOT / "conf"
+# sim/score = avgSpd (m/s) - SCORE_COLLISION_PENALTY * collision share - rmsAcc (m/s^2): a collision in
+# every episode costs as much as 10 m/s of average speed (the objective of experiment=tune_aime)
+SCORE_COLLISION_PENALTY = 10.0
 
 
 # ------------------------------------------------------------------------------------------------
@@ -241,7 +249,8 @@ def simulate(spec: EpisodeSpec, scenario: Scenario, planner: Planner, suite: Sim
 
 def summarise(outcomes: list[EpisodeOutcome]) -> dict[str, float]:
     """Mean of every driving metric over the episodes as ``sim/<name>``, plus ``sim/collisions``
-    (share of episodes with a collision) and median stage times ``sim/<stage>_ms``."""
+    (share of episodes with a collision), median stage times ``sim/<stage>_ms`` and ``sim/score``
+    (module docstring)."""
     keys = outcomes[0].metrics.keys()
     out: dict[str, float] = {}
     for k in keys:
@@ -256,7 +265,16 @@ def summarise(outcomes: list[EpisodeOutcome]) -> dict[str, float]:
     out["sim/latency_median_s"] = float(np.median(lat)) if len(lat) else math.nan
     out["sim/latency_p95_s"] = float(np.percentile(lat, 95)) if len(lat) else math.nan
     out["sim/num_episodes"] = float(len(outcomes))
+    out["sim/score"] = (out["sim/avg_speed_mps"] - SCORE_COLLISION_PENALTY * out["sim/collisions"]
+                        - out["sim/rms_acc_mps2"])
     return out
+
+
+def episode_table(outcomes: list[EpisodeOutcome]) -> pd.DataFrame:
+    """One row per episode: ``scenario_id``, ``seed``, ``source``, ``kind`` and its driving metrics."""
+    rows = [{"scenario_id": o.scenario.scenario_id, "seed": o.spec.seed, "source": o.spec.source,
+             "kind": o.spec.kind.value, **o.metrics} for o in outcomes]
+    return pd.DataFrame(rows)
 
 
 def render_outcome(outcome: EpisodeOutcome, out_dir: Path, suite: SimSuite) -> list[Path]:
@@ -303,6 +321,7 @@ def run_study(cfg: DictConfig, out_dir: Path, predictor: Any | None = None) -> d
                  m["rms_acc_mps2"], bool(m["collision"]), 1e3 * m["latency_median_s"])
         if keep:
             render_outcome(outcome, out_dir, suite)
+    atomic_write_text(out_dir / "episodes.csv", episode_table(outcomes).to_csv(index=False))
     metrics: dict[str, Any] = summarise(outcomes)
     metrics["scenario"] = study.label
     metrics["planner"] = str(cfg.planner.get("name"))
