@@ -31,8 +31,13 @@ bench: setup
 	$(PY) -m benchmarks.run_all
 
 # Regenerate every committed table, figure and benchmark report from the shipped checkpoint.
+# The committed tables use 10 Table II sequences per kind and 10 Table III suite episodes (CPU
+# budget); the paper's sizes: make reproduce TABLE2_ARGS=task.num_sequences=50 TABLE3_ARGS=task.num_episodes=100
+TABLE2_ARGS ?= task.num_sequences=10
+TABLE3_ARGS ?= task.num_episodes=10
 reproduce: setup
-	$(PY) evaluate.py -m experiment=table1 task.render_figure=true
+	$(PY) evaluate.py -m experiment=table1
+	$(PY) -m mind.viz.conditioned ckpt_path=checkpoints/mind_cpu.ckpt out=results/figures/fig8_conditioned.png
 	$(PY) evaluate.py -m experiment=table2 planner=ss,aime,bf_srch data.kind=highway,street,intersection $(TABLE2_ARGS)
 	$(PY) evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime $(TABLE3_ARGS)
 	$(PY) -m benchmarks.run_all

@@ -275,8 +275,8 @@ def test_bad_spec_names_the_key(tmp_path: Path, patch: dict, match: str) -> None
 
 def test_paper_specs_hold_the_design_numbers() -> None:
     t1, t2, t3 = (load_table_spec(n) for n in ("table1", "table2", "table3"))
-    assert t1.paper[("mind",)] == {"ade": 0.70, "fde": 1.62, "mr": 0.20, "cr": 0.009}
-    assert t1.paper[("fjmp",)]["fde"] == 1.89 and t1.paper[("ffinet",)]["cr"] == 0.02
+    assert t1.paper[("av2_test", "mind")] == {"ade": 0.70, "fde": 1.62, "mr": 0.20, "cr": 0.009}
+    assert t1.paper[("av2_test", "fjmp")]["fde"] == 1.89 and t1.paper[("av2_test", "ffinet")]["cr"] == 0.02
     assert len(t2.paper) == 9 and t2.paper[("intersection", "aime")] == {
         "coverage": 79.5,
         "scen_num": 197.1,
