@@ -45,7 +45,9 @@ reproduce: setup
 # The same pipeline on a few sequences, in minutes, into $(QUICK_DIR) (committed results untouched).
 QUICK_DIR ?= /tmp/mind-quick
 reproduce-quick: setup
-	$(PY) evaluate.py -m experiment=table1 data.synthetic.num_test=16 \
+	$(PY) evaluate.py -m experiment=table1 hydra.sweeper.params.data=synthetic data.synthetic.num_test=16 \
+	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table1 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)
+	$(PY) evaluate.py -m experiment=table1 hydra.sweeper.params.data=av2_samples \
 	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table1 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)
 	$(PY) evaluate.py -m experiment=table2 planner=ss,aime,bf_srch data.kind=highway,street,intersection \
 	  task.num_sequences=1 planner.tree.max_depth=2 task.reference.max_depth=2 task.render_figure=false \
