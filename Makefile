@@ -53,7 +53,7 @@ reproduce-quick: setup
 	  task.num_sequences=1 planner.tree.max_depth=2 task.reference.max_depth=2 task.render_figure=false \
 	  task.reference_cache_dir=$(QUICK_DIR)/aime_reference \
 	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table2 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)
-	$(PY) evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime hydra.sweeper.params.scenario=scen1,suite \
+	$(PY) evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime scenario=scen1,suite \
 	  task.num_episodes=1 sim.av2.config.episode_length_s=4.6 sim.synthetic.config.episode_length_s=5.4 \
 	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table3 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)
 	@ls -l $(QUICK_DIR)/table1.md $(QUICK_DIR)/table2.md $(QUICK_DIR)/table3.md
