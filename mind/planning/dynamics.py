@@ -79,11 +79,9 @@ class Dynamics(Protocol):
 
     def step(self, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
         """``x [..., n]``, ``u [..., m]`` -> ``x' [..., n]``."""
-        ...
 
     def jacobians(self, x: torch.Tensor, u: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``(df/dx [..., n, n], df/du [..., n, m])`` at ``(x, u)``."""
-        ...
 
 
 class KinematicBicycle:
