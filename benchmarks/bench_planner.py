@@ -8,6 +8,11 @@ Cases (25 steps at 0.2 s, 2 agents, hand-made highway cut-in trees from
 (after 2 warm-up solves); wall time (median, min) and the thread's CPU time (median) are reported,
 the latter being robust to other processes sharing the 2 cores. IPOPT solves the same NLP from the
 same initial guess (cases up to ``--ipopt-max-leaves`` leaves); its time excludes building the NLP.
+The iLQR's hard limits (steer clamp, speed floor) are bounds on the NLP's state variables (see
+:mod:`benchmarks.ipopt_reference` for when the two problems coincide); each row counts the iLQR
+steps with a strictly active clamp and the state bounds IPOPT's optimum touches. ``ilqr_cost_from_ipopt``
+is the iLQR's cost when started from IPOPT's controls: equal to IPOPT's cost while its own cost is
+higher means the two solvers found different local optima of the same problem.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from pathlib import Path
 
 import torch
 
-from benchmarks.ipopt_reference import solve_ipopt
+from benchmarks.ipopt_reference import clamped_steps, solve_ipopt
 from mind.planning.examples import build_problem, forest_segments, split_leaves
 from mind.planning.ilqr import TreeILQR
 from mind.planning.reward import ContingencyPlanner, load_planner_config
@@ -54,6 +59,9 @@ class CaseResult:
     rel_cost_gap: float | None
     speedup_wall: float | None
     speedup_cpu: float | None
+    ilqr_clamped_steps: int  # steps with a strictly active hard-limit clamp
+    ipopt_active_bounds: int | None  # state bounds touched by IPOPT's optimum
+    ilqr_cost_from_ipopt: float | None  # iLQR started from IPOPT's controls
 
 
 def run_case(policies: int, leaves: int, repeats: int, ipopt_max_leaves: int) -> CaseResult:
@@ -72,11 +80,13 @@ def run_case(policies: int, leaves: int, repeats: int, ipopt_max_leaves: int) ->
         plans.append(planner.plan(problem).total_ms)
     ilqr_cost = float(result.cost.sum())
     ipopt_wall = ipopt_cpu = ipopt_cost = gap = ipopt_build = None
-    ipopt_it = None
+    ipopt_it = ipopt_active = from_ipopt = None
     if leaves <= ipopt_max_leaves:
         ref = solve_ipopt(problem, cfg.ilqr, repeats=5)
         ipopt_cpu, ipopt_build = ref.solve_cpu_ms, ref.build_ms
         ipopt_wall, ipopt_cost, ipopt_it = ref.solve_ms, ref.cost, ref.iterations
+        ipopt_active = ref.active_bounds
+        from_ipopt = float(solver.solve(problem, initial_controls=torch.as_tensor(ref.controls)).cost.sum())
         gap = (ilqr_cost - ref.cost) / max(abs(ref.cost), 1e-12)
     wall_med = statistics.median(walls)
     cpu_med = statistics.median(cpus)
@@ -100,6 +110,10 @@ def run_case(policies: int, leaves: int, repeats: int, ipopt_max_leaves: int) ->
         rel_cost_gap=gap,
         speedup_wall=None if ipopt_wall is None else ipopt_wall / wall_med,
         speedup_cpu=None if ipopt_cpu is None else ipopt_cpu / cpu_med,
+        ilqr_clamped_steps=clamped_steps(problem, solver, result.states.detach().cpu().numpy(),
+                                         result.controls.detach().cpu().numpy()),
+        ipopt_active_bounds=ipopt_active,
+        ilqr_cost_from_ipopt=from_ipopt,
     )
 
 
@@ -145,10 +159,16 @@ def main() -> None:
         "repeats (min in brackets); CPU = the solving thread's CPU time (robust to other processes).",
         "IPOPT: same NLP, same data and initial guess (zero controls), default options (output off), exact Hessian, "
         "MUMPS; the NLP is built once beforehand (build ms) and only the solve is timed (median of 5).",
+        "Hard limits: the iLQR clamps steer to +-limits.steer_max_rad and speed to >= limits.speed_min_mps in its "
+        "rollout; the NLP has them as bounds on every state variable (same problem while no clamp is strictly "
+        "active). `clamped / active`: iLQR steps with a strictly active clamp / state bounds IPOPT's optimum touches.",
+        "Last column: the iLQR's cost from zero controls / when started from IPOPT's controls (equal to IPOPT's cost "
+        "while the first is higher: a different local optimum of the same problem, not a different problem).",
         "",
         "| policies | leaves | steps | iLQR wall ms | iLQR CPU ms | plan ms (solve+select) | iterations "
-        "| IPOPT wall / CPU ms | IPOPT build ms | IPOPT it | cost gap vs IPOPT | speed-up x (wall / CPU) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| IPOPT wall / CPU ms | IPOPT build ms | IPOPT it | cost gap vs IPOPT | speed-up x (wall / CPU) "
+        "| clamped / active | iLQR cost / from IPOPT's optimum |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
@@ -156,7 +176,9 @@ def main() -> None:
             f"{r.ilqr_cpu_ms_median:.1f} | {r.plan_wall_ms_median:.1f} | {r.iterations_max} | "
             f"{_fmt(r.ipopt_wall_ms, '.1f')} / {_fmt(r.ipopt_cpu_ms, '.1f')} | {_fmt(r.ipopt_build_ms, '.0f')} | "
             f"{_fmt(r.ipopt_iterations, 'd')} | {_fmt(r.rel_cost_gap, '+.1e')} | "
-            f"{_fmt(r.speedup_wall, '.1f')} / {_fmt(r.speedup_cpu, '.1f')} |"
+            f"{_fmt(r.speedup_wall, '.1f')} / {_fmt(r.speedup_cpu, '.1f')} | "
+            f"{r.ilqr_clamped_steps} / {_fmt(r.ipopt_active_bounds, 'd')} | "
+            f"{r.ilqr_cost:.4f} / {_fmt(r.ilqr_cost_from_ipopt, '.4f')} |"
         )
     lines += ["", "Target: 6 policies / 30 leaves in <= 50 ms and >= 20x faster than IPOPT."]
     (RESULTS / "planner.md").write_text("\n".join(lines) + "\n")

@@ -4,6 +4,30 @@ The same problem the iLQR solves is stated as a nonlinear program with states an
 every step as variables (multiple shooting), the bicycle dynamics as equality constraints and the
 identical MIND step cost (same per-step data, prepared by :class:`mind.planning.costs.MindCost`;
 the collision term over the same ego footprint circles, ``MindCost.circle_offsets``).
+
+Hard limits. With ``solver.hard_limits`` (the default) the iLQR's bicycle clamps every new state,
+``v' = max(v + dt a, v_min)`` and ``steer' = clip(steer + dt steer_rate, ±steer_max)``
+(``v_min = limits.speed_min_mps``, ``steer_max = limits.steer_max_rad``). The NLP keeps the smooth
+dynamics as equalities and states the limits as bounds on the state variables of every step
+(``|steer| <= steer_max``, ``v >= v_min``; the fixed start state is not a variable). The two
+problems have the same optimum whenever the clamps are at most touched (pre-clamp value inside
+the box or exactly on its boundary):
+
+* every NLP-feasible ``(x, u)`` is a trajectory of the clamped map (the clamps act as the
+  identity inside the closed box) with the same cost, so the clamped problem is never worse;
+* an iLQR trajectory whose pre-clamp values all lie in the closed box satisfies the smooth
+  dynamics and the bounds, so it is NLP-feasible with the same cost.
+
+Limits of the argument. Steering: a strictly saturated step (``|steer + dt rate| > steer_max``)
+gives the same states as the rate that lands exactly on the bound, at a strictly higher
+``steer_rate`` cost, so no minimiser of the clamped problem saturates strictly and the argument
+holds. Speed: the floor clamps ``v`` but leaves the acceleration state as it is, so the clamped
+system may sit on the floor with ``a < 0`` (and ramp ``a`` back later with less jerk), which the
+NLP forbids (it needs ``a >= (v_min - v) / dt``); where the iLQR uses this the clamped problem is a
+relaxation and its cost may be below IPOPT's (negative gap). Both solvers are local, so a gap of
+either sign may also be a different local optimum. :attr:`Comparison.ilqr_clamped_steps` counts the
+iLQR steps with a strictly active clamp, :attr:`Comparison.ipopt_active_bounds` the state bounds
+IPOPT's optimum touches (within 1e-6).
 IPOPT starts from the same initial guess as the iLQR (the rollout of zero controls). The reference
 problem starts 0.6 m off the route centre with a 0.04 rad heading error, so the lateral (nonlinear)
 part of the dynamics matters.
@@ -28,6 +52,7 @@ import numpy as np
 import torch
 
 from mind.planning.costs import MindCost
+from mind.planning.dynamics import KinematicBicycle, S, U
 from mind.planning.examples import ScenarioSegment, build_problem
 from mind.planning.ilqr import ILQRConfig, TreeILQR
 from mind.planning.reward import load_planner_config
@@ -39,7 +64,10 @@ RESULTS = Path(__file__).resolve().parents[1] / "results" / "benchmarks"
 
 @dataclass(frozen=True)
 class IpoptSolution:
-    """IPOPT's optimum: ``states [S, 6]``, ``controls [S, 2]``, total and per-tree cost, wall times."""
+    """IPOPT's optimum: ``states [S, 6]``, ``controls [S, 2]``, total and per-tree cost, wall times.
+
+    ``active_bounds``: state bounds (hard limits) the optimum touches within 1e-6.
+    """
 
     states: np.ndarray
     controls: np.ndarray
@@ -50,6 +78,40 @@ class IpoptSolution:
     build_ms: float
     iterations: int
     status: str
+    active_bounds: int
+
+
+def _hard_limits(solver: TreeILQR) -> tuple[float, float]:
+    """``(steer_limit_rad, speed_floor_mps)`` of the solver's bicycle (``inf``/``-inf``: none)."""
+    dyn = solver.dynamics
+    if not isinstance(dyn, KinematicBicycle):
+        return math.inf, -math.inf
+    return dyn.steer_limit_rad, dyn.speed_floor_mps
+
+
+def _state_bounds(n_steps: int, steer_limit: float, speed_floor: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds ``[6 S]`` on the state variables (column-major vec of ``[6, S]``): the hard limits."""
+    lower = np.full((n_steps, 6), -np.inf)
+    upper = np.full((n_steps, 6), np.inf)
+    lower[:, S.V] = speed_floor
+    lower[:, S.STEER], upper[:, S.STEER] = -steer_limit, steer_limit
+    return lower.reshape(-1), upper.reshape(-1)
+
+
+def clamped_steps(problem: TrajectoryTreeProblem, solver: TreeILQR, states: np.ndarray,
+                  controls: np.ndarray, tol: float = 1e-9) -> int:
+    """Number of steps of ``states [S, 6]``/``controls [S, 2]`` whose clamp is strictly active.
+
+    A step counts when its pre-clamp speed is below the floor or its pre-clamp steering angle
+    outside ``±steer_limit`` by more than ``tol``.
+    """
+    steer_limit, speed_floor = _hard_limits(solver)
+    full = np.concatenate((problem.x0.detach().cpu().numpy(), states), 0)
+    parent = full[problem.parent_aug.cpu().numpy()]
+    dt = solver.dynamics.dt_s
+    v_pre = parent[:, S.V] + dt * parent[:, S.ACC]
+    steer_pre = parent[:, S.STEER] + dt * controls[:, U.STEER_RATE]
+    return int(((v_pre < speed_floor - tol) | (np.abs(steer_pre) > steer_limit + tol)).sum())
 
 
 def reference_problem(small: bool = False, dtype: torch.dtype = torch.float64) -> TrajectoryTreeProblem:
@@ -163,7 +225,8 @@ def solve_ipopt(
 ) -> IpoptSolution:
     """Solve ``problem`` as an NLP with IPOPT (module docstring).
 
-    IPOPT runs with its default options (only output switched off). The NLP (CasADi graph, its
+    The iLQR's hard limits (if ``config.solver.hard_limits``) are bounds on the state variables
+    (module docstring). IPOPT runs with its default options (only output switched off). The NLP (CasADi graph, its
     derivatives and the IPOPT instance) is built once (``build_ms``); the solve from the initial
     guess is then repeated ``repeats`` times and the median wall / thread CPU time is reported.
     """
@@ -192,11 +255,15 @@ def solve_ipopt(
     u_init = np.zeros((n_steps, 2)) if initial_controls is None else np.asarray(initial_controls, dtype=np.float64)
     x_init = solver.rollout(problem, torch.as_tensor(u_init, dtype=problem.dtype)).cpu().numpy()
     w0 = np.concatenate((x_init.reshape(-1), u_init.reshape(-1)))  # column-major vec of [6, S] == row-major [S, 6]
+    steer_limit, speed_floor = _hard_limits(solver)
+    x_lo, x_hi = _state_bounds(n_steps, steer_limit, speed_floor)
+    lbx = np.concatenate((x_lo, np.full(2 * n_steps, -np.inf)))
+    ubx = np.concatenate((x_hi, np.full(2 * n_steps, np.inf)))
     t1 = time.perf_counter()
     walls, cpus = [], []
     for _ in range(max(1, repeats)):
         w_start, c_start = time.perf_counter(), time.thread_time()
-        sol = nlp_solver(x0=w0, lbg=0, ubg=0)
+        sol = nlp_solver(x0=w0, lbx=lbx, ubx=ubx, lbg=0, ubg=0)
         cpus.append((time.thread_time() - c_start) * 1e3)
         walls.append((time.perf_counter() - w_start) * 1e3)
     w = np.asarray(sol["x"]).reshape(-1)
@@ -206,6 +273,8 @@ def solve_ipopt(
     tree_cost = np.zeros(n_trees)
     np.add.at(tree_cost, problem.step_tree.cpu().numpy(), step_values)
     stats = nlp_solver.stats()
+    x_sol = w[: 6 * n_steps]
+    active = int(((x_sol - x_lo < 1e-6) | (x_hi - x_sol < 1e-6)).sum())
     return IpoptSolution(
         states=states,
         controls=controls,
@@ -216,6 +285,7 @@ def solve_ipopt(
         build_ms=(t1 - t0) * 1e3,
         iterations=int(stats.get("iter_count", -1)),
         status=str(stats.get("return_status", "")),
+        active_bounds=active,
     )
 
 
@@ -239,6 +309,8 @@ class Comparison:
     ipopt_status: str
     speedup_wall: float
     speedup_cpu: float
+    ilqr_clamped_steps: int  # iLQR steps with a strictly active hard-limit clamp
+    ipopt_active_bounds: int  # state bounds touched by IPOPT's optimum
 
 
 def compare(problem: TrajectoryTreeProblem, config: ILQRConfig, repeats: int = 3) -> Comparison:
@@ -275,6 +347,8 @@ def compare(problem: TrajectoryTreeProblem, config: ILQRConfig, repeats: int = 3
         ipopt_status=ref.status,
         speedup_wall=ref.solve_ms / ilqr_ms,
         speedup_cpu=ref.solve_cpu_ms / ilqr_cpu,
+        ilqr_clamped_steps=clamped_steps(problem, solver, states, result.controls.detach().cpu().numpy()),
+        ipopt_active_bounds=ref.active_bounds,
     )
 
 
@@ -295,21 +369,26 @@ def main() -> None:
         "Command: `python -m benchmarks.ipopt_reference` (2-core CPU, float64, torch 1 thread).",
         "`reference`: trunk 5 steps + 3 branches x 20 steps (25 steps at 0.2 s), 2 agents; "
         "`small`: trunk 3 + 2 branches x 7 steps. Same dynamics, costs, data and initial guess (zero controls).",
+        "Hard limits: the iLQR clamps steer to +-limits.steer_max_rad and speed to >= limits.speed_min_mps in its "
+        "rollout; the NLP has them as bounds on every state variable (same problem while no clamp is strictly "
+        "active; `clamped` = iLQR steps with a strictly active clamp, `active` = state bounds IPOPT's optimum "
+        "touches).",
         "IPOPT: default options (output off), exact Hessian, MUMPS; the NLP is built once beforehand (build ms) and "
         "the solve is timed alone. Times are medians over repeats: wall and the solving thread's CPU time "
         "(the machine has 2 cores shared with other jobs).",
         "",
         "| case | steps | iLQR cost | IPOPT cost | rel. gap | max pos. diff (m) | max speed diff (m/s) "
         "| iLQR wall / CPU ms | iLQR it | IPOPT wall / CPU ms | IPOPT build ms | IPOPT it | IPOPT status "
-        "| speed-up x (wall / CPU) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| speed-up x (wall / CPU) | clamped / active |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, c in rows.items():
         lines.append(
             f"| {name} | {c.num_steps} | {c.ilqr_cost:.5f} | {c.ipopt_cost:.5f} | {c.rel_cost_gap:+.2e} | "
             f"{c.max_position_diff_m:.3f} | {c.max_speed_diff_mps:.3f} | {c.ilqr_ms:.1f} / {c.ilqr_cpu_ms:.1f} | "
             f"{c.ilqr_iterations} | {c.ipopt_ms:.1f} / {c.ipopt_cpu_ms:.1f} | {c.ipopt_build_ms:.0f} | "
-            f"{c.ipopt_iterations} | {c.ipopt_status} | {c.speedup_wall:.1f} / {c.speedup_cpu:.1f} |"
+            f"{c.ipopt_iterations} | {c.ipopt_status} | {c.speedup_wall:.1f} / {c.speedup_cpu:.1f} | "
+            f"{c.ilqr_clamped_steps} / {c.ipopt_active_bounds} |"
         )
     (RESULTS / "ipopt_reference.md").write_text("\n".join(lines) + "\n")
     for name, c in rows.items():
