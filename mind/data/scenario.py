@@ -57,6 +57,14 @@ class Polylines:
     def to_list(self) -> list[np.ndarray]:
         return [self[i] for i in range(len(self))]
 
+    def segments(self) -> np.ndarray:
+        """float64 ``[S, 2, 2]`` consecutive-vertex segments of every polyline (none across polylines)."""
+        if len(self.points) < 2:
+            return np.zeros((0, 2, 2))
+        keep = np.ones(len(self.points) - 1, dtype=bool)
+        keep[self.offsets[1:-1] - 1] = False
+        return np.stack([self.points[:-1][keep], self.points[1:][keep]], axis=1)
+
     def transform(self, rot: np.ndarray, trans: np.ndarray) -> Polylines:
         """Apply ``p -> p @ rot.T + trans``."""
         return Polylines(points=self.points @ rot.T + trans, offsets=self.offsets)

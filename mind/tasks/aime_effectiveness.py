@@ -72,6 +72,7 @@ from mind.tree.config import TreeConfig
 from mind.tree.metrics import distinct_modalities
 from mind.tree.observation import RootObservation, root_observation_from_scenario
 from mind.types import ScenarioKind
+from mind.utils.torch_utils import module_device
 
 log = logging.getLogger(__name__)
 
@@ -169,7 +170,7 @@ def coverage_of(own: np.ndarray, reference: np.ndarray) -> float:
 def root_prediction(predictor: Predictor, root: RootObservation, use_route: bool) -> np.ndarray:
     """Means ``[K, A, T, 2]`` (float64, m) of the root prediction in the root scene frame (the tree frame)."""
     with torch.inference_mode():
-        out = predictor(root.inputs.to(_device_of(predictor)), use_route=use_route)
+        out = predictor(root.inputs.to(module_device(predictor)), use_route=use_route)
         scene = out.to_scene_frame(root.inputs.agent_pose.to(out.means.device))
     return scene.means[0].detach().cpu().double().numpy()
 
@@ -577,7 +578,7 @@ def summarise(results: Sequence[SequenceResult]) -> dict[str, Any]:
 
 def warm_up(predictor: Predictor, root: RootObservation, calls: int, use_route: bool) -> None:
     """Untimed forward calls so that one-off allocations do not land in the first tree's time."""
-    device = _device_of(predictor)
+    device = module_device(predictor)
     with torch.inference_mode():
         for _ in range(calls):
             predictor(root.inputs.to(device), use_route=use_route)
@@ -680,12 +681,3 @@ def _render_figure(
         max_scenarios=settings.figure_max_scenarios,
     )
 
-
-def _device_of(predictor: object) -> torch.device:
-    if isinstance(predictor, torch.nn.Module):
-        tensor = next(predictor.parameters(), None)
-        if tensor is None:
-            tensor = next(predictor.buffers(), None)
-        if tensor is not None:
-            return tensor.device
-    return torch.device("cpu")

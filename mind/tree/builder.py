@@ -45,6 +45,7 @@ from mind.tree.config import BranchRule, TreeConfig
 from mind.tree.modality import angle_change_series, homotopy_classes, merge_by_modality
 from mind.tree.observation import AgentHistory, RootObservation
 from mind.tree.scenario_tree import ScenarioTree, renormalize_probabilities
+from mind.utils.torch_utils import module_device
 
 logger = logging.getLogger(__name__)
 
@@ -167,7 +168,7 @@ def build_tree(predictor: Predictor, root: RootObservation, cfg: TreeConfig) -> 
     route_root = None
     if cfg.route_deviation_m is not None and root.route_xy is not None:
         route_root = _extend_polyline(_map_to_frame(root.route_xy, origin0), _ROUTE_EXTENSION_M)
-    device = _device_of(predictor)
+    device = module_device(predictor)
 
     # node storage, one entry per depth (parents-first order by construction)
     store = _NodeStore()
@@ -622,12 +623,3 @@ def _keep_best_if_all_pruned(
     keep[readmit] = True
     return keep, int(len(readmit))
 
-
-def _device_of(predictor: object) -> torch.device:
-    if isinstance(predictor, torch.nn.Module):
-        tensor = next(predictor.parameters(), None)
-        if tensor is None:
-            tensor = next(predictor.buffers(), None)
-        if tensor is not None:
-            return tensor.device
-    return torch.device("cpu")

@@ -44,6 +44,7 @@ from mind.data.features import FeatureConfig, build_map_tokens, build_scene_inpu
 from mind.data.scenario import LaneGraph, Scenario, ScenarioError  # noqa: E402
 from mind.tree.builder import Predictor  # noqa: E402
 from mind.types import wrap_angle  # noqa: E402
+from mind.utils.torch_utils import module_device
 from mind.viz.scene import SceneStyle, plot_scenario  # noqa: E402
 from mind.viz.trees import ellipse_polygons  # noqa: E402
 
@@ -219,7 +220,7 @@ def predict_conditioned(
     )
     if not bool(inputs.route_mask.all()):
         raise ValueError(f"{scenario.scenario_id}: a command route could not be turned into a route command")
-    device = _device_of(predictor)
+    device = module_device(predictor)
     with torch.inference_mode():
         out = predictor(inputs.to(device), use_route=True)
         scene = out.to_scene_frame(inputs.agent_pose.to(out.means.device))
@@ -399,15 +400,6 @@ def main(argv: Sequence[str] | None = None) -> Path:
         scenario = find_fork_scenario(str(cfg.kind), int(cfg.seed))
     return render_fig8(predictor, scenario, cfg.out, features=features)
 
-
-def _device_of(predictor: object) -> torch.device:
-    if isinstance(predictor, torch.nn.Module):
-        tensor = next(predictor.parameters(), None)
-        if tensor is None:
-            tensor = next(predictor.buffers(), None)
-        if tensor is not None:
-            return tensor.device
-    return torch.device("cpu")
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import EllipseCollection, LineCollection, PolyCollection  # noqa: E402
 
-from mind.data.scenario import Polylines, ScenarioMap  # noqa: E402
+from mind.data.scenario import ScenarioMap  # noqa: E402
 from mind.metrics.collision import box_corners  # noqa: E402
 from mind.metrics.driving import ComfortBounds  # noqa: E402
 from mind.planning.dynamics import S  # noqa: E402
@@ -69,14 +69,6 @@ class EpisodeStyle:
                 raise ValueError(f"EpisodeStyle.{key}={getattr(self, key)!r} must be an int >= 1")
 
 
-def _segments(lines: Polylines) -> np.ndarray:
-    """``[S, 2, 2]`` consecutive-vertex segments, none across polylines."""
-    if len(lines.points) < 2:
-        return np.zeros((0, 2, 2))
-    keep = np.ones(len(lines.points) - 1, dtype=bool)
-    keep[lines.offsets[1:-1] - 1] = False
-    return np.stack([lines.points[:-1][keep], lines.points[1:][keep]], axis=1)
-
 
 def draw_map(ax: plt.Axes, scenario_map: ScenarioMap) -> None:
     """Drivable areas, lane boundaries, centerlines and crosswalks."""
@@ -88,8 +80,8 @@ def draw_map(ax: plt.Axes, scenario_map: ScenarioMap) -> None:
         ax.add_collection(PolyCollection(cw.polygons, facecolors="#f3edd6", edgecolors="#c8b97a", linewidths=0.4, zorder=1))
     lanes = scenario_map.lanes
     for bounds in (lanes.left_boundaries, lanes.right_boundaries):
-        ax.add_collection(LineCollection(_segments(bounds), colors="#a8a8a8", linewidths=0.5, zorder=2))
-    ax.add_collection(LineCollection(_segments(lanes.centerlines), colors="#d0d0d0", linewidths=0.4, linestyles=":", zorder=2))
+        ax.add_collection(LineCollection(bounds.segments(), colors="#a8a8a8", linewidths=0.5, zorder=2))
+    ax.add_collection(LineCollection(lanes.centerlines.segments(), colors="#d0d0d0", linewidths=0.4, linestyles=":", zorder=2))
 
 
 def _ellipse_params(covs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -28,7 +28,7 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 
-from mind.data.scenario import Polylines, Scenario  # noqa: E402
+from mind.data.scenario import Scenario  # noqa: E402
 from mind.types import ObjectType, box_sizes  # noqa: E402
 
 logger = logging.getLogger(__name__)
@@ -77,14 +77,6 @@ class SceneStyle:
         if not 20 <= self.dpi <= 600:
             raise ValueError(f"SceneStyle.dpi={self.dpi} must be in [20, 600]")
 
-
-def _segments(lines: Polylines) -> np.ndarray:
-    """float ``[S, 2, 2]`` consecutive-vertex segments of every polyline (none across polylines)."""
-    if len(lines.points) < 2:
-        return np.zeros((0, 2, 2))
-    keep = np.ones(len(lines.points) - 1, dtype=bool)
-    keep[lines.offsets[1:-1] - 1] = False
-    return np.stack([lines.points[:-1][keep], lines.points[1:][keep]], axis=1)
 
 
 def _track_segments(positions: np.ndarray, valid: np.ndarray, start: int, stop: int):
@@ -162,9 +154,9 @@ def plot_scenario(
             )
         )
     for bounds in (lanes.left_boundaries, lanes.right_boundaries):
-        ax.add_collection(LineCollection(_segments(bounds), colors="#a0a0a0", linewidths=0.6, zorder=2))
+        ax.add_collection(LineCollection(bounds.segments(), colors="#a0a0a0", linewidths=0.6, zorder=2))
     if lanes.num_lanes:
-        seg = _segments(lanes.centerlines)
+        seg = lanes.centerlines.segments()
         seg_lane = np.repeat(np.arange(lanes.num_lanes), np.maximum(lanes.centerlines.lengths - 1, 0))
         colours = np.where(lanes.is_intersection[seg_lane], "#b0a0c8", "#c8c8c8")
         ax.add_collection(

@@ -27,3 +27,10 @@ def test_resample_keeps_endpoints(n):
     res = Polylines.from_list([line]).resample(n)
     np.testing.assert_allclose(res[0, 0], line[0])
     np.testing.assert_allclose(res[0, -1], line[-1])
+
+
+def test_segments_never_cross_polylines():
+    pl = Polylines.from_list([np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]), np.array([[5.0, 5.0], [5.0, 6.0]])])
+    seg = pl.segments()
+    np.testing.assert_array_equal(seg, [[[0, 0], [1, 0]], [[1, 0], [2, 0]], [[5, 5], [5, 6]]])
+    assert Polylines.from_list([]).segments().shape == (0, 2, 2)
