@@ -157,12 +157,12 @@ def main() -> None:
         f"load average at the end {' '.join(load)} on a 2-core machine shared with other jobs).",
         "All policies of a case are solved in one call. 25 steps at 0.2 s, 2 agents. Wall = median over "
         "repeats (min in brackets); CPU = the solving thread's CPU time (robust to other processes).",
-        "IPOPT: same NLP, same data and initial guess (zero controls), default options (output off), exact Hessian, "
+        "IPOPT: same NLP, same data and initial guess (the iLQR's default start: zero jerk, steer rate solver.seed_steer_rate), default options (output off), exact Hessian, "
         "MUMPS; the NLP is built once beforehand (build ms) and only the solve is timed (median of 5).",
         "Hard limits: the iLQR clamps steer to +-limits.steer_max_rad and speed to >= limits.speed_min_mps in its "
         "rollout; the NLP has them as bounds on every state variable (same problem while no clamp is strictly "
         "active). `clamped / active`: iLQR steps with a strictly active clamp / state bounds IPOPT's optimum touches.",
-        "Last column: the iLQR's cost from zero controls / when started from IPOPT's controls (equal to IPOPT's cost "
+        "Last column: the iLQR's cost from its default start / when started from IPOPT's controls (equal to IPOPT's cost "
         "while the first is higher: a different local optimum of the same problem, not a different problem).",
         "",
         "| policies | leaves | steps | iLQR wall ms | iLQR CPU ms | plan ms (solve+select) | iterations "

@@ -28,7 +28,8 @@ relaxation and its cost may be below IPOPT's (negative gap). Both solvers are lo
 either sign may also be a different local optimum. :attr:`Comparison.ilqr_clamped_steps` counts the
 iLQR steps with a strictly active clamp, :attr:`Comparison.ipopt_active_bounds` the state bounds
 IPOPT's optimum touches (within 1e-6).
-IPOPT starts from the same initial guess as the iLQR (the rollout of zero controls). The reference
+IPOPT starts from the same initial guess as the iLQR (the rollout of its default start: zero jerk and
+the tiny symmetry-breaking steer rate ``solver.seed_steer_rate``). The reference
 problem starts 0.6 m off the route centre with a 0.04 rad heading error, so the lateral (nonlinear)
 part of the dynamics matters.
 
@@ -252,7 +253,11 @@ def solve_ipopt(
     nlp_solver = ca.nlpsol("tree_nlp", "ipopt", nlp, opts)
     cost_fn = ca.Function("per_step", [x_var, u_var], [per_step])
 
-    u_init = np.zeros((n_steps, 2)) if initial_controls is None else np.asarray(initial_controls, dtype=np.float64)
+    if initial_controls is None:  # the iLQR's default start
+        u_init = np.zeros((n_steps, 2))
+        u_init[:, 1] = config.solver.seed_steer_rate
+    else:
+        u_init = np.asarray(initial_controls, dtype=np.float64)
     x_init = solver.rollout(problem, torch.as_tensor(u_init, dtype=problem.dtype)).cpu().numpy()
     w0 = np.concatenate((x_init.reshape(-1), u_init.reshape(-1)))  # column-major vec of [6, S] == row-major [S, 6]
     steer_limit, speed_floor = _hard_limits(solver)
@@ -314,7 +319,7 @@ class Comparison:
 
 
 def compare(problem: TrajectoryTreeProblem, config: ILQRConfig, repeats: int = 3) -> Comparison:
-    """Solve ``problem`` with both solvers from the same initial guess (zero controls) and compare.
+    """Solve ``problem`` with both solvers from the same initial guess (the iLQR's default start) and compare.
 
     Both are timed over ``repeats`` solves (medians, after one warm-up solve of the iLQR).
     """
@@ -368,7 +373,7 @@ def main() -> None:
         "",
         "Command: `python -m benchmarks.ipopt_reference` (2-core CPU, float64, torch 1 thread).",
         "`reference`: trunk 5 steps + 3 branches x 20 steps (25 steps at 0.2 s), 2 agents; "
-        "`small`: trunk 3 + 2 branches x 7 steps. Same dynamics, costs, data and initial guess (zero controls).",
+        "`small`: trunk 3 + 2 branches x 7 steps. Same dynamics, costs, data and initial guess (zero jerk, steer rate solver.seed_steer_rate).",
         "Hard limits: the iLQR clamps steer to +-limits.steer_max_rad and speed to >= limits.speed_min_mps in its "
         "rollout; the NLP has them as bounds on every state variable (same problem while no clamp is strictly "
         "active; `clamped` = iLQR steps with a strictly active clamp, `active` = state bounds IPOPT's optimum "

@@ -479,7 +479,7 @@ class NumpyMindCost:
     def _route(t: NumpyCostTargets, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Residual ``[..., S, K, 2]``, squared distance ``[..., S]``, nearest segment ``[..., S]``."""
         rel = pos[..., None, :] - t.seg_start
-        proj = np.clip((rel * t.seg_dir).sum(-1) * t.seg_inv_len2, 0.0, 1.0)
+        proj = np.minimum(np.maximum((rel * t.seg_dir).sum(-1) * t.seg_inv_len2, 0.0), 1.0)
         res = rel - proj[..., None] * t.seg_dir
         d2 = (res * res).sum(-1)
         if d2.shape[-1] == 1:

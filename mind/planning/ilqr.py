@@ -64,12 +64,20 @@ class SolverConfig:
         max_iterations: iteration cap per solve.
         rel_tolerance: converged when the relative cost decrease of an accepted step (or the
             predicted decrease of a full step) falls below this.
-        line_search_steps: step sizes evaluated in parallel (largest first).
+        line_search_steps: step sizes, largest first.
+        line_search: ``backtracking`` (default: the steps are tried one after the other and each
+            tree takes the first that passes the Armijo test, so a full step costs one rollout) or
+            ``parallel`` (all steps rolled out together and each tree takes the lowest passing cost;
+            more work per iteration but no sequential dependence, for wide GPU batches).
         armijo: accepted if actual decrease > armijo * predicted decrease.
         reg_init, reg_min, reg_max, reg_factor: Levenberg–Marquardt ``mu`` on ``Q_uu``.
         dtype: ``float64`` (default) or ``float32``.
         backend: ``auto`` (default: the numpy float64 kernel for float64 problems on the CPU with
             the kinematic bicycle and :class:`MindCost`, torch otherwise) or ``torch`` (always torch).
+        seed_steer_rate: steer rate (rad/s) of the default start (otherwise zero controls). A
+            zero-steer start on a mirror-symmetric problem (an agent straight ahead on the route) sits
+            on a stationary point of the steering that the Gauss-Newton model cannot leave; a tiny
+            constant steer rate breaks the symmetry (0 disables it).
         hard_limits: the default kinematic bicycle clamps its steering angle to
             ``±limits.steer_max_rad`` and floors its speed at ``limits.speed_min_mps`` in every
             rollout (box-constrained iLQR: clamped rows get zero Jacobians), so no solution can leave
@@ -79,6 +87,7 @@ class SolverConfig:
     max_iterations: int = 30
     rel_tolerance: float = 1e-4
     line_search_steps: tuple[float, ...] = (1.0, 0.5, 0.25, 0.1, 0.03)
+    line_search: str = "backtracking"
     armijo: float = 1e-4
     reg_init: float = 1e-6
     reg_min: float = 1e-9
@@ -86,6 +95,7 @@ class SolverConfig:
     reg_factor: float = 10.0
     dtype: str = "float64"
     backend: str = "auto"
+    seed_steer_rate: float = 1e-3
     hard_limits: bool = True
 
     def __post_init__(self) -> None:
@@ -96,6 +106,10 @@ class SolverConfig:
             raise ValueError(f"planner solver.max_iterations must be an int >= 1, got {self.max_iterations!r}")
         if not self.line_search_steps or any(not (0 < a <= 1) for a in self.line_search_steps):
             raise ValueError(f"planner solver.line_search_steps must be non-empty values in (0, 1], got {self.line_search_steps}")
+        if not isinstance(self.seed_steer_rate, (int, float)) or not math.isfinite(self.seed_steer_rate) \
+                or abs(self.seed_steer_rate) > 0.1:
+            raise ValueError(f"planner solver.seed_steer_rate must be a finite number in [-0.1, 0.1] rad/s, "
+                             f"got {self.seed_steer_rate!r}")
         for key in ("rel_tolerance", "armijo", "reg_init", "reg_min", "reg_max"):
             value = getattr(self, key)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
@@ -104,6 +118,8 @@ class SolverConfig:
             raise ValueError(f"planner solver.reg_factor must be > 1, got {self.reg_factor!r}")
         if self.dtype not in _DTYPES:
             raise ValueError(f"planner solver.dtype must be one of {sorted(_DTYPES)}, got {self.dtype!r}")
+        if self.line_search not in ("backtracking", "parallel"):
+            raise ValueError(f"planner solver.line_search must be 'backtracking' or 'parallel', got {self.line_search!r}")
         if self.backend not in ("auto", "torch"):
             raise ValueError(f"planner solver.backend must be 'auto' or 'torch', got {self.backend!r}")
 
@@ -415,7 +431,9 @@ class _NumpyTreeKernel:
             np.maximum(xp[..., 2] + dt * xp[..., 4], self.speed_floor, out=out[..., 2])
             out[..., 3] = yaw + np.tan(xp[..., 5]) * vdt * inv_l
             out[..., 4:] = xp[..., 4:] + dt * u
-            np.clip(out[..., 5], -self.steer_limit, self.steer_limit, out=out[..., 5])
+            steer = out[..., 5]
+            np.minimum(steer, self.steer_limit, out=steer)  # two ufuncs: cheaper than np.clip's wrapper
+            np.maximum(steer, -self.steer_limit, out=steer)
         return xs, us
 
     def riccati(self, a_hat: np.ndarray, m_state: np.ndarray, l_ue: np.ndarray, r_uu: np.ndarray,
@@ -537,21 +555,38 @@ class _NumpyTreeKernel:
                 t_deriv += t1 - t0
                 t_back += t2 - t1
                 break
-            base = u[None] - alphas[:, None, None] * gains[None, :, :, nx]
-            xs_new, us_new = self.rollout(x0, base, gains[:, :, :nx], x_par)
-            t3 = time.perf_counter()
-            cost_new = self.tree_sum(cost.value(targets, xs_new[:, nb:], us_new))
-            cost_new = np.where(np.isfinite(cost_new), cost_new, math.inf)
-            decrease = cost_now[None] - cost_new
-            ok = (decrease > cfg.armijo * np.maximum(predicted, 0.0)) & (decrease > 0)
-            masked = np.where(ok, cost_new, math.inf)
-            best_alpha = masked.argmin(0)
-            best_cost = masked[best_alpha, np.arange(nb)]
+            searching = active & tree_pd & ~small_pred
+            groups = [np.arange(len(alphas))] if cfg.line_search == "parallel" else [[i] for i in range(len(alphas))]
+            best_cost = np.full(nb, math.inf)
+            u_new, x_new = u.copy(), x[nb:].copy()
+            t_f = t_c = 0.0
+            for group in groups:  # backtracking: one step size per rollout until every searching tree passed
+                ta = time.perf_counter()
+                base = u[None] - alphas[group, None, None] * gains[None, :, :, nx]
+                xs_new, us_new = self.rollout(x0, base, gains[:, :, :nx], x_par)
+                tb = time.perf_counter()
+                cost_new = self.tree_sum(cost.value(targets, xs_new[:, nb:], us_new))
+                cost_new = np.where(np.isfinite(cost_new), cost_new, math.inf)
+                decrease = cost_now[None] - cost_new
+                ok = (decrease > cfg.armijo * np.maximum(predicted[group], 0.0)) & (decrease > 0)
+                masked = np.where(ok, cost_new, math.inf)
+                pick = masked.argmin(0)
+                found = searching & np.isfinite(masked[pick, np.arange(nb)])
+                best_cost = np.where(found, masked[pick, np.arange(nb)], best_cost)
+                step_found = found[tree]
+                sel = pick[tree]
+                u_new = np.where(step_found[:, None], us_new[sel, step_idx], u_new)
+                x_new = np.where(step_found[:, None], xs_new[sel, nb + step_idx], x_new)
+                searching = searching & ~found
+                t_f += tb - ta
+                t_c += time.perf_counter() - tb
+                if not searching.any():
+                    break
+            t3 = t2 + t_f
             accept = active & tree_pd & ~small_pred & np.isfinite(best_cost)  # as in TreeILQR.solve
             step_accept = accept[tree]
-            sel = best_alpha[tree]
-            u = np.where(step_accept[:, None], us_new[sel, step_idx], u)
-            x[nb:] = np.where(step_accept[:, None], xs_new[sel, nb + step_idx], x[nb:])
+            u = np.where(step_accept[:, None], u_new, u)
+            x[nb:] = np.where(step_accept[:, None], x_new, x[nb:])
             rel = (cost_now - best_cost) / np.maximum(np.abs(cost_now), 1e-12)
             cost_now = np.where(accept, best_cost, cost_now)
             mu = np.where(accept, mu / cfg.reg_factor, np.maximum(mu * cfg.reg_factor, mu_bump))
@@ -561,11 +596,10 @@ class _NumpyTreeKernel:
             stalled = active & ~accept & (mu > cfg.reg_max)
             converged |= done
             active = active & ~done & ~stalled
-            t4 = time.perf_counter()
             t_deriv += t1 - t0
             t_back += t2 - t1
-            t_fwd += t3 - t2
-            t_ls += t4 - t3
+            t_fwd += t_f
+            t_ls += time.perf_counter() - t3
         return _NumpyLoopResult(
             states=x[nb:], controls=u, cost=cost_now, initial_cost=initial_cost, bad=bad, iterations=iterations,
             converged=converged, n_iter=n_iter, times=(t_setup, t_deriv, t_back, t_fwd, t_ls),
@@ -809,6 +843,8 @@ class TreeILQR:
         offsets = list(problem.layer_offsets)
 
         zeros = torch.zeros(n_steps, nu, dtype=dtype, device=dev)
+        if isinstance(self.dynamics, KinematicBicycle):
+            zeros[:, U.STEER_RATE] = cfg.seed_steer_rate  # default start: symmetry-breaking steer rate
         if initial_controls is not None:
             guess = torch.as_tensor(initial_controls, dtype=dtype, device=dev)
             if guess.shape != (n_steps, nu):
@@ -881,19 +917,36 @@ class TreeILQR:
                 t_deriv += t1 - t0
                 t_back += t2 - t1
                 break
-            xs_new, us_new = self._forward(x0, u, gains, x_par, alphas, offsets, parent_aug)
-            t3 = time.perf_counter()
-            cost_new = self._tree_sum(self.cost.value(targets, xs_new[:, n_trees:], us_new), tree, n_trees)
-            cost_new = torch.where(torch.isfinite(cost_new), cost_new, torch.full_like(cost_new, math.inf))
-            decrease = cost[None] - cost_new
-            ok = (decrease > cfg.armijo * predicted.clamp_min(0.0)) & (decrease > 0)
-            best_cost, best_alpha = torch.where(ok, cost_new, torch.full_like(cost_new, math.inf)).min(0)
+            searching = active & tree_pd & ~small_pred
+            n_alpha = alphas.shape[0]
+            groups = [slice(0, n_alpha)] if cfg.line_search == "parallel" else [slice(i, i + 1) for i in range(n_alpha)]
+            best_cost = torch.full_like(cost, math.inf)
+            u_new, x_new = u, x[n_trees:]
+            t_f = 0.0
+            for group in groups:  # backtracking: one step size per rollout until every searching tree passed
+                ta = time.perf_counter()
+                xs_new, us_new = self._forward(x0, u, gains, x_par, alphas[group], offsets, parent_aug)
+                t_f += time.perf_counter() - ta
+                cost_new = self._tree_sum(self.cost.value(targets, xs_new[:, n_trees:], us_new), tree, n_trees)
+                cost_new = torch.where(torch.isfinite(cost_new), cost_new, torch.full_like(cost_new, math.inf))
+                decrease = cost[None] - cost_new
+                ok = (decrease > cfg.armijo * predicted[group].clamp_min(0.0)) & (decrease > 0)
+                masked, pick = torch.where(ok, cost_new, torch.full_like(cost_new, math.inf)).min(0)
+                found = searching & torch.isfinite(masked)
+                best_cost = torch.where(found, masked, best_cost)
+                step_found = found[tree][:, None]
+                u_new = torch.where(step_found, us_new[pick[tree], step_idx], u_new)
+                x_new = torch.where(step_found, xs_new[pick[tree], n_trees + step_idx], x_new)
+                searching = searching & ~found
+                if not bool(searching.any()):
+                    break
+            t3 = t2 + t_f
             # a tree at a stationary point (small_pred) stops where it is, as in the all-trees break above,
             # so a tree's iterates never depend on how long the other trees of the batch keep iterating
             accept = active & tree_pd & ~small_pred & torch.isfinite(best_cost)
             step_accept = accept[tree]
-            u = torch.where(step_accept[:, None], us_new[best_alpha[tree], step_idx], u)
-            x_steps = torch.where(step_accept[:, None], xs_new[best_alpha[tree], n_trees + step_idx], x[n_trees:])
+            u = torch.where(step_accept[:, None], u_new, u)
+            x_steps = torch.where(step_accept[:, None], x_new, x[n_trees:])
             x = torch.cat((x[:n_trees], x_steps), dim=0)
             rel = (cost - best_cost) / cost.abs().clamp_min(1e-12)
             cost = torch.where(accept, best_cost, cost)

@@ -43,6 +43,7 @@ ilqr:
     max_iterations: 30
     rel_tolerance: 1.0e-4
     line_search_steps: [1.0, 0.5, 0.25, 0.1, 0.03]
+    line_search: backtracking   # or parallel: all steps rolled out at once (wide GPU batches)
     armijo: 1.0e-4
     reg_init: 1.0e-6
     reg_min: 1.0e-9
@@ -50,6 +51,7 @@ ilqr:
     reg_factor: 10.0
     dtype: float64
     backend: auto        # auto: numpy float64 kernel on the CPU (bicycle + MIND cost); torch: always torch
+    seed_steer_rate: 1.0e-3   # rad/s of the default start (breaks the mirror symmetry of a zero-steer start)
     hard_limits: true    # clamp steer to ±limits.steer_max_rad and floor speed at limits.speed_min_mps in every rollout
   fallback:
     _target_: mind.planning.ilqr.FallbackConfig
