@@ -47,6 +47,14 @@ agents:
     path_extension_m: 100.0
     path_points: 320
     param_jitter: 0.0
+    # gap acceptance at crossings with the ego's route (as the synthetic generator's drivers do)
+    yield_to_ego: true
+    conflict_radius_m: 2.0        # path points this close to the ego route are in the conflict zone
+    conflict_min_angle_deg: 20.0  # shallower meetings are a shared lane (plain IDM leader rule)
+    critical_gap_s: 1.5           # the follower goes first only if it arrives this much before the ego
+    commit_decel_mps2: 3.5        # ... or if stopping before the zone would need harder braking
+    stop_margin_m: 1.5
+    yield_range_m: 50.0
   agents: []
 metrics:
   _target_: mind.metrics.driving.DrivingMetricsConfig

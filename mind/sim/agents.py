@@ -13,6 +13,12 @@ Every non-ego track has one behaviour (``AgentsConfig.default_behavior`` or a pe
   lies within ``lateral_threshold_m`` of the path inside the look-ahead window — the ego included,
   so the agent yields to an ego that is on its path. Gaps are centre arc-length differences minus
   the two half-lengths; the leader speed is its velocity projected on the path tangent.
+  Where a follower's path crosses the ego's route (the first point ahead within
+  ``conflict_radius_m`` of the route, at an angle of at least ``conflict_min_angle_deg``) it
+  resolves the conflict with the ego by gap acceptance, like the synthetic generator's drivers do
+  among themselves (``yield_to_ego``): it stops ``stop_margin_m`` before the conflict point unless it
+  reaches the point more than ``critical_gap_s`` before the ego, or can no longer stop at
+  ``commit_decel_mps2``, or the ego is stopped, farther than ``yield_range_m`` or already through.
 * **adversarial** scripts, active from ``trigger_time_s`` on (a reactive follower before):
   ``sudden_accel`` — accelerate at ``accel_mps2`` up to ``target_speed_mps``, no longer braking for
   anyone; ``intention_switch`` — follow an alternative path from the map (``maneuver`` straight /
@@ -96,6 +102,13 @@ class IDMConfig:
         path_extension_m: straight extension of every path at both ends (m).
         path_points: vertices of every resampled path.
         param_jitter: relative std of per-agent random scaling of ``T``, ``a``, ``b`` (seeded).
+        yield_to_ego: resolve path crossings with the ego's route by gap acceptance (module docstring).
+        conflict_radius_m: a path point this close to the ego route is in the conflict zone (m).
+        conflict_min_angle_deg: paths meeting the route at a smaller angle (same lane) are no conflict.
+        critical_gap_s: the follower goes first only if it reaches the conflict this much before the ego.
+        commit_decel_mps2: a follower that would need more than this to stop before the zone goes.
+        stop_margin_m: where a yielding follower stops, before the conflict point (m).
+        yield_range_m: the ego is only yielded to within this distance of the conflict point (m).
     """
 
     desired_speed_mps: float | None = None
@@ -112,14 +125,24 @@ class IDMConfig:
     path_extension_m: float = 100.0
     path_points: int = 320
     param_jitter: float = 0.0
+    yield_to_ego: bool = True
+    conflict_radius_m: float = 2.0
+    conflict_min_angle_deg: float = 20.0
+    critical_gap_s: float = 1.5
+    commit_decel_mps2: float = 3.5
+    stop_margin_m: float = 1.5
+    yield_range_m: float = 50.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.yield_to_ego, bool):
+            raise ValueError(f"IDMConfig.yield_to_ego={self.yield_to_ego!r} must be a bool")
         _positive(
             self,
             (
                 "time_headway_s", "min_gap_m", "max_accel_mps2", "comfort_decel_mps2", "max_decel_mps2",
                 "exponent", "lateral_threshold_m", "lookahead_m", "path_spacing_m", "path_extension_m",
-                "min_desired_speed_mps",
+                "min_desired_speed_mps", "conflict_radius_m", "conflict_min_angle_deg", "critical_gap_s",
+                "commit_decel_mps2", "stop_margin_m", "yield_range_m",
             ),
             "IDMConfig",
         )
@@ -225,6 +248,9 @@ class Followers:
         ignore_ego: bool ``[N, 2]`` (before, after).
         ignore_all: bool ``[N, 2]`` (before, after): no leader at all (pure acceleration).
         time_headway, comfort_decel: float64 ``[N]``.
+        conflict_s: float64 ``[N]`` arc length of the follower's conflict point with the ego
+            route (``nan``: none); ego_conflict_s: ``[N]`` its arc length on the ego route.
+        route_points ``[P, 2]``, route_arc ``[P]``: the ego route (empty without one).
     """
 
     track_index: np.ndarray
@@ -241,6 +267,10 @@ class Followers:
     ignore_all: np.ndarray
     time_headway: np.ndarray
     comfort_decel: np.ndarray
+    conflict_s: np.ndarray
+    ego_conflict_s: np.ndarray
+    route_points: np.ndarray
+    route_arc: np.ndarray
 
     @property
     def num(self) -> int:
@@ -296,8 +326,45 @@ def _alternative_path(scenario: Scenario, row: int, step: int, maneuver: str, cf
     return dedupe_points(np.concatenate([head, tail]), 0.05)
 
 
+def route_conflicts(
+    paths: np.ndarray, arc: np.ndarray, init_s: np.ndarray, route_points: np.ndarray, route_arc: np.ndarray,
+    idm: IDMConfig,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Where each path first meets the ego route ahead of ``init_s`` at a crossing angle.
+
+    Args:
+        paths ``[N, M, 2]``, arc ``[N, M]``: follower paths; init_s ``[N]``: their start arc lengths.
+        route_points ``[P, 2]``, route_arc ``[P]``: the ego route.
+    Returns:
+        ``(conflict_s [N], ego_conflict_s [N])`` arc lengths on the path and on the route; ``nan``
+        where the path never comes within ``conflict_radius_m`` ahead, or meets the route at less
+        than ``conflict_min_angle_deg`` (a lane shared with the ego: the IDM leader rule applies).
+    """
+    n = len(paths)
+    none = np.full(n, np.nan)
+    if n == 0 or len(route_points) < 2:
+        return none, none.copy()
+    s_r, lat = project_to_polyline(paths, route_points, route_arc)  # [N, M]
+    near = (np.abs(lat) <= idm.conflict_radius_m) & (arc > init_s[:, None])
+    has = near.any(axis=1)
+    k = np.argmax(near, axis=1)  # first vertex ahead in the zone
+    rows = np.arange(n)
+    k1 = np.minimum(k + 1, paths.shape[1] - 1)
+    k0 = np.maximum(k1 - 1, 0)
+    t_path = paths[rows, k1] - paths[rows, k0]
+    r_pts = np.broadcast_to(route_points, (n, *route_points.shape))
+    r_arc = np.broadcast_to(route_arc, (n, len(route_arc)))
+    ahead, _ = interpolate_polyline(r_pts, r_arc, np.minimum(s_r[rows, k] + 0.5, route_arc[-1]))
+    behind, _ = interpolate_polyline(r_pts, r_arc, np.maximum(s_r[rows, k] - 0.5, 0.0))
+    t_route = ahead - behind
+    cos = np.sum(t_path * t_route, -1) / np.maximum(np.linalg.norm(t_path, axis=-1) * np.linalg.norm(t_route, axis=-1), 1e-9)
+    crossing = has & (cos <= np.cos(np.radians(idm.conflict_min_angle_deg)))
+    return np.where(crossing, arc[rows, k], np.nan), np.where(crossing, s_r[rows, k], np.nan)
+
+
 def build_followers(
-    scenario: Scenario, cfg: AgentsConfig, handover_step: int, rng: np.random.Generator
+    scenario: Scenario, cfg: AgentsConfig, handover_step: int, rng: np.random.Generator,
+    ego_route_points: np.ndarray | None = None,
 ) -> tuple[Followers, np.ndarray]:
     """Select and prepare the path-following agents.
 
@@ -306,6 +373,7 @@ def build_followers(
         cfg: :class:`AgentsConfig`.
         handover_step: step at which the ego is handed to the planner.
         rng: random generator (IDM parameter jitter).
+        ego_route_points: ``[P, 2]`` the ego's route, for the conflicts with it (none: no yielding).
     Returns:
         ``(followers, is_follower bool [A])``.
     Raises:
@@ -374,13 +442,22 @@ def build_followers(
     jitter = 1.0 + idm.param_jitter * rng.standard_normal((3, n)) if idm.param_jitter > 0 else np.ones((3, n))
     jitter = np.clip(jitter, 0.5, 1.5)
     m = idm.path_points
+    paths_arr = np.asarray(paths, dtype=np.float64).reshape(n, m, 2)
+    arc_arr = np.asarray([np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]) for p in paths]).reshape(n, m)
+    init_arr = np.asarray(init_s, dtype=np.float64)
+    route_pts = np.zeros((0, 2)) if ego_route_points is None else dedupe_points(np.asarray(ego_route_points, dtype=np.float64))
+    route_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(route_pts, axis=0), axis=1))]) if len(route_pts) else np.zeros(0)
+    if idm.yield_to_ego and len(route_pts) >= 2:
+        conflict_s, ego_conflict_s = route_conflicts(paths_arr, arc_arr, init_arr, route_pts, route_arc, idm)
+    else:
+        conflict_s, ego_conflict_s = np.full(n, np.nan), np.full(n, np.nan)
     followers = Followers(
         track_index=rows.astype(np.int64),
-        paths=np.asarray(paths, dtype=np.float64).reshape(n, m, 2),
-        arc=np.asarray([np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]) for p in paths]).reshape(n, m),
+        paths=paths_arr,
+        arc=arc_arr,
         half_length=box_sizes(t.object_types[rows])[:, 0] / 2.0 if n else np.zeros(0),
         activation_step=np.asarray(acts, dtype=np.int64),
-        init_s=np.asarray(init_s, dtype=np.float64),
+        init_s=init_arr,
         init_v=np.asarray(init_v, dtype=np.float64),
         trigger_step=np.asarray(trig, dtype=np.int64),
         desired_speed=np.asarray(v0, dtype=np.float64).reshape(n, 2),
@@ -389,9 +466,14 @@ def build_followers(
         ignore_all=np.asarray(ign_all, dtype=bool).reshape(n, 2),
         time_headway=idm.time_headway_s * jitter[0],
         comfort_decel=idm.comfort_decel_mps2 * jitter[2],
+        conflict_s=conflict_s,
+        ego_conflict_s=ego_conflict_s,
+        route_points=route_pts,
+        route_arc=route_arc,
     )
     if n:
-        logger.info("sim agents: %d path followers (%d scripted) among %d tracks", n, len(specs), a)
+        logger.info("sim agents: %d path followers (%d scripted, %d crossing the ego route) among %d tracks",
+                    n, len(specs), int(np.isfinite(conflict_s).sum()), a)
     return followers, is_follower
 
 
@@ -467,6 +549,40 @@ def _leaders(
     return gap_out, speed_out
 
 
+def _ego_conflict_gap(
+    followers: Followers,
+    state: FollowerState,
+    positions: np.ndarray,
+    velocities: np.ndarray,
+    valid: np.ndarray,
+    half_lengths: np.ndarray,
+    ego_index: int,
+    ignores_ego: np.ndarray,
+    idm: IDMConfig,
+) -> np.ndarray:
+    """Gap ``[N]`` (m) to the stop point of every follower that yields to the ego at its conflict
+    point this step (``inf`` for the others; gap acceptance, module docstring)."""
+    n = followers.num
+    out = np.full(n, np.inf)
+    has = np.isfinite(followers.conflict_s) & ~ignores_ego & state.active & ~state.done
+    if not has.any() or not valid[ego_index] or len(followers.route_points) < 2:
+        return out
+    s_e, _ = project_to_polyline(positions[ego_index], followers.route_points, followers.route_arc)
+    v_e = float(np.linalg.norm(velocities[ego_index]))
+    half_e = float(half_lengths[ego_index])
+    d_e = followers.ego_conflict_s - float(s_e) - half_e  # ego front to the conflict point
+    d_f = followers.conflict_s - state.s - followers.half_length  # follower front to it
+    ego_through = d_e < -(2.0 * half_e + idm.conflict_radius_m)
+    t_e = np.maximum(d_e, 0.0) / max(v_e, 0.1)
+    t_f = np.maximum(d_f, 0.0) / np.maximum(state.v, 0.1)
+    stop_gap = d_f - idm.stop_margin_m
+    can_stop = state.v * state.v <= 2.0 * idm.commit_decel_mps2 * np.maximum(stop_gap, 0.0)
+    ego_coming = (d_e <= idm.yield_range_m) & ~ego_through & (v_e > 0.1)
+    yields = has & can_stop & ego_coming & (t_e < t_f + idm.critical_gap_s)
+    out[yields] = np.maximum(stop_gap[yields], 0.0)
+    return out
+
+
 def follower_step(
     followers: Followers,
     state: FollowerState,
@@ -502,6 +618,10 @@ def follower_step(
     exclude[:, ego_index] |= followers.ignore_ego[rows, phase]
     exclude |= followers.ignore_all[rows, phase][:, None]
     gap, v_lead = _leaders(followers, state, positions, velocities, valid, half_lengths, exclude, idm)
+    stop_gap = _ego_conflict_gap(followers, state, positions, velocities, valid, half_lengths, ego_index,
+                                 followers.ignore_ego[rows, phase], idm)
+    v_lead = np.where(stop_gap < gap, 0.0, v_lead)
+    gap = np.minimum(gap, stop_gap)
     v = state.v
     dv = v - v_lead
     s_star = idm.min_gap_m + np.maximum(0.0, v * followers.time_headway + v * dv / (2 * np.sqrt(amax * followers.comfort_decel)))

@@ -269,3 +269,30 @@ def test_bad_planner_output_raises(handmade) -> None:
         run_episode(handmade, NaNPlanner(), SimConfig(), AgentsConfig())
     with pytest.raises(ValueError, match="not in scenario"):
         run_episode(handmade, Brake(), SimConfig(), AgentsConfig(agents=(AgentSpec(track_id="nope"),)))
+
+
+def test_reactive_crossing_car_yields_to_an_earlier_ego() -> None:
+    """A car crossing the ego's route that would meet it there stops before the conflict point,
+    waits until the ego is through, then goes on; without gap acceptance they collide."""
+    from mind.metrics.collision import box_distance
+
+    sc = make_scenario(ego_speed=7.5, leader_gap=200.0)  # both would reach (60, 0) at t = 8 s
+    row = int(np.flatnonzero(sc.tracks.track_ids == "cross")[0])
+    cfg = SimConfig(ego_box_offset_m=0.0)
+    dists = {}
+    for yield_to_ego in (True, False):
+        agents = AgentsConfig(default_behavior="reactive", idm=IDMConfig(yield_to_ego=yield_to_ego))
+        ep = run_episode(sc, ConstantControl(), cfg, agents)
+        valid = ep.agent_valid[row]
+        dists[yield_to_ego] = box_distance(ep.ego_states[valid, :2], ep.ego_states[valid, S.YAW], [4.6, 1.9],
+                                           ep.agent_positions[row, valid], ep.agent_headings[row, valid], [4.6, 1.9])
+        if yield_to_ego:
+            y = ep.agent_positions[row, :, 1]
+            speed = np.linalg.norm(ep.agent_velocities[row], axis=-1)
+            ego_in_lane = ep.ego_states[:, S.X] - 2.3 < 60.0 + 1.0  # the ego's rear not yet past x = 61
+            assert (y[valid & ego_in_lane] + 2.3 < -2.0).all()  # it stays out of the ego's lane meanwhile
+            assert speed[valid].min() < 1.0  # it braked from 5 m/s towards its stop point
+            after = valid & ~ego_in_lane
+            assert speed[after][-1] > speed[valid].min() + 1.0  # and went on after the ego passed
+    assert dists[True].min() > 1.0
+    assert dists[False].min() == 0.0  # the same car without gap acceptance drives into the ego
