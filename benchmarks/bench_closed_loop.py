@@ -66,6 +66,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--bf-depth", type=int, default=2, help="BF-SRCH depth (paper: 5)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (2 oversubscribes a shared 2-core machine)")
     parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument("overrides", nargs="*", help="Hydra overrides for every planner (e.g. planner.tree.max_branch_nodes=8)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("mind.planning.ilqr").setLevel(logging.ERROR)
@@ -77,7 +78,7 @@ def main(argv: list[str] | None = None) -> None:
     episodes += [("synthetic", EpisodeSpec("synthetic", None, 9000 + k)) for k in range(args.synthetic)]
     rows = []
     for name in args.planners.split(","):
-        cfg = compose_closed_loop([f"planner={name}", "predictor=constant_velocity"])
+        cfg = compose_closed_loop([f"planner={name}", "predictor=constant_velocity", *args.overrides])
         suites = {s: instantiate(cfg.sim[s]) for s in ("av2", "synthetic")}
         part = instantiate(cfg.planner)
         kwargs = {}

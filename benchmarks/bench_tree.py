@@ -1,7 +1,8 @@
 """Scenario-tree benchmark: SS, AIME and BF-SRCH on the same network and scenes.
 
 For every scene the three builders of ``conf/planner/tree/{ss,aime,bf_srch}.yaml`` grow a tree
-from the same root observation with the same network and delta. Reported per method: leaves
+from the same root observation with the same network and delta, and ``aime_budget`` is AIME with
+the closed-loop planner's compute budget (``planner.tree.max_branch_nodes`` of ``conf/planner/aime.yaml``). Reported per method: leaves
 (Scen.Num), nodes, network calls, pseudo-observations predicted, wall time and its share inside
 the network (median over repeats), cost relative to SS, and the Table II coverage of BF-SRCH's
 interaction modalities.
@@ -46,7 +47,7 @@ from mind.tree import (
 log = logging.getLogger(__name__)
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "results" / "benchmarks"
-METHODS = ("ss", "aime", "bf_srch")
+METHODS = ("ss", "aime", "aime_budget", "bf_srch")  # aime_budget: the closed-loop planner's capped AIME
 PAPER_TABLE2 = {  # Coverage (%), Scen.Num, Comp.Cost (x SS), averaged per kind in the paper
     "highway": {"ss": (93.6, 6, 1.0), "aime": (96.4, 11.4, 2.7), "bf_srch": (100.0, 7776, 1974.8)},
     "street": {"ss": (79.2, 6, 1.0), "aime": (88.9, 34.3, 4.6), "bf_srch": (100.0, 7776, 2567.7)},
@@ -71,7 +72,10 @@ def feature_config(args: argparse.Namespace) -> FeatureConfig:
 
 
 def tree_configs(args: argparse.Namespace) -> dict[str, TreeConfig]:
-    cfgs = {m: instantiate(OmegaConf.load(REPO / "conf" / "planner" / "tree" / f"{m}.yaml")) for m in METHODS}
+    cfgs = {m: instantiate(OmegaConf.load(REPO / "conf" / "planner" / "tree" / f"{m}.yaml"))
+            for m in METHODS if m != "aime_budget"}
+    budget = OmegaConf.load(REPO / "conf" / "planner" / "aime.yaml").tree.get("max_branch_nodes")
+    cfgs["aime_budget"] = replace(cfgs["aime"], max_branch_nodes=budget)
     cfgs["bf_srch"] = replace(cfgs["bf_srch"], max_depth=args.bf_depth, chunk_size=args.chunk_size)
     return {m: replace(c, horizon_steps=args.horizon) for m, c in cfgs.items()}
 

@@ -14,6 +14,7 @@ defaults:
 planner:
   tree:
     horizon_steps: 60
+    max_branch_nodes: null   # the paper's AIME: no compute cap on branching
 
 task:
   num_sequences: 50

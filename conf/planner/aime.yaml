@@ -12,3 +12,10 @@ _partial_: true
 name: aime
 tree:
   horizon_steps: 50
+  # compute budget of a planning cycle: the 4 most probable scenarios branch per depth (on 2 CPU
+  # cores one pseudo-observation costs ~15-20 ms at any batch size); Table II keeps the uncapped tree
+  max_branch_nodes: 4
+optim:
+  ilqr:
+    solver:
+      max_iterations: 10   # real-time budget per 10 Hz cycle (warm-started from the previous plan); benchmarks solve to 30

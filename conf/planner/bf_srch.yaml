@@ -12,3 +12,7 @@ _partial_: true
 name: bf_srch
 tree:
   horizon_steps: 50
+optim:
+  ilqr:
+    solver:
+      max_iterations: 10   # real-time budget per 10 Hz cycle (warm-started from the previous plan); benchmarks solve to 30

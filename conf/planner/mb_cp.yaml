@@ -34,3 +34,7 @@ model:
   ego_yield_decel_mps2: 2.0
   ego_sigma0_m: 0.5
   ego_sigma_growth_mps: 0.5
+optim:
+  ilqr:
+    solver:
+      max_iterations: 10   # real-time budget per 10 Hz cycle (warm-started from the previous plan); benchmarks solve to 30

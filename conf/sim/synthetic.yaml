@@ -10,3 +10,6 @@ config:
   ego_box_offset_m: 0.0   # generated positions are box centres
 agents:
   default_behavior: reactive
+  # pedestrians too: they walk their generated paths and yield to the ego at crossings, as the
+  # generator's pedestrians do at crosswalks (replayed, they walked into the ego's side)
+  reactive_types: [vehicle, bus, motorcyclist, cyclist, pedestrian]

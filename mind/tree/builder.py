@@ -79,6 +79,7 @@ class TreeStats:
         merged: candidates absorbed into a sibling of the same modality.
         abandoned: nodes at ``max_depth`` dropped because they would still branch.
         num_nodes / num_leaves: size of the resulting tree.
+        capped: scenarios that would have branched but ended at the horizon (``max_branch_nodes``).
     """
 
     method: str
@@ -95,6 +96,7 @@ class TreeStats:
     abandoned: int
     num_nodes: int
     num_leaves: int
+    capped: int = 0
 
     @property
     def total_network_calls(self) -> int:
@@ -182,7 +184,7 @@ def build_tree(predictor: Predictor, root: RootObservation, cfg: TreeConfig) -> 
         current_xy=root_pose[None, :, :2].copy(), path=np.zeros((1, num_agents, horizon, 2)),
         cov0=np.zeros((1, num_agents, 2, 2)), angle0=np.zeros((1, num_agents)),
     )
-    counts = dict(candidates=0, pruned_prob=0, pruned_route=0, fallbacks=0, merged=0, abandoned=0)
+    counts = dict(candidates=0, pruned_prob=0, pruned_route=0, fallbacks=0, merged=0, abandoned=0, capped=0)
     calls: list[int] = []
     predicted: list[int] = []
     wall: list[float] = []
@@ -242,6 +244,11 @@ def build_tree(predictor: Predictor, root: RootObservation, cfg: TreeConfig) -> 
         wants_branch = t_b < horizon
         at_bound = depth + 1 >= cfg.max_depth
         branch = wants_branch & ~at_bound
+        if cfg.max_branch_nodes is not None and int(branch.sum()) > cfg.max_branch_nodes:
+            cand_b = np.flatnonzero(branch)  # compute budget: only the most probable branch
+            order = cand_b[np.argsort(-weight[cand_b], kind="stable")]
+            branch[order[cfg.max_branch_nodes :]] = False
+            counts["capped"] += len(order) - cfg.max_branch_nodes
         drop = wants_branch & at_bound & cfg.abandon_at_max_depth
         t_end = np.where(branch, t_b, horizon)
         if drop.any():
@@ -320,6 +327,7 @@ def build_tree(predictor: Predictor, root: RootObservation, cfg: TreeConfig) -> 
         abandoned=counts["abandoned"],
         num_nodes=tree.num_nodes,
         num_leaves=tree.num_leaves,
+        capped=counts["capped"],
     )
     return TreeResult(tree=tree, stats=stats)
 

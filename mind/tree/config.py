@@ -62,6 +62,10 @@ class TreeConfig:
             branch time (positions propagate through linear Gaussian dynamics), as upstream.
         use_route: pass the route command to the predictor (conditioned prediction).
         chunk_size: most pseudo-observations per network call (BF-SRCH splits a depth into chunks).
+        max_branch_nodes: compute budget: at most this many scenarios branch per depth (the most
+            probable); the others that would branch end at the horizon with their current
+            prediction (``null``: no cap, the paper's AIME). One network evaluation costs about
+            as much per scene on a CPU at any batch size, so this bounds the tree-building time.
         min_heading_speed_mps: below this predicted speed a pseudo-observation keeps the previous heading.
         dt_s: step length in seconds.
     """
@@ -81,6 +85,7 @@ class TreeConfig:
     accumulate_covariance: bool = True
     use_route: bool = True
     chunk_size: int = 512
+    max_branch_nodes: int | None = None
     min_heading_speed_mps: float = 0.5
     dt_s: float = DT_S
 
@@ -106,6 +111,8 @@ class TreeConfig:
                 f"must be >= 0 or null, got {self.route_deviation_m}",
             )
         _require_int(self.chunk_size, "chunk_size", minimum=1)
+        if self.max_branch_nodes is not None:
+            _require_int(self.max_branch_nodes, "max_branch_nodes", minimum=1)
         _require(
             self.min_heading_speed_mps >= 0.0,
             "min_heading_speed_mps",

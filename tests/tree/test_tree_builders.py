@@ -230,3 +230,27 @@ def test_wrong_rule_for_the_method_is_rejected(root):
         build_aime_tree(pred, root, ss_config())
     with pytest.raises(ValueError, match="tree.branching"):
         build_bf_tree(pred, root, aime_config())
+
+
+def test_branch_budget_expands_only_the_most_probable(root):
+    """max_branch_nodes: per depth only the most probable scenarios branch; the others end at the
+    horizon with their current prediction; probabilities still sum to one."""
+    logits = [0.5, 0.0, -0.5]
+    base = ManeuverPredictor([0.0, 1.0, -1.0], [0.0, 0.15, -0.15], logits, sigma0=0.1, sigma_rate=1.0)
+    cfg = aime_config(accumulate_covariance=False, route_deviation_m=None, merge=False, prob_floor=0.0)
+    full = build_aime_tree(CountingPredictor(base), root, cfg)
+    pred = CountingPredictor(base)
+    capped = build_aime_tree(pred, root, aime_config(accumulate_covariance=False, route_deviation_m=None, merge=False,
+                                                     prob_floor=0.0, max_branch_nodes=2))
+    tree = capped.tree.validate()
+    assert pred.batch_sizes[0] == 1 and max(pred.batch_sizes[1:]) <= 2 < max(full.stats.nodes_predicted)
+    assert capped.stats.capped > 0 and full.stats.capped == 0
+    assert tree.total_leaf_probability() == pytest.approx(1.0)
+    assert (tree.t_end[tree.leaves()] == 60).all()
+    # at depth 1 the two most probable policies branch, the least probable one is a leaf
+    pol = tree.policies()
+    order = np.argsort(-tree.prob[pol])
+    is_leaf = np.isin(pol, tree.leaves())
+    assert not is_leaf[order[:2]].any() and is_leaf[order[2]]
+    with pytest.raises(ValueError, match="tree.max_branch_nodes"):
+        TreeConfig(max_branch_nodes=0)

@@ -16,5 +16,6 @@ merge: true                   # merge siblings with the same interaction modalit
 accumulate_covariance: true   # child covariance = own + parent's at the branch time
 use_route: true               # condition the predictor on the route command
 chunk_size: 512               # most pseudo-observations per network call
+max_branch_nodes: null       # compute budget: most scenarios branching per depth (most probable first); null = no cap
 min_heading_speed_mps: 0.5    # slower predicted motion keeps the previous heading
 dt_s: 0.1

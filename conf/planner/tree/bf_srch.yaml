@@ -16,5 +16,6 @@ merge: false
 accumulate_covariance: true
 use_route: true
 chunk_size: 256
+max_branch_nodes: null       # compute budget: most scenarios branching per depth (most probable first); null = no cap
 min_heading_speed_mps: 0.5
 dt_s: 0.1

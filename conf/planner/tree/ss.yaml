@@ -15,5 +15,6 @@ merge: false
 accumulate_covariance: true
 use_route: true
 chunk_size: 512
+max_branch_nodes: null       # compute budget: most scenarios branching per depth (most probable first); null = no cap
 min_heading_speed_mps: 0.5
 dt_s: 0.1
