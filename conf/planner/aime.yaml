@@ -5,6 +5,7 @@ defaults:
   - tree: aime
   - optim: ilqr
   - bridge: default
+  - inputs: budget
   - _self_
 
 _target_: mind.planning.planners.NetworkTreePlanner
@@ -12,9 +13,9 @@ _partial_: true
 name: aime
 tree:
   horizon_steps: 50
-  # compute budget of a planning cycle: the 4 most probable scenarios branch per depth (on 2 CPU
+  # compute budget of a planning cycle: the 6 most probable scenarios branch per depth (on 2 CPU
   # cores one pseudo-observation costs ~15-20 ms at any batch size); Table II keeps the uncapped tree
-  max_branch_nodes: 4
+  max_branch_nodes: 6
 optim:
   ilqr:
     solver:

@@ -5,6 +5,7 @@ defaults:
   - tree: ss
   - optim: ilqr
   - bridge: default
+  - inputs: budget
   - _self_
 
 _target_: mind.planning.planners.NetworkTreePlanner

@@ -599,6 +599,35 @@ class NetworkTreeSource:
         return result.tree, mem
 
 
+@dataclass(frozen=True)
+class InputBudget:
+    """Caps on the network input of a planning cycle, applied over the network's feature settings.
+
+    The network was trained with ``data.features``; a closed-loop planner may read a smaller
+    neighbourhood (the nearest agents and map tokens are kept) because one scene evaluation costs
+    about linearly in its tokens and a tree evaluates many. ``None`` keeps the network's value.
+
+    Attributes:
+        max_agents: most agents (ego included), nearest first.
+        max_lanes: most map tokens, nearest first.
+    """
+
+    max_agents: int | None = None
+    max_lanes: int | None = None
+
+    def __post_init__(self) -> None:
+        for key in ("max_agents", "max_lanes"):
+            value = getattr(self, key)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 2):
+                raise ValueError(f"planner inputs.{key} must be an integer >= 2 or null, got {value!r}")
+
+    def apply(self, features: FeatureConfig) -> FeatureConfig:
+        """``features`` with these caps (never raised above the network's own)."""
+        caps = {k: min(v, getattr(features, k)) for k in ("max_agents", "max_lanes")
+                if (v := getattr(self, k)) is not None}
+        return replace(features, **caps)
+
+
 class NetworkTreePlanner(ContingencyTreePlanner):
     """MIND (``tree=aime``), NN+CP (``tree=ss``) or BF-SRCH planning with the scene network.
 
@@ -609,13 +638,20 @@ class NetworkTreePlanner(ContingencyTreePlanner):
         bridge: :class:`BridgeConfig`.
         features: the network's feature settings (``data.features``).
         name: planner label.
+        inputs: :class:`InputBudget` applied over ``features`` (none: the network's settings).
     """
 
     def __init__(self, predictor: Predictor, tree: TreeConfig, optim: ContingencyPlannerConfig,
-                 bridge: BridgeConfig | None = None, features: FeatureConfig | None = None, name: str | None = None) -> None:
+                 bridge: BridgeConfig | None = None, features: FeatureConfig | None = None, name: str | None = None,
+                 inputs: InputBudget | None = None) -> None:
         if not isinstance(tree, TreeConfig):
             raise TypeError(f"planner tree must be a TreeConfig node, got {type(tree).__name__}")
+        if inputs is not None and not isinstance(inputs, InputBudget):
+            raise TypeError(f"planner inputs must be an InputBudget node, got {type(inputs).__name__}")
         if isinstance(predictor, torch.nn.Module):
             predictor.eval()
-        source = NetworkTreeSource(predictor=predictor, tree=tree, features=features or FeatureConfig())
+        features = features or FeatureConfig()
+        if inputs is not None:
+            features = inputs.apply(features)
+        source = NetworkTreeSource(predictor=predictor, tree=tree, features=features)
         super().__init__(source, optim, bridge, name or tree.name)

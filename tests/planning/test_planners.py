@@ -277,3 +277,23 @@ def test_closed_loop_planner_takes_the_simulator_ego_box_offset():
         assert costs.ego_offset_m == suite.config.ego_box_offset_m
         # the middle circle sits on the simulator's box centre
         np.testing.assert_allclose(np.median(planner.contingency.solver.cost.circle_offsets), costs.ego_offset_m)
+
+
+def test_input_budget_caps_the_network_input(tiny_net, optim, av2_observations):
+    """The closed-loop planners read at most the budget's agents / map tokens (nearest kept)."""
+    from mind.planning.planners import InputBudget
+
+    part = instantiate(_planner_cfg("aime"))
+    budget = part.keywords["inputs"]
+    assert isinstance(budget, InputBudget) and budget.max_agents == 32 and budget.max_lanes == 96
+    small = InputBudget(max_agents=8, max_lanes=12)
+    assert small.apply(FEATURES).max_agents == min(8, FEATURES.max_agents)
+    assert InputBudget(max_agents=10_000).apply(FEATURES).max_agents == FEATURES.max_agents  # never raised
+    planner = part(predictor=tiny_net, features=FEATURES, optim=optim, inputs=small)
+    obs = max(av2_observations, key=lambda o: o.scenario.tracks.num_agents)
+    out = planner.plan(obs)
+    _check_output(out, obs)
+    tree = planner.last.tree
+    assert tree.num_agents <= 8 < obs.scenario.tracks.num_agents
+    with pytest.raises(ValueError, match="inputs.max_lanes"):
+        InputBudget(max_lanes=1)
