@@ -53,7 +53,7 @@ agents:
     conflict_min_angle_deg: 20.0  # shallower meetings are a shared lane (plain IDM leader rule)
     critical_gap_s: 1.5           # the follower goes first only if it arrives this much before the ego
     commit_decel_mps2: 3.5        # ... or if stopping before the zone would need harder braking
-    stop_margin_m: 1.5
+    stop_margin_m: 1.5            # a yielding follower stops this far before the zone (a stop line)
     yield_range_m: 50.0
   agents: []
 metrics:

@@ -21,9 +21,15 @@ the step's scenario probability ``w_s`` (paper §V):
   centred at ``p_c = (x, y) + d_c (cos yaw, sin yaw)`` with
   ``d_c = ego_offset_m + (c + 1/2) length / C - length / 2`` and radius ``r_ego`` the half-diagonal
   of a ``length / C x width`` sub-box (:attr:`CostWeights.ego_circle_offsets_m`,
-  :attr:`CostWeights.ego_circle_radius_m`). The agent covariance is inflated by both footprints,
-  ``Sigma' = Sigma + ((r_ego + r_agent) / D_bnd)^2 I``, so that with a certain prediction the
-  boundary ``D = D_bnd`` lies exactly at the centre distance ``r_ego + r_agent``. Its derivatives
+  :attr:`CostWeights.ego_circle_radius_m`). The agent covariance is inflated by both footprints.
+  Where the agent's heading ``psi`` is known (``problem.agent_heading``), its ``L x W`` box is
+  covered by the ellipse of semi-axes ``sqrt(2) (L/2, W/2)`` (the smallest one through the box
+  corners) grown by ``r_ego`` (which holds the box grown by ``r_ego`` to within 4 % of its size for
+  boxes up to 12 x 2.5 m): ``Sigma' = Sigma + R(psi) diag(a^2, b^2) R(psi)^T / D_bnd^2`` with
+  ``a = sqrt(2) L/2 + r_ego``, ``b = sqrt(2) W/2 + r_ego``, so that with a certain prediction no
+  circle inside the boundary ``D = D_bnd`` can touch the box; elsewhere a disc,
+  ``Sigma' = Sigma + ((r_ego + r_agent) / D_bnd)^2 I`` with ``r_agent`` the area-equivalent radius
+  (the boundary at the centre distance ``r_ego + r_agent``). Its derivatives
   w.r.t. ``x, y, yaw`` follow by the chain rule through ``dp_c / dyaw = d_c (-sin yaw, cos yaw)``.
 
 The paper also lists a MARC "safety" cost; here the Mahalanobis collision term is that safety
@@ -219,6 +225,26 @@ class MindCost:
         return x[..., None, S.X : S.Y + 1] + d[:, None] * heading[..., None, :]
 
     # ------------------------------------------------------------------ preparation
+    def footprint_inflation(self, problem: TrajectoryTreeProblem) -> torch.Tensor:
+        """``[S, A, 2, 2]`` covariance added for the two footprints (module docstring): the oriented
+        ellipse around the agent's box where its heading is known, the disc elsewhere."""
+        r_ego = self.weights.ego_circle_radius_m
+        d2 = self.d_bnd * self.d_bnd
+        eye = torch.eye(2, dtype=problem.agent_mean.dtype, device=problem.agent_mean.device)
+        disc = ((r_ego + problem.agent_radius) ** 2 / d2)[..., None, None] * eye
+        heading = problem.agent_heading
+        known = torch.isfinite(heading)
+        if not bool(known.any()):
+            return disc
+        a2 = (math.sqrt(2.0) * problem.agent_half_size[..., 0] + r_ego) ** 2 / d2
+        b2 = (math.sqrt(2.0) * problem.agent_half_size[..., 1] + r_ego) ** 2 / d2
+        psi = torch.where(known, heading, torch.zeros_like(heading))
+        c, s = torch.cos(psi), torch.sin(psi)
+        off = (a2 - b2) * c * s
+        oriented = torch.stack((torch.stack((a2 * c * c + b2 * s * s, off), -1),
+                                torch.stack((off, a2 * s * s + b2 * c * c), -1)), -2)
+        return torch.where(known[..., None, None], oriented, disc)
+
     def prepare(self, problem: TrajectoryTreeProblem) -> CostTargets:
         """Precisions and per-step route segments; invalid (non-finite) data is made harmless."""
         w = self.weights
@@ -226,9 +252,8 @@ class MindCost:
         eye = torch.eye(2, dtype=dtype, device=device)
         ego_cov = torch.nan_to_num(problem.ego_cov, nan=1.0, posinf=1.0, neginf=1.0)
         ego_prec = _inv2(ego_cov + (w.decision_min_std_m**2) * eye)
-        rho = (w.ego_circle_radius_m + problem.agent_radius) / self.d_bnd  # [S, A]
         agent_cov = torch.nan_to_num(problem.agent_cov, nan=1.0, posinf=1.0, neginf=1.0)
-        agent_prec = _inv2(agent_cov + (rho * rho)[..., None, None] * eye)
+        agent_prec = _inv2(agent_cov + self.footprint_inflation(problem))
         active = problem.agent_valid & torch.isfinite(problem.agent_mean).all(-1)
         active = active & torch.isfinite(agent_prec).flatten(-2).all(-1)
         agent_prec = torch.where(active[..., None, None], agent_prec, torch.zeros_like(agent_prec))

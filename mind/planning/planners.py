@@ -269,6 +269,24 @@ def plan_ratio(plan_dt_s: float, tree_dt_s: float) -> int:
     return int(round(ratio))
 
 
+MOVING_SPEED_MPS = 0.5  # slower predicted motion keeps the agent's current heading
+
+
+def _predicted_headings(tree: ScenarioTree, node_r: np.ndarray, cols: np.ndarray, offset: np.ndarray,
+                        t_end: np.ndarray) -> np.ndarray:
+    """Box heading ``[R, C]`` of agents ``cols`` at the sampled tree steps: the direction of the
+    predicted mean motion around the step (central difference inside the node), the agent's
+    current heading where it moves slower than :data:`MOVING_SPEED_MPS`."""
+    span = np.maximum(t_end[node_r] - tree.t_start[node_r], 1)
+    prev = np.maximum(offset - 1, 0)
+    nxt = np.minimum(offset + 1, span - 1)
+    d = tree.means[node_r[:, None], cols[None, :], nxt[:, None]] - tree.means[node_r[:, None], cols[None, :], prev[:, None]]
+    dt = np.maximum(nxt - prev, 1)[:, None] * tree.dt_s
+    moving = np.linalg.norm(d, axis=-1) > MOVING_SPEED_MPS * dt
+    current = np.broadcast_to(tree.root_pose[cols, 2][None], moving.shape)
+    return np.where(moving, np.arctan2(d[..., 1], d[..., 0]), current).astype(np.float64)
+
+
 def tree_to_problem(
     tree: ScenarioTree,
     x0: np.ndarray,
@@ -341,8 +359,10 @@ def tree_to_problem(
         if len(cols):
             agent_mean = tree.means[node_r[:, None], cols[None, :], offset[:, None]].astype(np.float64)
             agent_cov = tree.covs[node_r[:, None], cols[None, :], offset[:, None]].astype(np.float64) + eye
+            agent_heading = _predicted_headings(tree, node_r, cols, offset, t_end)
     if agent_mean is None:
         cols = cols[:0]
+        agent_heading = None
     n_policy = int((tree.parent == ROOT).sum())
     problem = TrajectoryTreeProblem.from_segments(
         x0=np.tile(np.asarray(x0, dtype=np.float64), (n_policy, 1)),
@@ -356,6 +376,7 @@ def tree_to_problem(
         agent_mean=agent_mean,
         agent_cov=agent_cov,
         agent_size=None if agent_mean is None else np.asarray(agent_sizes, dtype=np.float64)[cols],
+        agent_heading=agent_heading,
         dt_s=plan_dt_s,
         dtype=dtype,
         device=cfg.device,

@@ -61,7 +61,9 @@ class TrajectoryTreeProblem:
         input_step: int64 ``[S]``: step index of each row of the segment-major per-step input
             given to :meth:`from_segments` (row ``r`` of the input is step ``input_step[r]``).
         ego_mean: ``[S, 2]`` m; ego_cov: ``[S, 2, 2]`` m².
-        agent_mean: ``[S, A, 2]``; agent_cov: ``[S, A, 2, 2]``; agent_radius: ``[S, A]`` m;
+        agent_mean: ``[S, A, 2]``; agent_cov: ``[S, A, 2, 2]``; agent_radius: ``[S, A]`` m
+            (area-equivalent disc); agent_half_size: ``[S, A, 2]`` half (length, width) m;
+            agent_heading: ``[S, A]`` rad, ``nan`` where unknown (the cost then uses the disc);
             agent_valid: bool ``[S, A]``.
         route: ``[B, P, 2]`` reference polyline of each tree (m).
         target_speed: ``[S]`` m/s.
@@ -86,6 +88,8 @@ class TrajectoryTreeProblem:
     agent_mean: torch.Tensor
     agent_cov: torch.Tensor
     agent_radius: torch.Tensor
+    agent_half_size: torch.Tensor
+    agent_heading: torch.Tensor
     agent_valid: torch.Tensor
     route: torch.Tensor
     target_speed: torch.Tensor
@@ -158,6 +162,7 @@ class TrajectoryTreeProblem:
         agent_cov: Any | None = None,
         agent_size: Any | None = None,
         agent_valid: Any | None = None,
+        agent_heading: Any | None = None,
         dt_s: float = 0.2,
         dtype: torch.dtype = torch.float64,
         device: torch.device | str | None = None,
@@ -178,6 +183,8 @@ class TrajectoryTreeProblem:
             agent_mean: ``[R, A, 2]``; agent_cov: ``[R, A, 2, 2]`` (omit both for no agents).
             agent_size: ``[A, 2]`` or ``[B, A, 2]`` (length, width) in m; default 4.6 x 1.9.
             agent_valid: bool ``[R, A]`` (default: all valid).
+            agent_heading: ``[R, A]`` heading of each agent's box per step (rad; ``nan`` = unknown,
+                the default): the collision cost then uses its oriented footprint, else a disc.
             dt_s: step length in seconds.
         Returns:
             The problem; NaN values in the Gaussians are kept (the solver flags those trees).
@@ -286,6 +293,11 @@ class TrajectoryTreeProblem:
                                  f"got {tuple(sizes.shape)}")
         step_tree_t = torch.as_tensor(seg_tree[row_seg][order], device=device)
         radius_t = footprint_radius(sizes)[step_tree_t]
+        half_t = 0.5 * sizes.clamp_min(0)[step_tree_t]
+        if agent_heading is None:
+            heading_t = torch.full((n_rows, n_agents), math.nan, dtype=dtype, device=device)
+        else:
+            heading_t = rows("agent_heading", agent_heading, (n_agents,))[order_t]
 
         route_t = _as_tensor(route, dtype, device)
         if route_t.ndim == 2:
@@ -326,6 +338,8 @@ class TrajectoryTreeProblem:
             agent_mean=agent_mean_t.contiguous(),
             agent_cov=agent_cov_t.contiguous(),
             agent_radius=radius_t.contiguous(),
+            agent_half_size=half_t.contiguous(),
+            agent_heading=heading_t.contiguous(),
             agent_valid=valid_t.contiguous(),
             route=route_t.contiguous(),
             target_speed=speed_t.contiguous(),

@@ -149,3 +149,34 @@ def test_collision_derivatives_match_finite_differences(rng: np.random.Generator
         assert float(lxx[:, others].abs().max()) == 0.0 and float(lxx[:, :, others].abs().max()) == 0.0
         assert bool((torch.linalg.eigvalsh(lxx) > -1e-9).all())  # positive semi-definite
     assert n_active >= 2 * len(xs)  # the check exercises the collision term on several circles
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.7, math.pi / 2])
+def test_oriented_footprint_covers_the_agent_box(heading: float) -> None:
+    """With a certain prediction and a known heading, every ego circle centre that would touch the
+    agent's 4.6 x 1.9 box (box distance below r_ego, less 10 cm: the ellipse is within 4 % of the
+    grown box, under 10 cm for a car) lies inside the
+    Mahalanobis boundary, while a car one lane (3.5 m) to the side is free."""
+    from mind.metrics.collision import box_distance
+
+    cost = _collision_only(collision=1.0)
+    base = _one_step_problem(np.array([[0.0, 0.0]]), (4.6, 1.9), std_m=0.0)
+    problem = dataclasses.replace(base, agent_half_size=torch.tensor([[[2.3, 0.95]]], dtype=torch.float64),
+                                  agent_heading=torch.tensor([[heading]], dtype=torch.float64))
+    targets = cost.prepare(problem)
+    g = np.linspace(-7.0, 7.0, 141)
+    pts = np.stack(np.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)
+    centres = torch.as_tensor(pts, dtype=torch.float64)[None, :, :]  # [S=1, C=points, 2]
+    _, dist, hinge = cost._collision(targets, centres)
+    r_ego = cost.weights.ego_circle_radius_m
+    gap = box_distance(pts, np.zeros(len(pts)), np.array([1e-6, 1e-6]), np.zeros((len(pts), 2)),
+                       np.full(len(pts), heading), np.array([4.6, 1.9]))
+    touching = gap < r_ego - 0.1
+    assert touching.any() and bool((hinge[0, :, 0][torch.as_tensor(touching)] > 0).all())
+    side = np.array([[-3.5 * math.sin(heading), 3.5 * math.cos(heading)]])
+    _, _, h_side = cost._collision(targets, torch.as_tensor(side, dtype=torch.float64)[None])
+    assert float(h_side.max()) == 0.0
+    # without a heading the disc of the area-equivalent radius is used (the previous model)
+    disc = cost.prepare(dataclasses.replace(problem, agent_heading=torch.full((1, 1), math.nan, dtype=torch.float64)))
+    ahead = torch.tensor([[[3.6 * math.cos(heading), 3.6 * math.sin(heading)]]], dtype=torch.float64)
+    assert float(cost._collision(disc, ahead)[2].max()) == 0.0 < float(cost._collision(targets, ahead)[2].max())
