@@ -7,7 +7,7 @@ PIP := $(VENV)/bin/pip
 TORCH_SPEC ?= torch==2.13.0
 TORCH_INDEX ?=
 
-.PHONY: setup test demo lint bench reproduce reproduce-quick clean
+.PHONY: setup test demo lint bench reproduce reproduce-quick episodes clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -30,17 +30,36 @@ lint: setup
 bench: setup
 	$(PY) -m benchmarks.run_all
 
-# Regenerate every committed table, figure and benchmark report from the shipped checkpoint.
-# The committed tables use 10 Table II sequences per kind and 10 Table III suite episodes (CPU
-# budget); the paper's sizes: make reproduce TABLE2_ARGS=task.num_sequences=50 TABLE3_ARGS=task.num_episodes=100
-TABLE2_ARGS ?= task.num_sequences=10
-TABLE3_ARGS ?= task.num_episodes=10
+# Regenerate every committed table, figure, rendered episode and benchmark report from the shipped
+# checkpoint, at the paper's sizes (50 Table II sequences per kind, 100 Table III suite episodes;
+# about 1.5 h on 2 cores). Smaller: make reproduce TABLE2_ARGS=task.num_sequences=10 TABLE3_ARGS=task.num_episodes=10
+TABLE2_ARGS ?=
+TABLE3_ARGS ?=
 reproduce: setup
 	$(PY) evaluate.py -m experiment=table1
 	$(PY) -m mind.viz.conditioned ckpt_path=checkpoints/mind_cpu.ckpt out=results/figures/fig8_conditioned.png
 	$(PY) evaluate.py -m experiment=table2 planner=ss,aime,bf_srch data.kind=highway,street,intersection $(TABLE2_ARGS)
-	$(PY) evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime $(TABLE3_ARGS)
+	$(PY) evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime hydra/launcher=joblib $(TABLE3_ARGS)
+	$(MAKE) episodes
 	$(PY) -m benchmarks.run_all
+
+# The rendered MIND episodes of results/episodes/: the four AV2 demos and one adversarial episode.
+AV2_SAMPLES ?= ../shared/av2_samples
+DEMO_IDS := 24520ce8-038f-4e5e-a455-8c06877504ab f4eaa49a-74a1-4829-81b2-052a650878c3 \
+  08a8b0c9-f93f-4ade-bcaa-e5348aeca381 624a047f-598b-4d2f-ba4b-27e6699896dc
+episodes: setup
+	@set -e; for id in $(DEMO_IDS); do short=$${id%%-*}; \
+	  $(PY) evaluate.py task=closed_loop planner=aime data=av2 data.root=$(AV2_SAMPLES) scenario=$$id render=true \
+	    task.num_threads=1 hydra.run.dir=outputs/episodes/demo_$$short; \
+	  cp outputs/episodes/demo_$$short/episode.gif results/episodes/demo_$$short.gif; \
+	  cp outputs/episodes/demo_$$short/speed_accel.png results/episodes/demo_$$short\_speed_accel.png; \
+	  cp outputs/episodes/demo_$$short/metrics.json results/episodes/demo_$$short\_metrics.json; done
+	$(PY) evaluate.py task=closed_loop planner=aime data=av2 data.root=$(AV2_SAMPLES) \
+	  scenario=24520ce8-038f-4e5e-a455-8c06877504ab sim@sim.av2=av2_adversarial render=true task.num_threads=1 \
+	  hydra.run.dir=outputs/episodes/adversarial_24520ce8
+	cp outputs/episodes/adversarial_24520ce8/episode.gif results/episodes/adversarial_24520ce8.gif
+	cp outputs/episodes/adversarial_24520ce8/speed_accel.png results/episodes/adversarial_24520ce8_speed_accel.png
+	cp outputs/episodes/adversarial_24520ce8/metrics.json results/episodes/adversarial_24520ce8_metrics.json
 
 # The same pipeline on a few sequences, in minutes, into $(QUICK_DIR) (committed results untouched).
 QUICK_DIR ?= /tmp/mind-quick

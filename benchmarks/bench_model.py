@@ -6,7 +6,7 @@ Forward latency: one scene of 50 agents / 150 lanes (the DESIGN §9 budget: well
 on a laptop CPU core pair), at batch 1 and 32, ``torch.set_num_threads(2)``, eval mode, no
 grad. Training throughput: AdamW steps of the CPU model on cached synthetic scenes from
 ``mind.data.datamodule.SceneDataModule`` (data-loading share = time waiting for the next batch
-/ total step time, ``num_workers=0``). Peak memory: the process's max RSS. Writes
+/ total step time; with ``num_workers=0`` and with one prefetching worker). Peak memory: the process's max RSS. Writes
 results/benchmarks/model.md and model.json.
 """
 
@@ -101,11 +101,15 @@ def bench_forward(model: str, batches: tuple[int, ...], repeats: int) -> dict:
     return out
 
 
-def bench_training(steps: int, batch_size: int, num_train: int) -> dict:
-    """AdamW steps of the CPU model on cached synthetic scenes (data generated once, untimed)."""
+def bench_training(steps: int, batch_size: int, num_train: int, num_workers: int = 0) -> dict:
+    """AdamW steps of the CPU model on cached synthetic scenes (data generated once, untimed).
+
+    With ``num_workers=0`` the loader runs in the training process (the share is the full cost
+    of reading and collating a batch); with workers it prefetches in parallel and the share is the
+    time the step still waits for its batch (what "compute-bound" means)."""
     cache = tempfile.mkdtemp(prefix="bench_model_cache_")
     cfg = _compose([
-        "model=cpu", f"data.cache_dir={cache}", f"data.batch_size={batch_size}", "data.num_workers=0",
+        "model=cpu", f"data.cache_dir={cache}", f"data.batch_size={batch_size}", f"data.num_workers={num_workers}",
         f"data.synthetic.num_train={num_train}", "data.synthetic.num_val=2", "data.synthetic.num_test=2",
     ])
     dm = instantiate(cfg.data)
@@ -144,7 +148,8 @@ def bench_training(steps: int, batch_size: int, num_train: int) -> dict:
     total = data_s + compute_s
     return {"steps_timed": max(done - 2, 0), "batch_size": batch_size, "scenes_per_s": scenes / total,
             "data_share": data_s / total, "ms_per_step": 1e3 * total / max(done - 2, 1),
-            "padded_agents_lanes": list(shapes or ()), "cache_prepare_s": prepare_s, "num_train": num_train}
+            "padded_agents_lanes": list(shapes or ()), "cache_prepare_s": prepare_s, "num_train": num_train,
+            "num_workers": num_workers}
 
 
 def main() -> None:
@@ -157,12 +162,15 @@ def main() -> None:
     t_start = time.perf_counter()
     load_before = os.getloadavg()[0]
     forward = [bench_forward("cpu", (1, 32), repeats), bench_forward("paper", (1,), max(3, repeats // 3))]
-    training = bench_training(steps=6 if args.quick else 30, batch_size=8, num_train=48 if args.quick else 96)
+    steps, num_train = (6, 48) if args.quick else (30, 96)
+    training = bench_training(steps=steps, batch_size=8, num_train=num_train)
+    training_workers = bench_training(steps=steps, batch_size=8, num_train=num_train, num_workers=1)
     peak_rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     record = {
         "benchmark": "model", "command": "python -m benchmarks.bench_model" + (" --quick" if args.quick else ""),
         "torch": torch.__version__, "threads": torch.get_num_threads(), "cpu": platform.processor() or platform.machine(),
         "scene": {"agents": NUM_AGENTS, "lanes": NUM_LANES}, "forward": forward, "training_cpu_model": training,
+        "training_cpu_model_1_worker": training_workers,
         "peak_rss_mb": peak_rss_mb, "wall_s": time.perf_counter() - t_start, "load_avg_1min": load_before,
     }
     OUT.mkdir(parents=True, exist_ok=True)
@@ -185,12 +193,16 @@ def main() -> None:
         f"`{f['model']}` d={f['config']['d_model']}, edge={f['config']['d_edge']}, "
         f"{f['config']['num_fusion_layers']} fusion layers x {f['config']['num_heads']} heads, "
         f"keys/token={f['config']['num_neighbors'] or 'all'}, K={f['config']['num_modes']}" for f in forward)]
-    tr = training
+    lines += ["", "Training (CPU model, AdamW, cached synthetic scenes):", ""]
+    for tr in (training, training_workers):
+        lines += [
+            f"- num_workers={tr['num_workers']}: {tr['scenes_per_s']:.1f} scenes/s at batch {tr['batch_size']} "
+            f"({tr['ms_per_step']:.0f} ms/step, {tr['steps_timed']} steps timed; padded to "
+            f"{tr['padded_agents_lanes']} agents/lanes); data-loading share of step time "
+            f"{100 * tr['data_share']:.1f}%" + (" (reading + collating in the training process)" if tr["num_workers"] == 0
+                                                  else " (waiting for the prefetched batch)"),
+        ]
     lines += [
-        "", "Training (CPU model, AdamW, cached synthetic scenes, num_workers=0):", "",
-        f"- {tr['scenes_per_s']:.1f} scenes/s at batch {tr['batch_size']} ({tr['ms_per_step']:.0f} ms/step, "
-        f"{tr['steps_timed']} steps timed; padded to {tr['padded_agents_lanes']} agents/lanes)",
-        f"- data-loading share of step time: {100 * tr['data_share']:.1f}%",
         f"- peak RSS of the benchmark process: {peak_rss_mb:.0f} MB", "",
         "The paper model (full attention over all token pairs) is meant for GPUs; at batch 32 on CPU its",
         "pairwise memories alone need several GB, so only batch 1 is timed here.", "",
