@@ -61,7 +61,7 @@ ilqr:
     max_abs_steer_rad: 0.8
 reward:
   _target_: mind.planning.reward.RewardConfig
-  lambda_safe: 1.0
+  lambda_safe: 10.0   # a near-contact step (F_safe -1 per agent) outweighs 2 m/s of lost speed (F_eff -0.5 per m/s) by 10x
   lambda_eff: 0.5
   lambda_comf: 0.1
   prob_exponent: 1.0
