@@ -43,6 +43,7 @@ import numpy as np
 from mind.data.scenario import Scenario
 from mind.sim.route import (
     MatchConfig,
+    Route,
     chain_polyline,
     dedupe_points,
     extend_lane_chain,
@@ -250,7 +251,7 @@ class Followers:
         time_headway, comfort_decel: float64 ``[N]``.
         conflict_s: float64 ``[N]`` arc length of the follower's conflict point with the ego
             route (``nan``: none); ego_conflict_s: ``[N]`` its arc length on the ego route.
-        route_points ``[P, 2]``, route_arc ``[P]``: the ego route (empty without one).
+        ego_route: the ego's :class:`Route` (``None``: no conflicts with it).
     """
 
     track_index: np.ndarray
@@ -269,8 +270,7 @@ class Followers:
     comfort_decel: np.ndarray
     conflict_s: np.ndarray
     ego_conflict_s: np.ndarray
-    route_points: np.ndarray
-    route_arc: np.ndarray
+    ego_route: Route | None
 
     @property
     def num(self) -> int:
@@ -327,14 +327,13 @@ def _alternative_path(scenario: Scenario, row: int, step: int, maneuver: str, cf
 
 
 def route_conflicts(
-    paths: np.ndarray, arc: np.ndarray, init_s: np.ndarray, route_points: np.ndarray, route_arc: np.ndarray,
-    idm: IDMConfig,
+    paths: np.ndarray, arc: np.ndarray, init_s: np.ndarray, route: Route, idm: IDMConfig,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Where each path first meets the ego route ahead of ``init_s`` at a crossing angle.
 
     Args:
         paths ``[N, M, 2]``, arc ``[N, M]``: follower paths; init_s ``[N]``: their start arc lengths.
-        route_points ``[P, 2]``, route_arc ``[P]``: the ego route.
+        route: the ego route.
     Returns:
         ``(conflict_s [N], ego_conflict_s [N])`` arc lengths on the path and on the route; ``nan``
         where the path never comes within ``conflict_radius_m`` ahead, or meets the route at less
@@ -342,9 +341,10 @@ def route_conflicts(
     """
     n = len(paths)
     none = np.full(n, np.nan)
-    if n == 0 or len(route_points) < 2:
+    if n == 0:
         return none, none.copy()
-    s_r, lat = project_to_polyline(paths, route_points, route_arc)  # [N, M]
+    route_points, route_arc = route.points, route.arc_length
+    s_r, lat = route.project(paths)  # [N, M]
     near = (np.abs(lat) <= idm.conflict_radius_m) & (arc > init_s[:, None])
     has = near.any(axis=1)
     k = np.argmax(near, axis=1)  # first vertex ahead in the zone
@@ -364,7 +364,7 @@ def route_conflicts(
 
 def build_followers(
     scenario: Scenario, cfg: AgentsConfig, handover_step: int, rng: np.random.Generator,
-    ego_route_points: np.ndarray | None = None,
+    ego_route: Route | None = None,
 ) -> tuple[Followers, np.ndarray]:
     """Select and prepare the path-following agents.
 
@@ -373,7 +373,7 @@ def build_followers(
         cfg: :class:`AgentsConfig`.
         handover_step: step at which the ego is handed to the planner.
         rng: random generator (IDM parameter jitter).
-        ego_route_points: ``[P, 2]`` the ego's route, for the conflicts with it (none: no yielding).
+        ego_route: the ego's route, for the conflicts with it (none: no yielding).
     Returns:
         ``(followers, is_follower bool [A])``.
     Raises:
@@ -445,10 +445,8 @@ def build_followers(
     paths_arr = np.asarray(paths, dtype=np.float64).reshape(n, m, 2)
     arc_arr = np.asarray([np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))]) for p in paths]).reshape(n, m)
     init_arr = np.asarray(init_s, dtype=np.float64)
-    route_pts = np.zeros((0, 2)) if ego_route_points is None else dedupe_points(np.asarray(ego_route_points, dtype=np.float64))
-    route_arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(route_pts, axis=0), axis=1))]) if len(route_pts) else np.zeros(0)
-    if idm.yield_to_ego and len(route_pts) >= 2:
-        conflict_s, ego_conflict_s = route_conflicts(paths_arr, arc_arr, init_arr, route_pts, route_arc, idm)
+    if idm.yield_to_ego and ego_route is not None:
+        conflict_s, ego_conflict_s = route_conflicts(paths_arr, arc_arr, init_arr, ego_route, idm)
     else:
         conflict_s, ego_conflict_s = np.full(n, np.nan), np.full(n, np.nan)
     followers = Followers(
@@ -468,8 +466,7 @@ def build_followers(
         comfort_decel=idm.comfort_decel_mps2 * jitter[2],
         conflict_s=conflict_s,
         ego_conflict_s=ego_conflict_s,
-        route_points=route_pts,
-        route_arc=route_arc,
+        ego_route=ego_route,
     )
     if n:
         logger.info("sim agents: %d path followers (%d scripted, %d crossing the ego route) among %d tracks",
@@ -565,9 +562,9 @@ def _ego_conflict_gap(
     n = followers.num
     out = np.full(n, np.inf)
     has = np.isfinite(followers.conflict_s) & ~ignores_ego & state.active & ~state.done
-    if not has.any() or not valid[ego_index] or len(followers.route_points) < 2:
+    if not has.any() or not valid[ego_index] or followers.ego_route is None:
         return out
-    s_e, _ = project_to_polyline(positions[ego_index], followers.route_points, followers.route_arc)
+    s_e, _ = followers.ego_route.project(positions[ego_index])
     v_e = float(np.linalg.norm(velocities[ego_index]))
     half_e = float(half_lengths[ego_index])
     d_e = followers.ego_conflict_s - float(s_e) - half_e  # ego front to the conflict point

@@ -256,7 +256,7 @@ class SimEnv:
         if not self.target_speed_mps > 0:
             raise ValueError(f"{scenario.scenario_id}: target_speed_mps={self.target_speed_mps} must be > 0")
         rng = np.random.default_rng(self.seed)
-        self.followers, self.is_follower = build_followers(scenario, agents, h, rng, ego_route_points=self.route.points)
+        self.followers, self.is_follower = build_followers(scenario, agents, h, rng, ego_route=self.route)
         self.box_sizes = box_sizes(t.object_types)
         self.half_lengths = self.box_sizes[:, 0] / 2.0
         self._bicycle = KinematicBicycle(BicycleConfig(dt_s=config.substep_s, wheelbase_m=config.wheelbase_m))
