@@ -50,6 +50,7 @@ import numpy as np
 import torch
 from scipy.stats import chi2
 
+from mind.planning._jit import collision_derivative_kernel, collision_value_kernel, route_nearest_kernel
 from mind.planning.dynamics import CONTROL_DIM, STATE_DIM, S, U
 from mind.planning.trajectory_tree import TrajectoryTreeProblem
 
@@ -487,12 +488,31 @@ class NumpyMindCost:
     (about 1 µs) is several times smaller than torch's on these small arrays.
     """
 
-    def __init__(self, cost: MindCost) -> None:
+    def __init__(self, cost: MindCost, compiled: bool = False) -> None:
         self.weights = cost.weights
         self.limits = cost.limits
         self.wheelbase_m = cost.wheelbase_m
         self.d_bnd = cost.d_bnd
         self.circle_offsets = cost.circle_offsets
+        self.compiled = compiled  # nearest route segment and collision term as compiled loops (mind.planning._jit)
+
+    def _route_compiled(self, t: NumpyCostTargets, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Nearest segment's residual ``[..., S, 2]``, squared distance ``[..., S]``, index ``[..., S]``."""
+        if t.seg_start.shape[0] != pos.shape[-2] or t.seg_inv_len2.shape != t.seg_start.shape[:2]:
+            raise ValueError(f"route segments {t.seg_start.shape} do not match {pos.shape[-2]} steps")
+        flat = np.ascontiguousarray(pos.reshape(-1, *pos.shape[-2:]))
+        res, d2 = np.empty_like(flat), np.empty(flat.shape[:-1])
+        idx = np.empty(flat.shape[:-1], dtype=np.int64)
+        route_nearest_kernel(flat, t.seg_start, t.seg_dir, t.seg_inv_len2, res, d2, idx)
+        lead = pos.shape[:-1]
+        return res.reshape(pos.shape), d2.reshape(lead), idx.reshape(lead)
+
+    def _collision_args(self, t: NumpyCostTargets) -> tuple:
+        if t.agent_mean.shape[:2] != t.agent_p00.shape or t.agent_active.shape != t.agent_p00.shape:
+            raise ValueError(f"agent targets {t.agent_mean.shape}, {t.agent_p00.shape}, {t.agent_active.shape} disagree")
+        return (np.ascontiguousarray(self.circle_offsets, dtype=np.float64), t.agent_mean, t.agent_p00, t.agent_p01,
+                t.agent_p11, np.ascontiguousarray(t.agent_active, dtype=np.float64), float(self.d_bnd),
+                float(self.weights.distance_eps))
 
     def circle_centres(self, x: np.ndarray) -> np.ndarray:
         """Ego footprint circle centres ``[..., S, C, 2]`` of states ``x [..., S, 6]``."""
@@ -528,7 +548,7 @@ class NumpyMindCost:
         w, lim = self.weights, self.limits
         pos = x[..., S.X : S.Y + 1]
         v, yaw, acc, steer = x[..., S.V], x[..., S.YAW], x[..., S.ACC], x[..., S.STEER]
-        _, d2min, idx = self._route(t, pos)
+        _, d2min, idx = self._route_compiled(t, pos) if self.compiled else self._route(t, pos)
         heading = t.seg_heading[..., 0] if t.seg_heading.shape[-1] == 1 else np.take_along_axis(
             np.broadcast_to(t.seg_heading, (*idx.shape, t.seg_heading.shape[-1])), idx[..., None], -1)[..., 0]
         head_res = np.remainder(yaw - heading + math.pi, 2 * math.pi) - math.pi
@@ -547,8 +567,15 @@ class NumpyMindCost:
         excess = e_v * e_v + e_a * e_a + e_s * e_s
         ex, ey = pos[..., 0] - t.ego_mean[:, 0], pos[..., 1] - t.ego_mean[:, 1]
         decision = t.ego_p00 * ex * ex + 2.0 * t.ego_p01 * ex * ey + t.ego_p11 * ey * ey
-        _, _, _, hinge = self._collision(t, self.circle_centres(x))
-        total = total + w.limits * excess + w.decision * decision + w.collision * (hinge * hinge).sum((-1, -2))
+        if self.compiled:
+            flat = np.ascontiguousarray(x.reshape(-1, *x.shape[-2:]))
+            col = np.empty(flat.shape[:-1])
+            collision_value_kernel(flat, *self._collision_args(t), col)
+            col = col.reshape(x.shape[:-1])
+        else:
+            _, _, _, hinge = self._collision(t, self.circle_centres(x))
+            col = (hinge * hinge).sum((-1, -2))
+        total = total + w.limits * excess + w.decision * decision + w.collision * col
         return total * t.weight
 
     def derivatives(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> CostDerivatives:
@@ -561,9 +588,12 @@ class NumpyMindCost:
         lx = np.zeros((n_steps, STATE_DIM))
         lxx = np.zeros((n_steps, STATE_DIM, STATE_DIM))
 
-        res, _, idx = self._route(t, pos)
         rows = np.arange(n_steps)
-        r_min = res[rows, idx]
+        if self.compiled:
+            r_min, _, idx = self._route_compiled(t, pos)
+        else:
+            res, _, idx = self._route(t, pos)
+            r_min = res[rows, idx]
         normal = t.seg_normal[rows, idx]
         heading = t.seg_heading[rows, idx]
         head_res = np.remainder(yaw - heading + math.pi, 2 * math.pi) - math.pi
@@ -601,6 +631,9 @@ class NumpyMindCost:
         lxx[:, S.STEER, S.STEER] = 2.0 * w.steer + wl * j_st * j_st + wlim * (st_ex > 0)
 
         # collision per circle and agent (chain rule through dp_c/dyaw = d_c (-sin yaw, cos yaw))
+        if self.compiled:
+            collision_derivative_kernel(np.ascontiguousarray(x), *self._collision_args(t), 2.0 * w.collision, lx, lxx)
+            return self._finish_derivatives(t, u, lx, lxx)
         pdx, pdy, dist, hinge = self._collision(t, self.circle_centres(x))
         inv_d = 1.0 / dist
         gx, gy = pdx * inv_d, pdy * inv_d  # dD/dp [S, C, A]
@@ -619,6 +652,11 @@ class NumpyMindCost:
                 lxx[:, i, j] += h
                 if i != j:
                     lxx[:, j, i] += h
+        return self._finish_derivatives(t, u, lx, lxx)
+
+    def _finish_derivatives(self, t: NumpyCostTargets, u: np.ndarray, lx: np.ndarray, lxx: np.ndarray) -> CostDerivatives:
+        """Control terms and the per-step weight."""
+        w, wt, n_steps = self.weights, t.weight, u.shape[0]
         lu = np.stack((2.0 * w.jerk * u[:, U.JERK], 2.0 * w.steer_rate * u[:, U.STEER_RATE]), -1)
         luu = np.zeros((n_steps, CONTROL_DIM, CONTROL_DIM))
         luu[:, U.JERK, U.JERK] = 2.0 * w.jerk

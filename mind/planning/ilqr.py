@@ -19,7 +19,11 @@ On the CPU (float64, kinematic bicycle, :class:`MindCost`; ``SolverConfig.backen
 loop runs as numpy float64 kernels (:class:`_NumpyTreeKernel`, :class:`~mind.planning.costs.NumpyMindCost`):
 same algorithm and iterates as the torch path, about 1 µs per array operation instead of 5–10 µs;
 the backward pass folds the bicycle's constant ``B`` into the Q-function (``Q_ue``, ``Q_uu`` are
-slices of ``P Â``), and layers without a branch point use views instead of gathers.
+slices of ``P Â``), and layers without a branch point use views instead of gathers. With
+``SolverConfig.compiled`` (default) the two time recursions (rollout, backward pass) and the cost's
+nearest-route-segment search and collision term run as compiled loops (:mod:`mind.planning._jit`,
+numba): same arithmetic, without one array operation per layer, and the collision loop skips the
+(ego circle, agent) pairs outside ``D_bnd``.
 
 The only Python loops run over time layers and iterations. A tree whose inputs are not finite,
 whose start state is outside the sanity bounds, or whose solution is not finite / leaves the
@@ -40,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from mind.planning._jit import riccati_kernel, rollout_kernel
 from mind.planning.costs import (
     CostTargets,
     CostWeights,
@@ -74,6 +79,9 @@ class SolverConfig:
         dtype: ``float64`` (default) or ``float32``.
         backend: ``auto`` (default: the numpy float64 kernel for float64 problems on the CPU with
             the kinematic bicycle and :class:`MindCost`, torch otherwise) or ``torch`` (always torch).
+        compiled: in the numpy kernel, run the rollout and the backward pass as compiled step loops
+            (:mod:`mind.planning._jit`, numba) instead of one numpy operation per time layer; same
+            arithmetic, a fraction of the per-layer overhead.
         seed_steer_rate: steer rate (rad/s) of the default start (otherwise zero controls). A
             zero-steer start on a mirror-symmetric problem (an agent straight ahead on the route) sits
             on a stationary point of the steering that the Gauss-Newton model cannot leave; a tiny
@@ -95,10 +103,13 @@ class SolverConfig:
     reg_factor: float = 10.0
     dtype: str = "float64"
     backend: str = "auto"
+    compiled: bool = True
     seed_steer_rate: float = 1e-3
     hard_limits: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.compiled, bool):
+            raise ValueError(f"planner solver.compiled must be a bool, got {self.compiled!r}")
         if not isinstance(self.hard_limits, bool):
             raise ValueError(f"planner solver.hard_limits must be a bool, got {self.hard_limits!r}")
         object.__setattr__(self, "line_search_steps", tuple(float(a) for a in self.line_search_steps))
@@ -354,6 +365,7 @@ def _rollout(
 
 # ---------------------------------------------------------------------- CPU kernel (numpy float64)
 _ADJ_SIGN = np.array([[1.0, -1.0], [-1.0, 1.0]])
+_EMPTY2, _EMPTY3 = np.zeros((0, 6)), np.zeros((0, 2, 6))  # typed placeholders of an open-loop compiled rollout
 
 
 @dataclass(frozen=True)
@@ -379,7 +391,9 @@ class _NumpyTreeKernel:
     """
 
     def __init__(self, problem: TrajectoryTreeProblem, dt: float, wheelbase_m: float,
-                 steer_limit_rad: float = math.inf, speed_floor_mps: float = -math.inf) -> None:
+                 steer_limit_rad: float = math.inf, speed_floor_mps: float = -math.inf,
+                 compiled: bool = False) -> None:
+        self.compiled = compiled
         self.n_trees = problem.num_trees
         self.n_steps = problem.num_steps
         self.offsets = list(problem.layer_offsets)
@@ -414,6 +428,13 @@ class _NumpyTreeKernel:
         n_a, nb = base.shape[0], self.n_trees
         xs = np.empty((n_a, nb + self.n_steps, 6))
         xs[:, :nb] = x0
+        if self.compiled:
+            us = np.empty_like(base)
+            closed = k_x is not None
+            rollout_kernel(xs, us, np.ascontiguousarray(base), np.ascontiguousarray(k_x) if closed else _EMPTY3,
+                           np.ascontiguousarray(x_par_old) if closed else _EMPTY2,
+                           self.parent_aug, nb, closed, self.dt, self.inv_l, float(self.steer_limit), float(self.speed_floor))
+            return xs, us
         us = base if k_x is None else np.empty_like(base)
         dt, inv_l = self.dt, self.inv_l
         for lo, hi, par, _ in self.layers:
@@ -447,6 +468,12 @@ class _NumpyTreeKernel:
         ``r_uu [S, 2, 2]`` (``l_uu + mu I``). Returns gains ``[S, 2, 7]``, ``Q_uu [S, 2, 2]``, ``det(Q_uu) [S]``.
         """
         nb, ne = self.n_trees, 7
+        if self.compiled:
+            gains = np.empty((self.n_steps, 2, ne))
+            quu_all = np.empty((self.n_steps, 2, 2))
+            det_all = np.empty(self.n_steps)
+            riccati_kernel(a_hat, m_state, l_ue, r_uu, np.ascontiguousarray(b_diag), self.parent_aug, nb, gains, quu_all, det_all)
+            return gains, quu_all, det_all
         b_outer = b_diag[:, :, None] * b_diag[:, None, :]
         a_hat_t = np.ascontiguousarray(a_hat.transpose(0, 2, 1))
         value = np.zeros((nb + self.n_steps, ne, ne))
@@ -796,9 +823,10 @@ class TreeILQR:
         """:meth:`solve` through :class:`_NumpyTreeKernel` (same algorithm, numpy float64 arrays)."""
         t_prep = time.perf_counter()
         dyn = self.dynamics
-        kernel = _NumpyTreeKernel(problem, dyn.dt_s, dyn.wheelbase_m, dyn.steer_limit_rad, dyn.speed_floor_mps)
+        kernel = _NumpyTreeKernel(problem, dyn.dt_s, dyn.wheelbase_m, dyn.steer_limit_rad, dyn.speed_floor_mps,
+                                  compiled=self.config.solver.compiled)
         with np.errstate(all="ignore"):
-            out = kernel.solve(NumpyMindCost(self.cost), NumpyCostTargets.from_targets(targets), x0.numpy(),
+            out = kernel.solve(NumpyMindCost(self.cost, compiled=self.config.solver.compiled), NumpyCostTargets.from_targets(targets), x0.numpy(),
                                cands.numpy(), bad.numpy(), self.config.solver)
         t_setup, t_deriv, t_back, t_fwd, t_ls = out.times
         return self._finalize(

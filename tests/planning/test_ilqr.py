@@ -366,30 +366,69 @@ def test_numpy_kernel_matches_torch_backend(config: ILQRConfig) -> None:
     u = torch.as_tensor(rng.normal(0.0, 0.5, (problem.num_steps, 2)))
     x = fast.rollout(problem, u)
     targets = fast.cost.prepare(problem)
-    np_cost, np_targets = NumpyMindCost(fast.cost), NumpyCostTargets.from_targets(targets)
-    np.testing.assert_allclose(np_cost.value(np_targets, x.numpy(), u.numpy()),
-                               fast.cost.value(targets, x, u).numpy(), rtol=1e-12, atol=1e-12)
-    d_np, d_t = np_cost.derivatives(np_targets, x.numpy(), u.numpy()), fast.cost.derivatives(targets, x, u)
-    for name in ("lx", "lxx", "lu", "luu"):
-        np.testing.assert_allclose(getattr(d_np, name), getattr(d_t, name).numpy(), rtol=1e-12, atol=1e-12)
-    # also with the AV2 footprint (box centre 1.4 m ahead of the rear axle) and active collision hinges
+    # with the AV2 footprint (box centre 1.4 m ahead of the rear axle) the collision hinges are active
     av2 = MindCost(dataclasses.replace(config.costs, ego_offset_m=1.4), config.limits, config.dynamics.wheelbase_m)
     t_av2 = av2.prepare(problem)
     assert bool((av2._collision(t_av2, av2.circle_centres(x))[2] > 0).any())
-    np_av2, np_t_av2 = NumpyMindCost(av2), NumpyCostTargets.from_targets(t_av2)
-    np.testing.assert_allclose(np_av2.value(np_t_av2, x.numpy(), u.numpy()), av2.value(t_av2, x, u).numpy(),
-                               rtol=1e-12, atol=1e-12)
-    d_np, d_t = np_av2.derivatives(np_t_av2, x.numpy(), u.numpy()), av2.derivatives(t_av2, x, u)
-    for name in ("lx", "lxx", "lu", "luu"):
-        np.testing.assert_allclose(getattr(d_np, name), getattr(d_t, name).numpy(), rtol=1e-12, atol=1e-12)
+    for cost, t in ((fast.cost, targets), (av2, t_av2)):
+        for compiled in (False, True):  # numpy arrays, and the compiled route / collision loops
+            np_cost, np_targets = NumpyMindCost(cost, compiled=compiled), NumpyCostTargets.from_targets(t)
+            np.testing.assert_allclose(np_cost.value(np_targets, x.numpy(), u.numpy()),
+                                       cost.value(t, x, u).numpy(), rtol=1e-12, atol=1e-12)
+            # a batch of line-search candidates [nA, S, ...]
+            xb, ub = torch.stack((x, x + 0.3)), torch.stack((u, -u))
+            np.testing.assert_allclose(np_cost.value(np_targets, xb.numpy(), ub.numpy()),
+                                       cost.value(t, xb, ub).numpy(), rtol=1e-12, atol=1e-12)
+            d_np, d_t = np_cost.derivatives(np_targets, x.numpy(), u.numpy()), cost.derivatives(t, x, u)
+            for name in ("lx", "lxx", "lu", "luu"):
+                np.testing.assert_allclose(getattr(d_np, name), getattr(d_t, name).numpy(), rtol=1e-12, atol=1e-12)
     # the whole solve: same iterates, same result
     r_fast, r_slow = fast.solve(problem), slow.solve(problem)
     assert r_fast.iterations.tolist() == r_slow.iterations.tolist()
     assert r_fast.converged.tolist() == r_slow.converged.tolist()
     np.testing.assert_allclose(r_fast.states.numpy(), r_slow.states.numpy(), atol=1e-9, rtol=0)
     np.testing.assert_allclose(r_fast.cost.numpy(), r_slow.cost.numpy(), rtol=1e-12)
+    # compiled step loops (default) vs numpy layer loops: the same iterates
+    r_layers = TreeILQR(dataclasses.replace(config, solver=dataclasses.replace(config.solver, compiled=False))).solve(problem)
+    assert r_layers.iterations.tolist() == r_fast.iterations.tolist()
+    np.testing.assert_allclose(r_fast.states.numpy(), r_layers.states.numpy(), atol=1e-9, rtol=0)
+    np.testing.assert_allclose(r_fast.cost.numpy(), r_layers.cost.numpy(), rtol=1e-12)
     with pytest.raises(ValueError, match="solver.backend"):
         SolverConfig(backend="jax")
+    with pytest.raises(ValueError, match="solver.compiled"):
+        SolverConfig(compiled="yes")
+
+
+def test_compiled_rollout_and_backward_pass_equal_the_layer_loops(config: ILQRConfig) -> None:
+    from mind.planning.examples import forest_segments, split_leaves
+    from mind.planning.ilqr import _NumpyTreeKernel
+
+    problem = build_problem(forest_segments(split_leaves(12, 3)), ego_lateral_offset_m=0.5, ego_yaw_rad=0.03)
+    dyn = config.dynamics
+    args = (problem, dyn.dt_s, dyn.wheelbase_m, config.limits.steer_max_rad, config.limits.speed_min_mps)
+    layers, compiled = _NumpyTreeKernel(*args, compiled=False), _NumpyTreeKernel(*args, compiled=True)
+    rng = np.random.default_rng(3)
+    n, nb = problem.num_steps, problem.num_trees
+    x0 = problem.x0.numpy()
+    base = rng.normal(0.0, 2.0, (4, n, 2))  # large enough to hit the steer clamp and the speed floor
+    k_x, x_old = rng.normal(0.0, 0.3, (n, 2, 6)), rng.normal(0.0, 1.0, (n, 6))
+    for k, xo in ((None, None), (k_x, x_old)):
+        xs_l, us_l = layers.rollout(x0, base, k, xo)
+        xs_c, us_c = compiled.rollout(x0, base, k, xo)
+        np.testing.assert_allclose(xs_c, xs_l, rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(us_c, us_l, rtol=1e-13, atol=1e-12)
+    assert np.isclose(np.abs(xs_c[..., 5]).max(), config.limits.steer_max_rad)
+    # backward pass on random positive semi-definite models
+    a_hat = np.tile(np.eye(7), (n, 1, 1)) + rng.normal(0.0, 0.1, (n, 7, 7))
+    root = rng.normal(0.0, 1.0, (n, 7, 7))
+    m_state = root @ root.transpose(0, 2, 1)
+    l_ue, r_uu = rng.normal(0.0, 1.0, (n, 2, 7)), np.tile(np.eye(2), (n, 1, 1)) * 0.5
+    b_diag = np.full((n, 2), dyn.dt_s)
+    b_diag[::5, 1] = 0.0  # clamped steering rows
+    for got, want in zip(compiled.riccati(a_hat, m_state, l_ue, r_uu, b_diag),
+                         layers.riccati(a_hat, m_state, l_ue, r_uu, b_diag), strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10)
+    assert nb == 3
 
 
 def test_hard_limits_hold_from_standstill_beside_the_route(config: ILQRConfig) -> None:

@@ -51,6 +51,7 @@ ilqr:
     reg_factor: 10.0
     dtype: float64
     backend: auto        # auto: numpy float64 kernel on the CPU (bicycle + MIND cost); torch: always torch
+    compiled: true       # numpy kernel: rollout and backward pass as compiled (numba) step loops; false: numpy per layer
     seed_steer_rate: 1.0e-3   # rad/s of the default start (breaks the mirror symmetry of a zero-steer start)
     hard_limits: true    # clamp steer to ±limits.steer_max_rad and floor speed at limits.speed_min_mps in every rollout
   fallback:
