@@ -584,7 +584,6 @@ class NumpyMindCost:
         n_steps = x.shape[0]
         pos = x[:, S.X : S.Y + 1]
         v, yaw, acc, steer = x[:, S.V], x[:, S.YAW], x[:, S.ACC], x[:, S.STEER]
-        wt = t.weight
         lx = np.zeros((n_steps, STATE_DIM))
         lxx = np.zeros((n_steps, STATE_DIM, STATE_DIM))
 
