@@ -31,9 +31,9 @@ bench: setup
 	$(PY) -m benchmarks.run_all
 
 # Regenerate every committed table, figure, rendered episode and benchmark report from the shipped
-# checkpoint (about 1 h on 2 cores): Table II on 25 synthetic sequences per kind (the paper's 50:
-# TABLE2_ARGS=task.num_sequences=50, +20 min), Table III with its 100 suite episodes.
-TABLE2_ARGS ?= task.num_sequences=25
+# checkpoint (about 1.5 h on 2 cores): Table II on the paper's 50 synthetic sequences per kind
+# (TABLE2_ARGS=task.num_sequences=10 for a quicker look), Table III with its 100 suite episodes.
+TABLE2_ARGS ?=
 TABLE3_ARGS ?=
 reproduce: setup
 	$(PY) evaluate.py -m experiment=table1

@@ -15,6 +15,11 @@ planner:
   tree:
     horizon_steps: 60
     max_branch_nodes: null   # the paper's AIME: no compute cap on branching
+    # AIME's uncertainty tolerance for this study: chosen on 15 validation intersections (task.split=val,
+    # seeds apart from the test sequences) as the best coverage of beta in {2,3,4,5,7,9}; the upstream 9
+    # (conf/planner/tree/aime.yaml, also the closed-loop planner's) branches later with this network.
+    # See results/table2_beta_val.md.
+    beta: 4.0
 
 task:
   num_sequences: 50

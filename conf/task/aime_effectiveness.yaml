@@ -19,8 +19,9 @@ runner:
   _target_: mind.tasks.aime_effectiveness.run
   _partial_: true
 
-num_sequences: 50           # first N test sequences of data.kind (synthetic test seeds / AV2 test split)
+num_sequences: 50           # first N sequences of data.kind in the split
 kind: ${data.kind}          # scenario family; null = all kinds of the split
+split: test                 # test (Table II) | val (choose settings such as planner.tree.beta apart from it) | train
 torch_threads: 1            # torch intra-op threads of this job (1 per job when jobs run in parallel)
 warmup_calls: 2             # untimed network calls before the first tree (first-call allocations)
 # BF-SRCH modality sets are cached here, keyed by scenario id, predictor weights hash and the

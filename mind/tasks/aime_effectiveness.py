@@ -406,7 +406,7 @@ def evaluate_sequence(
         features: the network's feature settings.
         cache: reference cache.
         predictor_hash: :func:`predictor_fingerprint` of ``predictor``.
-        reuse_reference_build: report the cached reference build when ``method == reference``.
+        reuse_reference_build: report the cached reference build when ``method`` builds the reference's trees (equal :meth:`TreeConfig.canonical`).
     """
     root = root_observation_from_scenario(scenario, features)
     key = reference_key(scenario.scenario_id, predictor_hash, reference_settings_hash(reference, features, rule))
@@ -421,7 +421,7 @@ def evaluate_sequence(
         reference_built=built,
         reference_wall_time_s=entry.wall_time_s,
     )
-    if reuse_reference_build and method == reference:
+    if reuse_reference_build and method.canonical() == reference.canonical():
         result = SequenceResult(
             coverage=1.0, num_leaves=entry.num_leaves, num_nodes=entry.num_nodes,
             network_calls=entry.network_calls, wall_time_s=entry.wall_time_s, num_modalities=n_ref,
@@ -448,12 +448,13 @@ def evaluate_sequence(
 # ------------------------------------------------------------------------------------------------
 
 
-def split_sequences(data_cfg: DictConfig, kind: str | None, num: int) -> Iterator[Scenario]:
-    """The first ``num`` test sequences of ``kind`` (``None``: all kinds) of the data config.
+def split_sequences(data_cfg: DictConfig, kind: str | None, num: int, split: str = "test") -> Iterator[Scenario]:
+    """The first ``num`` sequences of ``kind`` (``None``: all kinds) of one split of the data config.
 
-    Synthetic data: the test seeds of ``data.synthetic`` (``plan("test", kind)``), generated on the
-    fly. AV2: the scenarios of ``data.av2.test_split`` under ``data.av2.root`` whose kind matches,
-    in id order; unreadable scenarios are skipped with a warning.
+    Synthetic data: the ``split`` seeds of ``data.synthetic`` (``plan(split, kind)``), generated on
+    the fly. AV2: the scenarios of ``data.av2.<split>_split`` under ``data.av2.root`` whose kind
+    matches, in id order; unreadable scenarios are skipped with a warning. ``split`` is ``test``
+    for Table II and ``val`` to choose settings (e.g. ``planner.tree.beta``) apart from it.
 
     Raises:
         ValueError: the split holds fewer than ``num`` sequences of ``kind``.
@@ -464,11 +465,11 @@ def split_sequences(data_cfg: DictConfig, kind: str | None, num: int) -> Iterato
         from mind.data.datamodule import generate_synthetic
 
         synthetic = instantiate(data_cfg.synthetic)
-        plan = synthetic.plan("test", kind)
+        plan = synthetic.plan(split, kind)
         if len(plan) < num:
             raise ValueError(
-                f"task.num_sequences={num}: the synthetic test split has only {len(plan)} sequences of kind "
-                f"{kind!r} (data.synthetic.num_test)"
+                f"task.num_sequences={num}: the synthetic {split} split has only {len(plan)} sequences of kind "
+                f"{kind!r} (data.synthetic.num_{split})"
             )
         for k, seed in plan[:num]:
             yield generate_synthetic(k, seed, synthetic.generator)
@@ -479,7 +480,8 @@ def split_sequences(data_cfg: DictConfig, kind: str | None, num: int) -> Iterato
     from mind.data.index import ScenarioIndex
 
     av2 = instantiate(data_cfg.av2)
-    index = ScenarioIndex(av2.root, splits=[av2.test_split])
+    folder = getattr(av2, f"{split}_split")
+    index = ScenarioIndex(av2.root, splits=[folder])
     found = 0
     for entry in index:
         try:
@@ -494,7 +496,7 @@ def split_sequences(data_cfg: DictConfig, kind: str | None, num: int) -> Iterato
         if found == num:
             return
     raise ValueError(
-        f"task.num_sequences={num}: {av2.root} split {av2.test_split!r} has only {found} readable sequences of "
+        f"task.num_sequences={num}: {av2.root} split {folder!r} has only {found} readable sequences of "
         f"kind {kind!r}"
     )
 
@@ -510,6 +512,7 @@ class EffectivenessSettings:
 
     num_sequences: int = 50
     kind: str | None = None
+    split: str = "test"
     torch_threads: int | None = 1
     warmup_calls: int = 2
     reuse_reference_build: bool = True
@@ -524,6 +527,8 @@ class EffectivenessSettings:
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise ValueError(f"task.{key.replace('figure_', 'figure.')}: must be an integer >= {low}, got {value!r}")
+        if self.split not in ("train", "val", "test"):
+            raise ValueError(f"task.split: must be 'train', 'val' or 'test', got {self.split!r}")
         t = self.torch_threads
         if t is not None and (isinstance(t, bool) or not isinstance(t, int) or t < 1):
             raise ValueError(f"task.torch_threads: must be an integer >= 1 or null, got {t!r}")
@@ -542,6 +547,7 @@ class EffectivenessSettings:
         return EffectivenessSettings(
             num_sequences=task.get("num_sequences", 50),
             kind=task.get("kind"),
+            split=str(task.get("split", "test")),
             torch_threads=task.get("torch_threads", 1),
             warmup_calls=task.get("warmup_calls", 2),
             reuse_reference_build=bool(task.get("reuse_reference_build", True)),
@@ -613,7 +619,7 @@ def run(cfg: DictConfig, out_dir: Path) -> dict[str, Any]:
 
     results: list[SequenceResult] = []
     figure_data: tuple[Scenario, SequenceOutcome] | None = None
-    sequences = split_sequences(cfg.data, settings.kind, settings.num_sequences)
+    sequences = split_sequences(cfg.data, settings.kind, settings.num_sequences, settings.split)
     for i, scenario in enumerate(tqdm(sequences, total=settings.num_sequences, desc=f"{method.name} trees", unit="seq")):
         if i == 0 and settings.warmup_calls:
             warm_up(predictor, root_observation_from_scenario(scenario, features), settings.warmup_calls, method.use_route)

@@ -13,7 +13,7 @@ absolute steps ``t_start + 1 .. t_end``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import Enum
 
 from mind.types import DT_S, NUM_FUTURE_STEPS
@@ -88,6 +88,18 @@ class TreeConfig:
     max_branch_nodes: int | None = None
     min_heading_speed_mps: float = 0.5
     dt_s: float = DT_S
+
+    def canonical(self) -> TreeConfig:
+        """This config with the settings its branching rule never reads reset to their defaults
+        (``beta`` / ``check_stride_steps`` unless ``uncertainty``, ``branch_interval_steps`` unless
+        ``fixed``), so two configs that build the same trees compare equal."""
+        default = TreeConfig()
+        changes: dict[str, object] = {}
+        if self.branching is not BranchRule.UNCERTAINTY:
+            changes.update(beta=default.beta, check_stride_steps=default.check_stride_steps)
+        if self.branching is not BranchRule.FIXED:
+            changes.update(branch_interval_steps=default.branch_interval_steps)
+        return replace(self, **changes)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "branching", BranchRule.parse(self.branching))

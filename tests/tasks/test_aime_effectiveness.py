@@ -201,6 +201,22 @@ def test_bad_settings_fail_naming_the_key(tiny_ckpt: Path, tmp_path: Path) -> No
         run(compose_task(*_task_overrides(tiny_ckpt, tmp_path, "ss", "task.reference.horizon_steps=20")), tmp_path)
     with pytest.raises(ValueError, match="task.num_sequences"):
         run(compose_task(*_task_overrides(tiny_ckpt, tmp_path, "ss", "task.num_sequences=0")), tmp_path)
+    with pytest.raises(ValueError, match="task.split"):
+        run(compose_task(*_task_overrides(tiny_ckpt, tmp_path, "ss", "task.split=holdout")), tmp_path)
+
+
+def test_split_selects_the_seeds_of_that_split() -> None:
+    from mind.tasks.aime_effectiveness import split_sequences
+
+    cfg = compose_task("data=synthetic", "data.kind=intersection")
+    plan = instantiate(cfg.data.synthetic)
+    for split in ("val", "test"):
+        got = [s.scenario_id for s in split_sequences(cfg.data, "intersection", 2, split)]
+        want = [f"synthetic-intersection-{seed}" for _, seed in plan.plan(split, "intersection")[:2]]
+        assert got == want
+    assert set(want).isdisjoint(s.scenario_id for s in split_sequences(cfg.data, "intersection", 2, "val"))
+    with pytest.raises(ValueError, match="synthetic val split has only"):
+        next(split_sequences(cfg.data, "intersection", 10**6, "val"))
 
 
 def _mkdir(path: Path) -> Path:

@@ -58,3 +58,18 @@ def test_planner_drafts_compose_the_tree_group():
         cfg = compose(overrides=["+planner=aime"])
     tree = instantiate(cfg.planner.tree)
     assert tree.name == "aime" and tree.horizon_steps == 50
+
+
+def test_canonical_ignores_settings_the_branching_rule_does_not_read() -> None:
+    from dataclasses import replace
+
+    from mind.tree.config import TreeConfig
+
+    bf = TreeConfig(name="bf_srch", branching="fixed", branch_interval_steps=10, max_depth=5)
+    assert replace(bf, beta=4.0).canonical() == bf.canonical()
+    assert replace(bf, branch_interval_steps=5).canonical() != bf.canonical()
+    aime = TreeConfig()
+    assert replace(aime, branch_interval_steps=3).canonical() == aime.canonical()
+    assert replace(aime, beta=4.0).canonical() != aime.canonical()
+    ss = TreeConfig(name="ss", branching="none")
+    assert replace(ss, beta=2.0, branch_interval_steps=7).canonical() == ss.canonical()
