@@ -64,7 +64,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--cycles", type=int, default=20, help="planning cycles per episode")
     parser.add_argument("--synthetic", type=int, default=3, help="synthetic intersection episodes")
     parser.add_argument("--bf-depth", type=int, default=2, help="BF-SRCH depth (paper: 5)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (2 oversubscribes a shared 2-core machine)")
+    parser.add_argument("--threads", type=int, default=2, help="torch threads (2: both cores of the target machine; 1 when other jobs share it)")
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("overrides", nargs="*", help="Hydra overrides for every planner (e.g. planner.tree.max_branch_nodes=8)")
     args = parser.parse_args(argv)

@@ -12,8 +12,14 @@ interaction modalities.
     python -m benchmarks.bench_tree --bf-depth 3 --repeats 1   # quick look
 
 Scenes: the AV2 scenario folders under ``--samples`` (default ``$MIND_AV2_SAMPLES`` or
-``../shared/av2_samples``). Writes ``results/benchmarks/tree.{md,json}``. Without ``--ckpt`` the
-network has random weights: timings and call counts are meaningful, coverage and tree sizes are not.
+``../shared/av2_samples``), all methods; and ``--synthetic`` test sequences of each synthetic kind
+(highway, street, intersection), SS and AIME only, for the median / p95 build time per kind.
+``aime_budget`` is built from the planner's network input (``conf/planner/inputs/budget.yaml``: the
+nearest agents and map tokens) as in closed loop; the other methods from the full feature budget
+(``--max-agents`` / ``--max-lanes``). Writes ``results/benchmarks/tree.{md,json}``. Without ``--ckpt``
+the network has random weights: timings and call counts are meaningful, coverage and tree sizes are not.
+The coverage column counts every agent of the scene in the modality tuple (Table II counts only the
+agents that interact with the ego, see ``mind/tasks/aime_effectiveness.py``), so it is near 0 here.
 """
 
 from __future__ import annotations
@@ -71,6 +77,14 @@ def feature_config(args: argparse.Namespace) -> FeatureConfig:
     return replace(cfg, max_agents=args.max_agents, max_lanes=args.max_lanes)
 
 
+def budget_feature_config(args: argparse.Namespace) -> FeatureConfig:
+    """The closed-loop planner's network input (``conf/planner/inputs/budget.yaml``)."""
+    budget = OmegaConf.load(REPO / "conf" / "planner" / "inputs" / "budget.yaml")
+    base = feature_config(args)
+    return replace(base, max_agents=min(base.max_agents, int(budget.max_agents)),
+                   max_lanes=min(base.max_lanes, int(budget.max_lanes)))
+
+
 def tree_configs(args: argparse.Namespace) -> dict[str, TreeConfig]:
     cfgs = {m: instantiate(OmegaConf.load(REPO / "conf" / "planner" / "tree" / f"{m}.yaml"))
             for m in METHODS if m != "aime_budget"}
@@ -94,6 +108,7 @@ def run(args: argparse.Namespace) -> dict:
     device = args.device
     net, net_desc = load_network(args.ckpt, device)
     fcfg = feature_config(args)
+    fcfg_budget = budget_feature_config(args)
     cfgs = tree_configs(args)
     delta = cfgs["aime"].delta_rad
     scene_dirs = sorted(p for p in Path(args.samples).iterdir() if p.is_dir())[: args.max_scenes]
@@ -103,24 +118,28 @@ def run(args: argparse.Namespace) -> dict:
     for sd in scene_dirs:
         scenario = load_scenario(sd)
         root = root_observation_from_scenario(scenario, fcfg, map_tokens=build_map_tokens(scenario.map, fcfg))
+        root_budget = root_observation_from_scenario(scenario, fcfg_budget,
+                                                     map_tokens=build_map_tokens(scenario.map, fcfg_budget))
         build_tree(net, root, cfgs["ss"])  # warm-up (allocator, first-call overheads)
         results = {}
         for m in METHODS:
             reps = args.bf_repeats if m == "bf_srch" else args.repeats
-            results[m] = timed_builds(net, root, cfgs[m], reps)
+            results[m] = timed_builds(net, root_budget if m == "aime_budget" else root, cfgs[m], reps)
         bf_modalities = distinct_modalities(results["bf_srch"][0].tree, delta)
         ss_wall = statistics.median(results["ss"][1])
         for m in METHODS:
             res, walls, nets = results[m]
-            met = tree_metrics(res, delta, reference=bf_modalities)
+            same_agents = m != "aime_budget" or root_budget.inputs.num_agents == root.inputs.num_agents
+            met = tree_metrics(res, delta, reference=bf_modalities if same_agents else None)
             wall = statistics.median(walls)
+            root_m = root_budget if m == "aime_budget" else root
             records.append(
                 dict(
                     scenario_id=scenario.scenario_id,
                     kind=scenario.kind.value,
                     method=m,
-                    num_agents=root.inputs.num_agents,
-                    num_lanes=root.inputs.num_lanes,
+                    num_agents=root_m.inputs.num_agents,
+                    num_lanes=root_m.inputs.num_lanes,
                     num_leaves=met.num_leaves,
                     num_nodes=met.num_nodes,
                     max_depth=met.max_depth,
@@ -142,6 +161,7 @@ def run(args: argparse.Namespace) -> dict:
             )
             log.info("%s %s: %d leaves, %d calls, %.3f s", scenario.scenario_id[:8], m, met.num_leaves,
                      met.network_calls, wall)
+    per_kind = synthetic_timings(args, net, fcfg, fcfg_budget, cfgs) if args.synthetic > 0 else []
     summary = {}
     for m in METHODS:
         rows = [r for r in records if r["method"] == m]
@@ -166,7 +186,47 @@ def run(args: argparse.Namespace) -> dict:
         bf_repeats=args.bf_repeats,
         date=time.strftime("%Y-%m-%d %H:%M:%S"),
     )
-    return dict(meta=meta, scenes=records, summary=summary)
+    return dict(meta=meta, scenes=records, summary=summary, per_kind=per_kind)
+
+
+SYNTHETIC_METHODS = ("ss", "aime", "aime_table2", "aime_budget")
+
+
+def synthetic_timings(args: argparse.Namespace, net, fcfg: FeatureConfig, fcfg_budget: FeatureConfig,
+                      cfgs: dict[str, TreeConfig]) -> list[dict]:
+    """Median / p95 build time per synthetic kind of SS, AIME (upstream beta), AIME with Table II's
+    beta (``conf/experiment/table2.yaml``) and the planner's capped AIME on ``args.synthetic`` test
+    sequences per kind."""
+    from tqdm import tqdm
+
+    from mind.data.datamodule import generate_synthetic
+
+    source = instantiate(OmegaConf.load(REPO / "conf" / "data" / "synthetic.yaml").synthetic)
+    table2_beta = float(OmegaConf.load(REPO / "conf" / "experiment" / "table2.yaml").planner.tree.beta)
+    methods = {"ss": cfgs["ss"], "aime": cfgs["aime"], "aime_table2": replace(cfgs["aime"], beta=table2_beta),
+               "aime_budget": cfgs["aime_budget"]}
+    rows: dict[tuple[str, str], list[tuple[float, int, int]]] = {}
+    kinds = ("highway", "street", "intersection")
+    bar = tqdm(total=len(kinds) * args.synthetic, desc="synthetic trees", unit="seq")
+    for kind in kinds:
+        for _, seed in source.plan("test", kind)[: args.synthetic]:
+            scenario = generate_synthetic(kind, seed, source.generator)
+            roots = {f: root_observation_from_scenario(scenario, f, map_tokens=build_map_tokens(scenario.map, f))
+                     for f in (fcfg, fcfg_budget)}
+            for m, cfg in methods.items():
+                root = roots[fcfg_budget if m == "aime_budget" else fcfg]
+                res, walls, _ = timed_builds(net, root, cfg, args.synthetic_repeats)
+                rows.setdefault((kind, m), []).append(
+                    (statistics.median(walls), res.tree.leaves().size, int(sum(res.stats.network_calls))))
+            bar.update()
+    bar.close()
+    out = []
+    for (kind, m), vals in rows.items():
+        walls = np.array([v[0] for v in vals])
+        out.append(dict(kind=kind, method=m, beta=methods[m].beta, sequences=len(vals),
+                        median_ms=float(1e3 * np.median(walls)), p95_ms=float(1e3 * np.percentile(walls, 95)),
+                        leaves=float(np.mean([v[1] for v in vals])), calls=float(np.mean([v[2] for v in vals]))))
+    return out
 
 
 def to_markdown(out: dict) -> str:
@@ -212,6 +272,22 @@ def to_markdown(out: dict) -> str:
             f"| {m} | {100 * s['coverage']:.1f} | {s['num_leaves']:.1f} | {s['network_calls']:.1f} | "
             f"{s['nodes_predicted']:.1f} | {1000 * s['wall_time_s']:.1f} | {s['cost_vs_ss']:.1f} |"
         )
+    if out.get("per_kind"):
+        n = out["per_kind"][0]["sequences"]
+        lines += [
+            "",
+            f"Build time per kind: the first {n} synthetic test sequences of each kind (wall per tree = median "
+            "over repeats; median and p95 over sequences). `aime`: conf/planner/tree/aime.yaml (upstream beta); "
+            "`aime_table2`: with Table II's beta (conf/experiment/table2.yaml); `aime_budget`: the closed-loop "
+            "planner's (capped branching, its network input budget).",
+            "",
+            "| kind | method | beta | median (ms) | p95 (ms) | leaves (mean) | network calls (mean) |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for r in out["per_kind"]:
+            beta = "-" if r["method"] == "ss" else f"{r['beta']:g}"
+            lines.append(f"| {r['kind']} | {r['method']} | {beta} | {r['median_ms']:.1f} | {r['p95_ms']:.1f} | "
+                         f"{r['leaves']:.1f} | {r['calls']:.1f} |")
     lines += ["", "Paper, Table II (coverage % / Scen.Num / Comp.Cost x SS):", ""]
     for kind, vals in PAPER_TABLE2.items():
         lines.append(f"- {kind}: " + "; ".join(f"{m} {c} / {n} / {x}x" for m, (c, n, x) in vals.items()))
@@ -231,7 +307,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--chunk-size", type=int, default=256)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--bf-repeats", type=int, default=1)
-    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--threads", type=int, default=2, help="torch threads (2: both cores of the target machine)")
+    p.add_argument("--synthetic", type=int, default=10, help="synthetic test sequences per kind (0: AV2 scenes only)")
+    p.add_argument("--synthetic-repeats", type=int, default=3)
     p.add_argument("--out", default=str(RESULTS))
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")

@@ -27,6 +27,9 @@ task:
   figure:
     kind: intersection
     method: aime
+    trees:
+      aime:
+        beta: ${planner.tree.beta}   # Fig. 9's AIME panel is the study's AIME
 
 hydra:
   sweep:

@@ -44,3 +44,5 @@ task:
     scen2: {av2: 624a047f-598b-4d2f-ba4b-27e6699896dc, synthetic_seed: 3000102, kind: intersection}
     scen3: {av2: 08a8b0c9-f93f-4ade-bcaa-e5348aeca381, synthetic_seed: 3000103, kind: intersection}
     suite: {suite: true, first_seed: 3000000, kind: intersection}
+    # settings are chosen on these (experiment=tune_aime, weight studies), apart from the suite's seeds
+    tune: {suite: true, first_seed: 3500000, kind: intersection}
