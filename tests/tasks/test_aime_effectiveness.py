@@ -262,5 +262,10 @@ def test_table2_experiment_composes_with_a_fixed_sweep_dir() -> None:
     assert cfg.task.name == "aime_effectiveness" and cfg.hydra.sweep.dir == "multirun/table2"  # re-runs resume
     assert cfg.planner.tree.horizon_steps == 60 and cfg.task.reference.horizon_steps == 60
     assert cfg.task.reference.delta_rad == cfg.planner.tree.delta_rad
-    assert instantiate(cfg.planner.tree) == instantiate(cfg.task.reference)  # the BF job is the reference
+    # the BF job builds the reference's trees (the study's beta is set on every planner, unused by BF-SRCH)
+    assert instantiate(cfg.planner.tree).canonical() == instantiate(cfg.task.reference).canonical()
     assert cfg.hydra.callbacks.aggregate.spec == "table2"
+    with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
+        aime = compose(config_name="evaluate", overrides=["experiment=table2", "planner=aime", "data.kind=street"])
+    assert aime.planner.tree.beta == 4.0 and aime.task.figure.trees.aime.beta == 4.0  # chosen on validation
+    assert aime.planner.tree.max_branch_nodes is None
