@@ -164,6 +164,16 @@ def route_nearest_kernel(pos, seg_start, seg_dir, seg_inv_len2, res_out, d2_out,
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _mahalanobis(cx, cy, s, a, mean, p00, p01, p11, eps):  # pragma: no cover
+    """``(P d)_x, (P d)_y`` and ``D = sqrt(d^T P d + eps)`` of ``d = (cx, cy) - mean[s, a]``."""
+    dx = cx - mean[s, a, 0]
+    dy = cy - mean[s, a, 1]
+    pdx = p00[s, a] * dx + p01[s, a] * dy
+    pdy = p01[s, a] * dx + p11[s, a] * dy
+    return pdx, pdy, math.sqrt(dx * pdx + dy * pdy + eps)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def collision_value_kernel(x, offsets, mean, p00, p01, p11, active, d_bnd, eps, out):  # pragma: no cover
     """``out [N, S]`` = Σ over ego circles and agents of ``hinge^2``, ``hinge = relu(D_bnd - D) * active``,
     with ``D`` the Mahalanobis distance of the circle centre ``p + offset (cos yaw, sin yaw)`` of
@@ -181,10 +191,8 @@ def collision_value_kernel(x, offsets, mean, p00, p01, p11, active, d_bnd, eps, 
                     w = active[s, a]
                     if w == 0.0:
                         continue
-                    dx = cx - mean[s, a, 0]
-                    dy = cy - mean[s, a, 1]
-                    q = dx * (p00[s, a] * dx + p01[s, a] * dy) + dy * (p01[s, a] * dx + p11[s, a] * dy)
-                    h = d_bnd - math.sqrt(q + eps)
+                    _, _, dist = _mahalanobis(cx, cy, s, a, mean, p00, p01, p11, eps)
+                    h = d_bnd - dist
                     if not h <= 0.0:  # NaN propagates
                         h *= w
                         acc += h * h
@@ -209,11 +217,7 @@ def collision_derivative_kernel(x, offsets, mean, p00, p01, p11, active, d_bnd, 
                 w = active[s, a]
                 if w == 0.0:
                     continue
-                dx = cx - mean[s, a, 0]
-                dy = cy - mean[s, a, 1]
-                pdx = p00[s, a] * dx + p01[s, a] * dy
-                pdy = p01[s, a] * dx + p11[s, a] * dy
-                dist = math.sqrt(dx * pdx + dy * pdy + eps)
+                pdx, pdy, dist = _mahalanobis(cx, cy, s, a, mean, p00, p01, p11, eps)
                 h = (d_bnd - dist) * w
                 if h <= 0.0:
                     continue
