@@ -31,8 +31,9 @@ from omegaconf import OmegaConf
 from mind.data.index import ScenarioIndex
 from mind.data.synthetic import generate_scenario
 from mind.planning.planners import STAGES
+from mind.planning.safety import EmergencyBrakeGuard
 from mind.report.records import atomic_write_json, atomic_write_text
-from mind.tasks.closed_loop import EpisodeSpec, compose_closed_loop, simulate
+from mind.tasks.closed_loop import EpisodeSpec, compose_closed_loop, simulate, split_planner_guard
 
 log = logging.getLogger("benchmarks.bench_closed_loop")
 REPO = Path(__file__).resolve().parents[1]
@@ -80,13 +81,15 @@ def main(argv: list[str] | None = None) -> None:
     for name in args.planners.split(","):
         cfg = compose_closed_loop([f"planner={name}", "predictor=constant_velocity", *args.overrides])
         suites = {s: instantiate(cfg.sim[s]) for s in ("av2", "synthetic")}
-        part = instantiate(cfg.planner)
+        node, guard = split_planner_guard(cfg)
+        part = instantiate(node)
         kwargs = {}
         if "tree" in part.keywords:
             kwargs = {"predictor": predictor, "features": instantiate(cfg.data.features)}
             if name == "bf_srch":
                 kwargs["tree"] = replace(part.keywords["tree"], max_depth=args.bf_depth)
         planner = part(**kwargs)
+        guards = {s: replace(guard, ego_offset_m=suites[s].config.ego_box_offset_m) for s in suites} if guard else {}
         per_group: dict[str, dict[str, list[float]]] = {}
         for group, spec in episodes:
             scenario = ScenarioIndex(AV2).load_id(spec.scenario_id) if spec.source == "av2" else generate_scenario(spec.kind, spec.seed)
@@ -94,7 +97,8 @@ def main(argv: list[str] | None = None) -> None:
             h = suite.config.handover_time_s
             suite = replace(suite, config=replace(suite.config, episode_length_s=round(h + args.cycles * 0.1, 1)))
             t0 = time.perf_counter()
-            outcome = simulate(spec, scenario, planner, suite)
+            run = EmergencyBrakeGuard(planner, guards[spec.source]) if guard else planner
+            outcome = simulate(spec, scenario, run, suite)
             acc = per_group.setdefault(group, {"total": [], **{s: [] for s in STAGES}})
             acc["total"] += list(outcome.episode.plan_latency_s)
             for s in STAGES:

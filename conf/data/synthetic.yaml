@@ -32,7 +32,7 @@ synthetic:
   mix: [1.0, 1.0, 1.0]
   num_train: 3000
   num_val: 300
-  num_test: 300
+  num_test: 2000             # held-out test scenes (Table I: ~4,800 scored actors, enough to resolve actorCR6 ~ 1 %)
   # disjoint seed ranges [seed, seed + num) per split; test seeds are held out
   train_seed: 0
   val_seed: 1000000

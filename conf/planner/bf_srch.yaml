@@ -5,6 +5,7 @@ defaults:
   - tree: bf_srch
   - optim: ilqr
   - bridge: default
+  - guard: emergency
   - inputs: budget
   - _self_
 

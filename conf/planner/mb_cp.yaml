@@ -5,6 +5,7 @@
 defaults:
   - optim: ilqr
   - bridge: default
+  - guard: emergency
   - _self_
 
 _target_: mind.planning.model_based.ModelBasedPlanner

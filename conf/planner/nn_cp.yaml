@@ -5,6 +5,7 @@ defaults:
   - tree: ss
   - optim: ilqr
   - bridge: default
+  - guard: emergency
   - inputs: budget
   - _self_
 

@@ -24,7 +24,9 @@ Definitions (``T`` recorded ego states at ``dt_s`` spacing from the handover ste
 * ``progress_m``: arc length along the route between the projections of the first and last ego
   positions.
 * planning latency median / 95th percentile (seconds) over the planning cycles, ``nan`` with none;
-  ``num_fallbacks``: cycles in which the planner reported a fallback plan.
+  ``num_fallbacks``: cycles in which the planner reported a fallback plan;
+  ``num_emergency_brakes``: cycles in which the planner's emergency guard braked
+  (:mod:`mind.planning.safety`).
 """
 
 from __future__ import annotations
@@ -113,6 +115,7 @@ class DrivingMetrics:
     latency_median_s: float
     latency_p95_s: float
     num_fallbacks: int
+    num_emergency_brakes: int = 0
 
     def as_dict(self) -> dict[str, float]:
         return {k: (float(v) if isinstance(v, (bool, int, float)) else v) for k, v in asdict(self).items()}
@@ -181,6 +184,7 @@ def driving_metrics(
     latencies_s: np.ndarray | None = None,
     num_fallbacks: int = 0,
     config: DrivingMetricsConfig | None = None,
+    num_emergency_brakes: int = 0,
 ) -> DrivingMetrics:
     """Metrics of one episode (module docstring).
 
@@ -194,6 +198,7 @@ def driving_metrics(
         route: ego route (for ``progress_m``; 0 without one).
         latencies_s: ``[C]`` planning wall times.
         num_fallbacks: planner fallbacks over the episode.
+        num_emergency_brakes: emergency-guard cycles over the episode.
         config: :class:`DrivingMetricsConfig`.
     Returns:
         :class:`DrivingMetrics`.
@@ -260,6 +265,7 @@ def driving_metrics(
         latency_median_s=float(np.median(lat)) if len(lat) else math.nan,
         latency_p95_s=float(np.percentile(lat, 95)) if len(lat) else math.nan,
         num_fallbacks=int(num_fallbacks),
+        num_emergency_brakes=int(num_emergency_brakes),
     )
 
 
@@ -281,4 +287,5 @@ def episode_metrics(episode: Episode, config: DrivingMetricsConfig | None = None
         latencies_s=episode.plan_latency_s,
         num_fallbacks=episode.num_fallbacks,
         config=config,
+        num_emergency_brakes=episode.num_emergency_brakes,
     )

@@ -186,6 +186,8 @@ class PlanOutput:
         fallback: the planner used its fallback (safe braking) plan.
         timings: per-stage wall times reported by the planner.
         overlay: drawing data (optional).
+        emergency_brake: an emergency guard replaced the plan's control by braking
+            (:mod:`mind.planning.safety`).
     """
 
     control: np.ndarray
@@ -193,6 +195,7 @@ class PlanOutput:
     fallback: bool = False
     timings: tuple[StageTiming, ...] = ()
     overlay: PlanOverlay | None = None
+    emergency_brake: bool = False
 
 
 @runtime_checkable

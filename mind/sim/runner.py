@@ -92,7 +92,8 @@ class PlanRecord:
 
     Attributes:
         step: scenario step; control: ``[2]``; fallback; latency_s: wall time of ``plan``;
-        trajectory: ``[T, 6]`` or None; overlay: :class:`PlanOverlay` or None.
+        trajectory: ``[T, 6]`` or None; overlay: :class:`PlanOverlay` or None;
+        emergency_brake: the planner's emergency guard braked in this cycle.
     """
 
     step: int
@@ -101,6 +102,7 @@ class PlanRecord:
     latency_s: float
     trajectory: np.ndarray | None = None
     overlay: PlanOverlay | None = None
+    emergency_brake: bool = False
 
 
 @dataclass(frozen=True)
@@ -116,7 +118,8 @@ class Episode:
         agent_positions ``[A, T, 2]``, agent_headings ``[A, T]``, agent_velocities ``[A, T, 2]``,
         agent_valid bool ``[A, T]``: every track as simulated (ego row = ego).
         route: ego route; target_speed_mps.
-        plans: per-cycle :class:`PlanRecord`; plan_latency_s: ``[C]``; num_fallbacks.
+        plans: per-cycle :class:`PlanRecord`; plan_latency_s: ``[C]``; num_fallbacks;
+        num_emergency_brakes: cycles in which an emergency guard braked.
         seed: the seed used.
     """
 
@@ -140,6 +143,7 @@ class Episode:
     plan_latency_s: np.ndarray
     num_fallbacks: int
     seed: int
+    num_emergency_brakes: int = 0
 
     @property
     def time_s(self) -> np.ndarray:
@@ -214,6 +218,7 @@ def run_episode(
                     latency_s=latency,
                     trajectory=None if not keep_overlays or out.trajectory is None else np.asarray(out.trajectory),
                     overlay=out.overlay if keep_overlays else None,
+                    emergency_brake=bool(out.emergency_brake),
                 )
             )
         controls[k] = control
@@ -248,4 +253,5 @@ def run_episode(
         plan_latency_s=lat,
         num_fallbacks=fallbacks,
         seed=int(seed),
+        num_emergency_brakes=int(sum(p.emergency_brake for p in plans)),
     )

@@ -27,12 +27,13 @@ and ``speed_accel.png`` (the first episode of a suite).
 
 from __future__ import annotations
 
+import copy
 import functools
 import inspect
 import logging
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -40,12 +41,13 @@ import numpy as np
 import pandas as pd
 import torch
 from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 from mind.data.index import ScenarioIndex
 from mind.data.scenario import Scenario
 from mind.metrics.driving import episode_metrics
 from mind.planning.planners import STAGES
+from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard
 from mind.report.records import atomic_write_text
 from mind.sim.env import Observation, Planner, PlanOutput
 from mind.sim.runner import Episode, SimSuite, run_episode
@@ -180,6 +182,30 @@ class StageRecorder:
             self.inner.reset()
 
 
+def split_planner_guard(cfg: DictConfig) -> tuple[DictConfig, EmergencyBrakeConfig | None]:
+    """``(planner node without its guard, the guard)`` of a composed config.
+
+    The ``planner.guard`` node (:class:`~mind.planning.safety.EmergencyBrakeConfig`) configures a
+    wrapper around the planner, not an argument of the planner's constructor, so it is
+    instantiated here (while its interpolations can still see the planner node) and removed from
+    a copy of the config. The guard is ``None`` when the node is absent or disabled.
+
+    Raises:
+        ValueError: the planner node has no ``_target_``, or the guard node builds something else.
+    """
+    if "_target_" not in cfg.planner:
+        raise ValueError(f"planner={cfg.planner.get('name')!r}: the planner config has no _target_")
+    if "guard" not in cfg.planner:
+        return cfg.planner, None
+    guard = instantiate(cfg.planner.guard)
+    if not isinstance(guard, EmergencyBrakeConfig):
+        raise ValueError(f"planner.guard must build an EmergencyBrakeConfig, got {type(guard).__name__}")
+    cfg = copy.deepcopy(cfg)
+    with open_dict(cfg.planner):
+        cfg.planner.pop("guard")
+    return cfg.planner, (guard if guard.enabled else None)
+
+
 def planner_factory(cfg: DictConfig, predictor_loader: Callable[[], Any],
                     ego_offset_m: float | None = None) -> Callable[[], Planner]:
     """A function that builds a fresh planner from ``cfg.planner``.
@@ -189,10 +215,12 @@ def planner_factory(cfg: DictConfig, predictor_loader: Callable[[], Any],
     are passed in. Planners without a ``predictor`` argument (MB+CP) never load a checkpoint.
     ``ego_offset_m`` (the simulator's ``ego_box_offset_m``), when given, replaces the planner's
     ``optim.ilqr.costs.ego_offset_m`` so its collision footprint sits where the simulator's ego box is.
+    A ``planner.guard`` node (:class:`~mind.planning.safety.EmergencyBrakeConfig`) wraps the planner
+    in the emergency braking guard when enabled (its ego box offset set the same way).
     """
-    node = cfg.planner
-    if "_target_" not in node:
-        raise ValueError(f"planner={cfg.planner.get('name')!r}: the planner config has no _target_")
+    node, guard = split_planner_guard(cfg)
+    if guard is not None and ego_offset_m is not None:
+        guard = replace(guard, ego_offset_m=float(ego_offset_m))
     overrides: dict[str, Any] = {}
     if ego_offset_m is not None and OmegaConf.select(node, "optim.ilqr.costs") is not None:
         overrides["optim"] = {"ilqr": {"costs": {"ego_offset_m": float(ego_offset_m)}}}
@@ -205,6 +233,8 @@ def planner_factory(cfg: DictConfig, predictor_loader: Callable[[], Any],
         kwargs["predictor"] = predictor_loader()
     if "features" in params and "features" not in part.keywords:
         kwargs["features"] = instantiate(cfg.data.features)
+    if guard is not None:
+        return lambda: EmergencyBrakeGuard(part(**kwargs), guard)
     return lambda: part(**kwargs)
 
 

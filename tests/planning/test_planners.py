@@ -22,7 +22,7 @@ from mind.planning.planners import BridgeConfig, NetworkTreePlanner, tree_to_pro
 from mind.planning.reward import load_planner_config
 from mind.sim.agents import AgentsConfig
 from mind.sim.env import Planner, SimConfig, SimEnv
-from mind.tasks.closed_loop import compose_closed_loop
+from mind.tasks.closed_loop import compose_closed_loop, split_planner_guard
 from mind.tree import ss_config
 from mind.types import EGO_TRACK_ID
 
@@ -45,7 +45,8 @@ def optim():
 
 @functools.cache
 def _planner_cfg(name: str):
-    return compose_closed_loop([f"planner={name}", "predictor=constant_velocity"]).planner
+    """The bare planner node (its emergency guard, a wrapper, is tested in tests/planning/test_safety.py)."""
+    return split_planner_guard(compose_closed_loop([f"planner={name}", "predictor=constant_velocity"]))[0]
 
 
 def make_planner(name: str, net, optim) -> Planner:
