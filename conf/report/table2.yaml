@@ -24,6 +24,11 @@ columns:
   - {key: scen_num, metric: tree/num_leaves, header: Scen.Num, fmt: .1f}
   - {key: cost, metric: tree/wall_time_s, header: Comp.Cost (x SS), fmt: .1f, relative_to: {method: ss}}
   - {key: calls, metric: tree/network_calls, header: Network calls, fmt: .1f}
+  # ours only: BF-SRCH modalities found per sequence (coverage's numerator), coverage pooled over
+  # the sequences, and the share of the method's own modalities that BF-SRCH's leaves also hold
+  - {key: found, metric: tree/modalities_found, header: Modalities found, fmt: .1f}
+  - {key: pooled, metric: tree/pooled_coverage, header: Pooled coverage (%), fmt: .1f, scale: 100}
+  - {key: precision, metric: tree/modality_precision, header: Own modalities in BF-SRCH (%), fmt: .0f, scale: 100}
 paper:
   highway/ss: {coverage: 93.6, scen_num: 6, cost: 1.0}
   highway/aime: {coverage: 96.4, scen_num: 11.4, cost: 2.7}

@@ -562,8 +562,15 @@ class EffectivenessSettings:
 def summarise(results: Sequence[SequenceResult]) -> dict[str, Any]:
     """Means over sequences, slash-named as ``conf/report/table2.yaml`` reads them."""
     frame = pd.DataFrame([asdict(r) for r in results])
+    # coverage = found / reference_modalities per sequence; found is an integer count
+    found = np.rint(frame["coverage"] * frame["reference_modalities"])
     return {
         "tree/coverage": float(frame["coverage"].mean()),
+        # the reference modalities the method's leaves contain (coverage's numerator), its share
+        # pooled over sequences, and the share of the method's own modalities that BF-SRCH also has
+        "tree/modalities_found": float(found.mean()),
+        "tree/pooled_coverage": float(found.sum() / max(float(frame["reference_modalities"].sum()), 1.0)),
+        "tree/modality_precision": float((found / frame["num_modalities"].clip(lower=1)).mean()),
         "tree/num_leaves": float(frame["num_leaves"].mean()),
         "tree/wall_time_s": float(frame["wall_time_s"].mean()),
         "tree/network_calls": float(frame["network_calls"].mean()),

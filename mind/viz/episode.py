@@ -159,9 +159,12 @@ def render_episode_gif(
             cx, cy = ego_centre[k]
             ax.set_xlim(cx - half, cx + half)
             ax.set_ylim(cy - half, cy + half)
+            braking = rec is not None and rec.emergency_brake
             label.set_text(
                 f"t={episode.time_s[k]:.1f} s  v={episode.ego_states[k, S.V]:.1f} m/s  a={episode.ego_states[k, S.ACC]:+.1f}"
+                + ("  EMERGENCY BRAKE" if braking else "")
             )
+            label.set_color("#c62828" if braking else "black")
             fig.canvas.draw()
             frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
     finally:
@@ -198,6 +201,15 @@ def plot_speed_accel(
         axes[2].set_ylabel("jerk [m/s³]")
         axes[2].set_xlabel("time [s]")
         axes[0].set_title(f"{episode.scenario_id}", fontsize=8)
+        braked = [p for p in episode.plans if p.emergency_brake]
+        period = (episode.plans[1].step - episode.plans[0].step) * episode.dt_s if len(episode.plans) > 1 else episode.dt_s
+        for i, rec in enumerate(braked):  # cycles in which the emergency guard braked
+            t0 = (rec.step - episode.steps[0]) * episode.dt_s + t[0]
+            for a in axes:
+                a.axvspan(t0, t0 + period, color="#c62828", alpha=0.15, linewidth=0,
+                          label="emergency brake" if (a is axes[0] and i == 0) else None)
+        if braked:
+            axes[0].legend(fontsize=7, loc="lower right")
         for a in axes:
             a.grid(alpha=0.3)
             a.tick_params(labelsize=7)

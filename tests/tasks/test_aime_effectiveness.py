@@ -269,3 +269,18 @@ def test_table2_experiment_composes_with_a_fixed_sweep_dir() -> None:
         aime = compose(config_name="evaluate", overrides=["experiment=table2", "planner=aime", "data.kind=street"])
     assert aime.planner.tree.beta == 4.0 and aime.task.figure.trees.aime.beta == 4.0  # chosen on validation
     assert aime.planner.tree.max_branch_nodes is None
+
+
+def test_summarise_counts_found_modalities_pooled_and_precision() -> None:
+    """Coverage's numerator, pooled coverage and precision from per-sequence rows."""
+    from mind.tasks.aime_effectiveness import SequenceResult, summarise
+
+    def row(cov, own, ref):
+        return SequenceResult("s", "intersection", "aime", cov, 10, 20, 3, 0.1, own, ref, 2, False, 1.0, False)
+
+    # 1 of 2 reference modalities found with 4 own; 10 of 200 found with 20 own
+    out = summarise([row(0.5, 4, 2), row(0.05, 20, 200)])
+    assert out["tree/coverage"] == pytest.approx((0.5 + 0.05) / 2)
+    assert out["tree/modalities_found"] == pytest.approx((1 + 10) / 2)
+    assert out["tree/pooled_coverage"] == pytest.approx(11 / 202)
+    assert out["tree/modality_precision"] == pytest.approx((1 / 4 + 10 / 20) / 2)
