@@ -56,8 +56,8 @@ class EmergencyBrakeConfig:
     """
 
     enabled: bool = True
-    horizon_s: float = 1.5
-    margin_m: float = 0.3
+    horizon_s: float = 1.0
+    margin_m: float = 0.0
     decel_mps2: float = 6.0
     max_jerk_mps3: float = 30.0
     control_period_s: float = 0.1

@@ -4,8 +4,8 @@
 # not at all, the control brakes at decel_mps2. planner.guard.enabled=false: the bare planner.
 _target_: mind.planning.safety.EmergencyBrakeConfig
 enabled: true
-horizon_s: 1.5            # look-ahead (s)
-margin_m: 0.3             # ego box grown by this on every side (m)
+horizon_s: 1.0            # look-ahead (s); chosen on the tune seeds (results/tune_guard.md)
+margin_m: 0.0             # ego box grown by this on every side (m)
 decel_mps2: 6.0           # emergency deceleration (m/s^2)
 max_jerk_mps3: 30.0       # the simulator's jerk bound
 control_period_s: 0.1     # one 10 Hz planning cycle
