@@ -31,7 +31,7 @@ from omegaconf import OmegaConf
 from mind.data.index import ScenarioIndex
 from mind.data.synthetic import generate_scenario
 from mind.planning.planners import STAGES
-from mind.planning.safety import EmergencyBrakeGuard
+from mind.planning.safety import STAGE_GUARD, EmergencyBrakeGuard
 from mind.report.records import atomic_write_json, atomic_write_text
 from mind.tasks.closed_loop import EpisodeSpec, compose_closed_loop, simulate, split_planner_guard
 
@@ -99,15 +99,15 @@ def main(argv: list[str] | None = None) -> None:
             t0 = time.perf_counter()
             run = EmergencyBrakeGuard(planner, guards[spec.source]) if guard else planner
             outcome = simulate(spec, scenario, run, suite)
-            acc = per_group.setdefault(group, {"total": [], **{s: [] for s in STAGES}})
+            acc = per_group.setdefault(group, {"total": [], **{s: [] for s in (*STAGES, STAGE_GUARD)}})
             acc["total"] += list(outcome.episode.plan_latency_s)
-            for s in STAGES:
+            for s in (*STAGES, STAGE_GUARD):
                 acc[s] += outcome.stage_s.get(s, [])
             log.info("%s %s: %d cycles in %.1f s", name, scenario.scenario_id[:12], len(outcome.episode.plans),
                      time.perf_counter() - t0)
         for group, acc in per_group.items():
             rows.append({"planner": name, "scenes": group, "cycles": len(acc["total"]),
-                         "total": _stats(acc["total"]), **{s: _stats(acc[s]) for s in STAGES}})
+                         "total": _stats(acc["total"]), **{s: _stats(acc[s]) for s in (*STAGES, STAGE_GUARD)}})
     meta = {"network": net_label, "threads": args.threads, "cycles_per_episode": args.cycles,
             "bf_srch_depth": args.bf_depth, "machine": platform.processor() or platform.machine(),
             "torch": torch.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
@@ -121,14 +121,14 @@ def main(argv: list[str] | None = None) -> None:
         f"- machine: {meta['machine']}, torch {meta['torch']}, {meta['date']}",
         "- target: MIND (aime) median <= 300 ms per cycle on 2 CPU cores with the CPU-default network",
         "",
-        "| planner | scenes | cycles | total median (ms) | total p95 (ms) | tree median | optimisation median | selection median |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| planner | scenes | cycles | total median (ms) | total p95 (ms) | tree median | optimisation median | selection median | guard median |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in rows:
         lines.append(
             f"| {r['planner']} | {r['scenes']} | {r['cycles']} | {r['total']['median_ms']:.0f} | {r['total']['p95_ms']:.0f} | "
             f"{r['tree_building']['median_ms']:.0f} | {r['trajectory_tree_optimisation']['median_ms']:.0f} | "
-            f"{r['selection']['median_ms']:.1f} |"
+            f"{r['selection']['median_ms']:.1f} | {r[STAGE_GUARD]['median_ms']:.1f} |"
         )
     atomic_write_text(args.out / "closed_loop.md", "\n".join(lines) + "\n")
     log.info("wrote %s", args.out / "closed_loop.md")
