@@ -19,6 +19,7 @@ import argparse
 import logging
 import os
 import platform
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -68,6 +69,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=2, help="torch threads (2: both cores of the target machine; 1 when other jobs share it)")
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("overrides", nargs="*", help="Hydra overrides for every planner (e.g. planner.tree.max_branch_nodes=8)")
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("mind.planning.ilqr").setLevel(logging.ERROR)
@@ -116,7 +118,7 @@ def main(argv: list[str] | None = None) -> None:
     lines = [
         "# Closed-loop planning latency per cycle",
         "",
-        f"- command: `python -m benchmarks.bench_closed_loop {' '.join(argv or [])}`".rstrip(),
+        f"- command: `python -m benchmarks.bench_closed_loop {' '.join(argv)}`".rstrip(),
         f"- network: {net_label}; torch threads: {args.threads}; {args.cycles} cycles per episode; BF-SRCH depth {args.bf_depth}",
         f"- machine: {meta['machine']}, torch {meta['torch']}, {meta['date']}",
         "- target: MIND (aime) median <= 300 ms per cycle on 2 CPU cores with the CPU-default network",
