@@ -254,3 +254,40 @@ def test_branch_budget_expands_only_the_most_probable(root):
     assert not is_leaf[order[:2]].any() and is_leaf[order[2]]
     with pytest.raises(ValueError, match="tree.max_branch_nodes"):
         TreeConfig(max_branch_nodes=0)
+
+
+def test_pseudo_observation_of_the_logged_future_is_the_later_real_observation():
+    """Appending the logged future to the root history (as AIME appends predicted means) gives the
+    history of the real observation 1 s later: same positions, validity and nearly the same
+    velocities and headings (finite differences / motion direction vs the generator's states)."""
+    from dataclasses import replace
+
+    from mind.data.synthetic import generate_scenario
+    from mind.tree import root_observation_from_scenario
+
+    feats = FeatureConfig(max_agents=16, max_lanes=32, history_steps=20)
+    sc = generate_scenario("intersection", 2_000_003)
+    root = root_observation_from_scenario(sc, feats)
+    shift = 10
+    cur = sc.num_observed_steps - 1
+    tracks = root.inputs.agent_track_index[0].numpy().astype(np.int64)
+    o0 = root.inputs.origin[0].double().numpy()
+    c, s = math.cos(o0[2]), math.sin(o0[2])
+    gt = sc.tracks.positions[np.maximum(tracks, 0), cur + 1 : cur + 1 + shift]
+    path = (gt - o0[:2]) @ np.array([[c, -s], [s, c]])  # map -> root frame
+    pseudo = pseudo_history(root.history, o0, np.array([shift]), path[None], TreeConfig())
+    later = root_observation_from_scenario(replace(sc, num_observed_steps=sc.num_observed_steps + shift), feats)
+    later_tracks = later.inputs.agent_track_index[0].numpy().astype(np.int64)
+    # agents observed throughout (both windows) and present in both observations
+    steps = np.arange(cur + shift - feats.history_steps + 1, cur + shift + 1)
+    both = [(a, int(np.flatnonzero(later_tracks == t)[0])) for a, t in enumerate(tracks)
+            if t >= 0 and t in later_tracks and sc.tracks.valid[t, steps].all()]
+    assert len(both) >= 3
+    a, b = map(list, zip(*both))
+    np.testing.assert_allclose(pseudo.positions[0, a], later.history.positions[0, b], atol=1e-9)
+    assert pseudo.valid[0, a].all() and later.history.valid[0, b].all()
+    dv = np.linalg.norm(pseudo.velocities[0, a] - later.history.velocities[0, b], axis=-1)
+    assert dv.max() < 0.5 and dv.mean() < 0.1  # backward differences lag the states by half a step
+    moving = np.linalg.norm(later.history.velocities[0, b], axis=-1) > 1.0
+    dh = np.angle(np.exp(1j * (pseudo.headings[0, a] - later.history.headings[0, b])))
+    assert np.abs(dh[moving]).max() < 0.1
