@@ -28,12 +28,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 
 from mind.metrics.collision import boxes_overlap
 from mind.planning.dynamics import S, U
-from mind.sim.env import Observation, PlanOutput, StageTiming
+from mind.sim.env import Observation, Planner, PlanOutput, StageTiming
 from mind.types import BOX_SIZE_M, ObjectType, box_sizes
 
 STAGE_GUARD = "guard"
@@ -135,7 +136,7 @@ class EmergencyBrakeGuard:
         config: :class:`EmergencyBrakeConfig`.
     """
 
-    def __init__(self, inner, config: EmergencyBrakeConfig) -> None:
+    def __init__(self, inner: Planner, config: EmergencyBrakeConfig) -> None:
         if not isinstance(config, EmergencyBrakeConfig):
             raise TypeError(f"planner guard must be an EmergencyBrakeConfig node, got {type(config).__name__}")
         self.inner = inner
@@ -146,7 +147,7 @@ class EmergencyBrakeGuard:
         if hasattr(self.inner, "reset"):
             self.inner.reset()
 
-    def __getattr__(self, item: str):  # diagnostics of the wrapped planner (e.g. ``last``)
+    def __getattr__(self, item: str) -> Any:  # diagnostics of the wrapped planner (e.g. ``last``)
         if item in ("inner", "config"):
             raise AttributeError(item)
         return getattr(self.inner, item)
