@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -61,13 +62,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--sequences", type=int, default=10)
     parser.add_argument("--kind", default="intersection")
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--ckpt", type=Path, default=None, help="predictor checkpoint (default: Table II's, the shipped one)")
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     torch.set_num_threads(args.threads)
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
-        cfg = compose("evaluate", overrides=["experiment=table2", "planner=aime", f"data.kind={args.kind}"],
-                      return_hydra_config=True)
+        overrides = ["experiment=table2", "planner=aime", f"data.kind={args.kind}"]
+        if args.ckpt is not None:
+            overrides.append(f"ckpt_path={args.ckpt.resolve()}")
+        cfg = compose("evaluate", overrides=overrides, return_hydra_config=True)
     HydraConfig.instance().set_config(cfg)
     predictor = instantiate(cfg.predictor).eval()
     features = instantiate(cfg.data.features)
@@ -121,7 +125,7 @@ def main(argv: list[str] | None = None) -> None:
     lines = [
         "# Agent travel in the scenario trees' futures vs the logged future",
         "",
-        f"- command: `python -m benchmarks.tree_drift --sequences {args.sequences} --kind {args.kind}`",
+        f"- command: `python -m benchmarks.tree_drift {' '.join(sys.argv[1:])}`".rstrip(),
         f"- git revision: `{revision}`; network: `{os.path.relpath(str(cfg.ckpt_path), REPO)}`; Table II settings (`experiment=table2`)",
         f"- {len(rows)} {args.kind} test sequences with counted agents; {sum(r['agents'] for r in rows)} counted agents",
         f"- per sequence: probability-weighted mean over the leaves, mean over the counted agents; horizon {horizon} steps",
