@@ -33,6 +33,7 @@ from hydra.utils import instantiate
 from tqdm import tqdm
 
 from mind.data.synthetic import generate_scenario
+from mind.planning.planners import to_frame
 from mind.report.records import atomic_write_json, atomic_write_text, git_info
 from mind.tasks.aime_effectiveness import root_prediction
 from mind.tree import build_tree, root_observation_from_scenario
@@ -98,13 +99,8 @@ def main(argv: list[str] | None = None) -> None:
         fut = scenario.tracks.positions[track, now + 1 : now + 1 + horizon]
         ok = scenario.tracks.valid[track, now + 1 : now + 1 + horizon].all(axis=1)
         if ok.any():
-            origin = root.inputs.origin[0].double().numpy()
-            c, s = np.cos(origin[2]), np.sin(origin[2])
-            rel = fut[ok] - origin[:2]
-            local = np.stack([c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1]], -1)
-            gt = np.linalg.norm(local[:, -1] - start[cols][ok], axis=-1)
-            gt_v = np.linalg.norm(local[:, -1] - local[:, -1 - LAST_SECOND_STEPS], axis=-1) / (LAST_SECOND_STEPS * 0.1)
-            row["log"] = (float(gt.mean()), float(gt_v.mean()))
+            local = to_frame(fut[ok], root.inputs.origin[0].double().numpy())  # [C', T, 2] root frame
+            row["log"] = travel(local[None], np.ones(1), start[cols][ok], np.arange(int(ok.sum())))  # one certain future
         for name, tree_cfg in builders.items():
             t0 = time.perf_counter()
             with torch.inference_mode():
