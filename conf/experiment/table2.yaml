@@ -19,7 +19,7 @@ planner:
     # seeds apart from the test sequences) as the best coverage of beta in {2,3,4,5,7,9}; the upstream 9
     # (conf/planner/tree/aime.yaml, also the closed-loop planner's) branches later with this network.
     # See results/table2_beta_val.md.
-    beta: 4.0
+    beta: 3.0
 
 task:
   num_sequences: 50

@@ -66,6 +66,14 @@ class TreeConfig:
             probable); the others that would branch end at the horizon with their current
             prediction (``null``: no cap, the paper's AIME). One network evaluation costs about
             as much per scene on a CPU at any batch size, so this bounds the tree-building time.
+        velocity_window_steps: a pseudo-observation's velocity at a predicted step is the slope, at that
+            step, of a least-squares polynomial fitted to the positions of the last this many steps
+            (causal; observed steps included). 1 = one-step backward difference. Predicted means
+            jitter from step to step (each step is an independent network output), and one-step
+            differences turn a few centimetres of jitter into a velocity error of about 1 m/s and a
+            random heading for a standing agent, which the network then re-predicts as moving.
+        velocity_fit_order: degree of that polynomial (2 is exact for constant acceleration, so the
+            fit does not lag a braking agent; 1 is a linear fit and lags by half the window).
         min_heading_speed_mps: below this predicted speed a pseudo-observation keeps the previous heading.
         dt_s: step length in seconds.
     """
@@ -86,6 +94,8 @@ class TreeConfig:
     use_route: bool = True
     chunk_size: int = 512
     max_branch_nodes: int | None = None
+    velocity_window_steps: int = 9
+    velocity_fit_order: int = 2
     min_heading_speed_mps: float = 0.5
     dt_s: float = DT_S
 
@@ -125,6 +135,14 @@ class TreeConfig:
         _require_int(self.chunk_size, "chunk_size", minimum=1)
         if self.max_branch_nodes is not None:
             _require_int(self.max_branch_nodes, "max_branch_nodes", minimum=1)
+        _require_int(self.velocity_window_steps, "velocity_window_steps", minimum=1)
+        _require_int(self.velocity_fit_order, "velocity_fit_order", minimum=1)
+        if self.velocity_window_steps > 1:
+            _require(
+                self.velocity_fit_order < self.velocity_window_steps,
+                "velocity_fit_order",
+                f"must be < velocity_window_steps ({self.velocity_window_steps}), got {self.velocity_fit_order}",
+            )
         _require(
             self.min_heading_speed_mps >= 0.0,
             "min_heading_speed_mps",

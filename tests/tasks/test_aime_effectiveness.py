@@ -267,7 +267,7 @@ def test_table2_experiment_composes_with_a_fixed_sweep_dir() -> None:
     assert cfg.hydra.callbacks.aggregate.spec == "table2"
     with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
         aime = compose(config_name="evaluate", overrides=["experiment=table2", "planner=aime", "data.kind=street"])
-    assert aime.planner.tree.beta == 4.0 and aime.task.figure.trees.aime.beta == 4.0  # chosen on validation
+    assert aime.planner.tree.beta == 3.0 and aime.task.figure.trees.aime.beta == 3.0  # chosen on validation
     assert aime.planner.tree.max_branch_nodes is None
 
 

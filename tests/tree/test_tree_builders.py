@@ -218,6 +218,68 @@ def test_pseudo_history_shifts_and_appends_means():
     assert out.valid[0, :2].all() and not out.valid[0, 2, 2:].any()
 
 
+def _straight_history(h: int, a: int, positions: np.ndarray) -> AgentHistory:
+    """``a`` agents observed over ``h`` steps at ``positions [a, h, 2]`` (headings 0, map frame)."""
+    return AgentHistory(
+        positions=positions[None].copy(),
+        headings=np.zeros((1, a, h)),
+        velocities=np.zeros((1, a, h, 2)),
+        valid=np.ones((1, a, h), bool),
+    )
+
+
+def test_pseudo_history_velocities_are_exact_for_constant_acceleration():
+    """The causal degree-2 fit recovers v(t) = v0 + a t exactly, also where its window spans the
+    observed history and the appended path; one-step differences lag by half a step."""
+    h, t_max, dt = 12, 20, 0.1
+    t = np.arange(-h + 1, t_max + 1) * dt  # observed steps -11..0, predicted 1..20
+    x = 8.0 * t - 0.5 * 3.0 * t**2  # braking at 3 m/s^2 from 8 m/s
+    xy = np.stack([x, np.zeros_like(x)], -1)
+    hist = _straight_history(h, 1, xy[None, :h])
+    path = xy[None, None, h:]  # root frame = map frame (origin 0)
+    origin0 = np.zeros(3)
+    out = pseudo_history(hist, origin0, np.array([t_max]), path, TreeConfig())
+    v_true = 8.0 - 3.0 * t[t_max : t_max + h]  # the window now ends at step t_max
+    np.testing.assert_allclose(out.velocities[0, 0, :, 0], v_true, atol=1e-9)
+    np.testing.assert_allclose(out.velocities[0, 0, :, 1], 0.0, atol=1e-12)
+    one = pseudo_history(hist, origin0, np.array([t_max]), path, TreeConfig(velocity_window_steps=1))
+    np.testing.assert_allclose(one.velocities[0, 0, :, 0], v_true + 0.5 * 3.0 * dt, atol=1e-9)
+
+
+def test_pseudo_history_standing_agent_with_jittering_means_keeps_its_heading():
+    """Predicted means of a standing car jitter by centimetres from step to step; one-step
+    differences make that a moving car with a random heading, the fitted velocity keeps it standing."""
+    h, t_max = 10, 10
+    hist = _straight_history(h, 1, np.zeros((1, h, 2)))
+    hist.headings[:] = 1.2
+    jitter = np.zeros((1, 1, t_max, 2))
+    jitter[0, 0, :, 0] = 0.04 * (-1.0) ** np.arange(t_max)  # +-4 cm about the standing position
+    jitter[0, 0, :, 1] = 0.02 * (-1.0) ** (np.arange(t_max) // 2)
+    fitted = pseudo_history(hist, np.zeros(3), np.array([t_max]), jitter, TreeConfig())
+    one = pseudo_history(hist, np.zeros(3), np.array([t_max]), jitter, TreeConfig(velocity_window_steps=1))
+    assert np.linalg.norm(fitted.velocities[0, 0], axis=-1).max() < 0.5
+    np.testing.assert_allclose(fitted.headings[0, 0], 1.2)
+    assert np.linalg.norm(one.velocities[0, 0, 1:], axis=-1).min() > 0.5  # "moving" at >= 0.8 m/s
+    assert np.abs(np.angle(np.exp(1j * (one.headings[0, 0, 1:] - 1.2)))).max() > 1.5  # swings round
+
+
+def test_pseudo_history_falls_back_to_one_step_differences_next_to_unobserved_steps():
+    h, t_max = 12, 6
+    t = np.arange(-h + 1, t_max + 1) * 0.1
+    xy = np.stack([5.0 * t, np.zeros_like(t)], -1)
+    hist = _straight_history(h, 2, np.stack([xy[:h], xy[:h]]))
+    hist.valid[0, 1, : h - 3] = False  # agent 1 appeared 3 steps ago
+    hist.positions[0, 1, : h - 3] = np.nan  # what an unobserved step may hold
+    path = np.stack([xy[h:], xy[h:]])[None]
+    out = pseudo_history(hist, np.zeros(3), np.array([t_max]), path, TreeConfig())
+    assert np.isfinite(out.velocities[0, :, -t_max:]).all()
+    np.testing.assert_allclose(out.velocities[0, :, -t_max:, 0], 5.0, atol=1e-9)  # fitted (agent 0) and one-step (agent 1)
+    with pytest.raises(ValueError, match="tree.velocity_fit_order"):
+        TreeConfig(velocity_window_steps=3, velocity_fit_order=3)
+    with pytest.raises(ValueError, match="tree.velocity_window_steps"):
+        TreeConfig(velocity_window_steps=0)
+
+
 def test_predictor_shorter_than_the_horizon_is_rejected(root):
     pred = ManeuverPredictor([0.0], [0.0], num_steps=30)
     with pytest.raises(ValueError, match="tree.horizon_steps"):
