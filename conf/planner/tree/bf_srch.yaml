@@ -18,6 +18,6 @@ use_route: true
 chunk_size: 256
 max_branch_nodes: null       # compute budget: most scenarios branching per depth (most probable first); null = no cap
 velocity_window_steps: 9      # pseudo-observation velocities: slope of a causal least-squares fit over 0.9 s ...
-velocity_fit_order: 2         # ... of degree 2 (chosen on validation re-prediction consistency: results/pseudo_obs_velocity.md)
+velocity_fit_order: 2         # ... of degree 2 (chosen on validation re-prediction consistency: results/benchmarks/reprediction.md)
 min_heading_speed_mps: 0.5
 dt_s: 0.1
