@@ -20,6 +20,11 @@ planner:
     # (conf/planner/tree/aime.yaml, also the closed-loop planner's) branches later with this network.
     # See results/table2_beta_val.md.
     beta: 3.0
+    # pseudo-observation velocities: the tree builders' causal degree-2 fit over 0.9 s (the closed-loop
+    # planner=aime keeps one-step differences); chosen on validation re-prediction consistency,
+    # results/benchmarks/reprediction.md
+    velocity_window_steps: 9
+    velocity_fit_order: 2
 
 task:
   num_sequences: 50

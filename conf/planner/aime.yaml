@@ -17,6 +17,11 @@ tree:
   # compute budget of a planning cycle: the 6 most probable scenarios branch per depth (on 2 CPU
   # cores one pseudo-observation costs ~15-20 ms at any batch size); Table II keeps the uncapped tree
   max_branch_nodes: 6
+  # closed loop: pseudo-observation velocities by one-step differences, chosen on the 40 tune seeds
+  # (results/tune_velocity_fit.md); the tree builders' fitted 9:2 (Table II's) drove slower with more
+  # collisions there (Table III under it: results/ablations/velocity_fit/table3.md)
+  velocity_window_steps: 1
+  velocity_fit_order: 1
 optim:
   ilqr:
     solver:
