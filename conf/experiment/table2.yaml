@@ -25,6 +25,7 @@ planner:
     # results/benchmarks/reprediction.md
     velocity_window_steps: 9
     velocity_fit_order: 2
+    prob_floor: 1.0e-3   # the tree builder's pruning floor (the closed-loop planner=aime prunes at 0.05)
 
 task:
   num_sequences: 50

@@ -22,6 +22,9 @@ tree:
   # collisions there (Table III under it: results/ablations/velocity_fit/table3.md)
   velocity_window_steps: 1
   velocity_fit_order: 1
+  # closed loop: prune scenarios below 5 % path probability (the tree builder's default 1e-3), chosen on
+  # the 40 tune seeds (results/tune_prob_floor.md); Table II keeps 1e-3
+  prob_floor: 0.05
 optim:
   ilqr:
     solver:
