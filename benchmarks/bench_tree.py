@@ -2,7 +2,7 @@
 
 For every scene the three builders of ``conf/planner/tree/{ss,aime,bf_srch}.yaml`` grow a tree
 from the same root observation with the same network and delta, and ``aime_budget`` is AIME with
-the closed-loop planner's compute budget (``planner.tree.max_branch_nodes`` of ``conf/planner/aime.yaml``). Reported per method: leaves
+the closed-loop planner's tree settings (``planner.tree`` of ``conf/planner/aime.yaml``: branching budget, pruning floor, pseudo-observation velocities). Reported per method: leaves
 (Scen.Num), nodes, network calls, pseudo-observations predicted, wall time and its share inside
 the network (median over repeats), cost relative to SS, and the Table II coverage of BF-SRCH's
 interaction modalities.
@@ -88,8 +88,10 @@ def budget_feature_config(args: argparse.Namespace) -> FeatureConfig:
 def tree_configs(args: argparse.Namespace) -> dict[str, TreeConfig]:
     cfgs = {m: instantiate(OmegaConf.load(REPO / "conf" / "planner" / "tree" / f"{m}.yaml"))
             for m in METHODS if m != "aime_budget"}
-    budget = OmegaConf.load(REPO / "conf" / "planner" / "aime.yaml").tree.get("max_branch_nodes")
-    cfgs["aime_budget"] = replace(cfgs["aime"], max_branch_nodes=budget)
+    # the closed-loop planner's tree settings (branching budget, pruning floor, pseudo-observation
+    # velocities), at the benchmark's horizon
+    planner_tree = OmegaConf.to_container(OmegaConf.load(REPO / "conf" / "planner" / "aime.yaml").tree)
+    cfgs["aime_budget"] = replace(cfgs["aime"], **{k: v for k, v in planner_tree.items() if k != "horizon_steps"})
     cfgs["bf_srch"] = replace(cfgs["bf_srch"], max_depth=args.bf_depth, chunk_size=args.chunk_size)
     return {m: replace(c, horizon_steps=args.horizon) for m, c in cfgs.items()}
 
@@ -279,7 +281,7 @@ def to_markdown(out: dict) -> str:
             f"Build time per kind: the first {n} synthetic test sequences of each kind (wall per tree = median "
             "over repeats; median and p95 over sequences). `aime`: conf/planner/tree/aime.yaml (upstream beta); "
             "`aime_table2`: with Table II's beta (conf/experiment/table2.yaml); `aime_budget`: the closed-loop "
-            "planner's (capped branching, its network input budget).",
+            "planner's (its tree settings: capped branching, pruning floor 0.05, one-step pseudo-observation velocities; its network input budget).",
             "",
             "| kind | method | beta | median (ms) | p95 (ms) | leaves (mean) | network calls (mean) |",
             "|---|---|---|---|---|---|---|",
