@@ -25,9 +25,12 @@ planner:
     # results/benchmarks/reprediction.md
     velocity_window_steps: 9
     velocity_fit_order: 2
-    prob_floor: 1.0e-3   # the tree builder's pruning floor (the closed-loop planner=aime prunes at 0.05)
+    # each builder's own pruning floor (conf/planner/tree/{aime,ss,bf_srch}.yaml: 1e-3, 0, 0); the
+    # closed-loop planner=aime prunes at 0.05 (results/tune_prob_floor.md)
+    prob_floor: ${task.tree_prob_floor.${planner.tree.name}}
 
 task:
+  tree_prob_floor: {aime: 1.0e-3, ss: 0.0, bf_srch: 0.0}
   num_sequences: 50
   render_figure: true
   figure:

@@ -269,6 +269,17 @@ def test_table2_experiment_composes_with_a_fixed_sweep_dir() -> None:
         aime = compose(config_name="evaluate", overrides=["experiment=table2", "planner=aime", "data.kind=street"])
     assert aime.planner.tree.beta == 3.0 and aime.task.figure.trees.aime.beta == 3.0  # chosen on validation
     assert aime.planner.tree.max_branch_nodes is None
+    # Table II's trees keep the builders' own pruning floors and the fitted pseudo-observation
+    # velocities, whatever the closed-loop planner=aime uses
+    for name in ("aime", "ss"):
+        with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
+            study = compose(config_name="evaluate", overrides=["experiment=table2", f"planner={name}"])
+            builder = compose(config_name="evaluate", overrides=[f"+planner/tree@tree={name}"]).tree
+        assert study.planner.tree.prob_floor == builder.prob_floor
+        assert (study.planner.tree.velocity_window_steps, study.planner.tree.velocity_fit_order) == (9, 2)
+    with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
+        closed_loop = compose(config_name="evaluate", overrides=["task=closed_loop", "planner=aime"])
+    assert closed_loop.planner.tree.prob_floor == 0.05 and closed_loop.planner.tree.velocity_window_steps == 1
 
 
 def test_summarise_counts_found_modalities_pooled_and_precision() -> None:
