@@ -33,11 +33,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from hydra import compose, initialize_config_dir
-from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
 from tqdm import tqdm
 
+from benchmarks.tree_drift import table2_setup
 from mind.data.synthetic import generate_scenario
 from mind.planning.planners import to_frame
 from mind.report.records import atomic_write_json, atomic_write_text, git_info
@@ -89,15 +88,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     torch.set_num_threads(args.threads)
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
-        overrides = ["experiment=table2", "planner=aime", f"data.kind={args.kind}"]
-        if args.ckpt is not None:
-            overrides.append(f"ckpt_path={args.ckpt.resolve()}")
-        cfg = compose("evaluate", overrides=overrides, return_hydra_config=True)
-    HydraConfig.instance().set_config(cfg)
-    predictor = instantiate(cfg.predictor).eval()
-    features = instantiate(cfg.data.features)
-    rule = instantiate(cfg.task.modality_agents)
+    cfg, predictor, features, rule = table2_setup(args.kind, args.ckpt)
     base = instantiate(cfg.planner.tree)
     variants = {v: replace(base, velocity_window_steps=v[0], velocity_fit_order=v[1]) for v in args.variants}
     plan = instantiate(cfg.data.synthetic).plan(args.split, args.kind)[: args.sequences]

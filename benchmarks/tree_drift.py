@@ -30,6 +30,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.core.hydra_config import HydraConfig
 from hydra.utils import instantiate
+from omegaconf import DictConfig
 from tqdm import tqdm
 
 from mind.data.synthetic import generate_scenario
@@ -58,6 +59,18 @@ def travel(means: np.ndarray, prob: np.ndarray, start: np.ndarray, cols: np.ndar
     return float((p[:, None] * dist).sum(0).mean()), float((p[:, None] * speed).sum(0).mean())
 
 
+def table2_setup(kind: str, ckpt: Path | None) -> tuple[DictConfig, torch.nn.Module, object, object]:
+    """Table II's composed config (``experiment=table2 planner=aime data.kind=KIND``, ``ckpt_path``
+    when given), its predictor in eval mode, feature config and modality-agent rule."""
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
+        overrides = ["experiment=table2", "planner=aime", f"data.kind={kind}"]
+        if ckpt is not None:
+            overrides.append(f"ckpt_path={ckpt.resolve()}")
+        cfg = compose("evaluate", overrides=overrides, return_hydra_config=True)
+    HydraConfig.instance().set_config(cfg)
+    return cfg, instantiate(cfg.predictor).eval(), instantiate(cfg.data.features), instantiate(cfg.task.modality_agents)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sequences", type=int, default=10)
@@ -68,15 +81,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     torch.set_num_threads(args.threads)
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
-        overrides = ["experiment=table2", "planner=aime", f"data.kind={args.kind}"]
-        if args.ckpt is not None:
-            overrides.append(f"ckpt_path={args.ckpt.resolve()}")
-        cfg = compose("evaluate", overrides=overrides, return_hydra_config=True)
-    HydraConfig.instance().set_config(cfg)
-    predictor = instantiate(cfg.predictor).eval()
-    features = instantiate(cfg.data.features)
-    rule = instantiate(cfg.task.modality_agents)
+    cfg, predictor, features, rule = table2_setup(args.kind, args.ckpt)
     builders = {"SS": instantiate(cfg.task.figure.trees.ss), "AIME": instantiate(cfg.planner.tree),
                 "BF-SRCH": instantiate(cfg.task.reference)}
     source = instantiate(cfg.data.synthetic)
