@@ -36,7 +36,7 @@ import torch
 from hydra.utils import instantiate
 from tqdm import tqdm
 
-from benchmarks.tree_drift import table2_setup
+from benchmarks.tree_drift import add_common_arguments, table2_setup
 from mind.data.synthetic import generate_scenario
 from mind.planning.planners import to_frame
 from mind.report.records import atomic_write_json, atomic_write_text, git_info
@@ -82,13 +82,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--split", default="val")
     parser.add_argument("--shift", type=int, default=10, help="branch time in steps")
     parser.add_argument("--variants", type=parse_variant, nargs="+", default=[(1, 1), (5, 1), (9, 2), (13, 2)])
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--ckpt", type=Path, default=None, help="predictor checkpoint (default: the shipped one)")
-    parser.add_argument("--out", type=Path, default=OUT)
+    add_common_arguments(parser)
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    torch.set_num_threads(args.threads)
-    cfg, predictor, features, rule = table2_setup(args.kind, args.ckpt)
+    cfg, predictor, features, rule = table2_setup(args)
     base = instantiate(cfg.planner.tree)
     variants = {v: replace(base, velocity_window_steps=v[0], velocity_fit_order=v[1]) for v in args.variants}
     plan = instantiate(cfg.data.synthetic).plan(args.split, args.kind)[: args.sequences]

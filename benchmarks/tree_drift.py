@@ -59,13 +59,23 @@ def travel(means: np.ndarray, prob: np.ndarray, start: np.ndarray, cols: np.ndar
     return float((p[:, None] * dist).sum(0).mean()), float((p[:, None] * speed).sum(0).mean())
 
 
-def table2_setup(kind: str, ckpt: Path | None) -> tuple[DictConfig, torch.nn.Module, object, object]:
-    """Table II's composed config (``experiment=table2 planner=aime data.kind=KIND``, ``ckpt_path``
-    when given), its predictor in eval mode, feature config and modality-agent rule."""
+def add_common_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--threads``, ``--ckpt`` and ``--out`` of the Table II diagnostics."""
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--ckpt", type=Path, default=None, help="predictor checkpoint (default: Table II's, the shipped one)")
+    parser.add_argument("--out", type=Path, default=OUT)
+
+
+def table2_setup(args: argparse.Namespace) -> tuple[DictConfig, torch.nn.Module, object, object]:
+    """Logging and torch threads from ``args``, then Table II's composed config (``experiment=table2
+    planner=aime data.kind=args.kind``, ``ckpt_path`` when given), its predictor in eval mode,
+    feature config and modality-agent rule."""
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    torch.set_num_threads(args.threads)
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base=None):
-        overrides = ["experiment=table2", "planner=aime", f"data.kind={kind}"]
-        if ckpt is not None:
-            overrides.append(f"ckpt_path={ckpt.resolve()}")
+        overrides = ["experiment=table2", "planner=aime", f"data.kind={args.kind}"]
+        if args.ckpt is not None:
+            overrides.append(f"ckpt_path={args.ckpt.resolve()}")
         cfg = compose("evaluate", overrides=overrides, return_hydra_config=True)
     HydraConfig.instance().set_config(cfg)
     return cfg, instantiate(cfg.predictor).eval(), instantiate(cfg.data.features), instantiate(cfg.task.modality_agents)
@@ -75,13 +85,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sequences", type=int, default=10)
     parser.add_argument("--kind", default="intersection")
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--ckpt", type=Path, default=None, help="predictor checkpoint (default: Table II's, the shipped one)")
-    parser.add_argument("--out", type=Path, default=OUT)
+    add_common_arguments(parser)
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    torch.set_num_threads(args.threads)
-    cfg, predictor, features, rule = table2_setup(args.kind, args.ckpt)
+    cfg, predictor, features, rule = table2_setup(args)
     builders = {"SS": instantiate(cfg.task.figure.trees.ss), "AIME": instantiate(cfg.planner.tree),
                 "BF-SRCH": instantiate(cfg.task.reference)}
     source = instantiate(cfg.data.synthetic)
