@@ -78,3 +78,28 @@ def test_probability_weighting_of_rewards() -> None:
     torch.testing.assert_close(r_w[0], (f_eff * problem.step_weight).sum())
     with pytest.raises(ValueError, match="reward.lambda_safe"):
         RewardConfig(lambda_safe=-1.0)
+
+
+def test_decision_weight_trades_the_ego_decision_against_the_target_speed() -> None:
+    """A slowing ego decision (5 m/s, target 8, road clear) pulls the plan down in proportion to γ;
+    MIND's closed-loop γ (conf/planner/aime.yaml) keeps it near the target, the baselines' 0.2 does not."""
+    from hydra.utils import instantiate
+
+    from mind.tasks.closed_loop import compose_closed_loop
+
+    def gamma(name: str) -> float:
+        cfg = compose_closed_loop([f"planner={name}", "predictor=constant_velocity"])
+        return float(instantiate(cfg.planner.optim).ilqr.costs.decision)
+
+    mind, default = gamma("aime"), load_planner_config().ilqr.costs.decision
+    assert mind < default == gamma("nn_cp") == gamma("mb_cp")
+    problem = build_problem([ScenarioSegment(-1, 25, 1.0, lead_speed_mps=10.0, ego_speed_mps=5.0)],
+                            ego_speed_mps=8.0, target_speed_mps=8.0)
+
+    def deficit(g: float) -> float:
+        planner = ContingencyPlanner(load_planner_config(overrides=[f"ilqr.costs.decision={g}"]))
+        return 8.0 - float(planner.plan(problem).result.states[:, S.V].mean())
+
+    d = [deficit(g) for g in (default, 0.05, mind, 0.0)]
+    assert all(a > b for a, b in zip(d, d[1:])), d
+    assert d[0] > 0.4 and d[2] < 0.2 and abs(d[3]) < 0.02, d
