@@ -81,7 +81,7 @@ def test_probability_weighting_of_rewards() -> None:
 
 
 def test_decision_weight_trades_the_ego_decision_against_the_target_speed() -> None:
-    """A slowing ego decision (5 m/s, target 8, road clear) pulls the plan down in proportion to γ;
+    """A slowing ego decision (5 m/s, target 8, road clear) pulls the plan down the more, the larger γ;
     MIND's closed-loop γ (conf/planner/aime.yaml) keeps it near the target, the baselines' 0.2 does not."""
     from hydra.utils import instantiate
 
