@@ -3,7 +3,7 @@
 # Rows: Scen. I-III (AV2 samples, or their synthetic stand-ins when the samples are absent) and the
 # synthetic intersection suite (means over task.num_episodes episodes; ours only).
 # avgSpd (m/s, higher is better), maxAbsAcc and rmsAcc (m/s^2, lower is better) per episode;
-# the collision share and the median planning latency are ours only.
+# the collision shares (any contact; contacts the ego caused) and the median planning latency are ours only.
 name: table3
 title: "Table III: closed-loop planning"
 reference: "MIND paper, Table III (AV2 validation scenarios I-III)"
@@ -20,6 +20,7 @@ columns:
   - {key: max_abs_acc, metric: sim/max_abs_acc_mps2, header: maxAbsAcc (m/s^2), fmt: .2f}
   - {key: rms_acc, metric: sim/rms_acc_mps2, header: rmsAcc (m/s^2), fmt: .2f}
   - {key: collisions, metric: sim/collisions, header: Collision share, fmt: .2f}
+  - {key: at_fault, metric: sim/at_fault_collision, header: At-fault collision share, fmt: .2f}
   - {key: latency, metric: sim/latency_median_s, header: Median plan (ms), fmt: .0f, scale: 1000}
 paper:
   scen1/mb_cp: {avg_spd: 4.00, max_abs_acc: 1.53, rms_acc: 0.75}
