@@ -38,7 +38,7 @@ from tqdm import tqdm
 
 from benchmarks.tree_drift import add_common_arguments, table2_setup
 from mind.data.synthetic import generate_scenario
-from mind.planning.planners import to_frame
+from mind.planning.planners import from_frame, to_frame
 from mind.report.records import atomic_write_json, atomic_write_text, git_info
 from mind.tasks.aime_effectiveness import root_prediction
 from mind.tree import root_observation_from_scenario
@@ -63,11 +63,7 @@ def predict_map(predictor, inputs) -> np.ndarray:
     with torch.inference_mode():
         out = predictor(inputs, use_route=True)
         scene = out.to_scene_frame(inputs.agent_pose)
-    origin = inputs.origin.double().numpy()
-    means = scene.means.double().numpy()
-    c, s = np.cos(origin[:, 2]), np.sin(origin[:, 2])
-    rot = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # [B, 2, 2] frame -> map
-    return np.einsum("bkatj,bij->bkati", means, rot) + origin[:, None, None, None, :2]
+    return from_frame(scene.means.double().numpy(), inputs.origin.double().numpy()[:, None, None, None])
 
 
 def ade(pred: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -111,17 +107,15 @@ def main(argv: list[str] | None = None) -> None:
         path_log[:, : shift + EVAL_STEPS] = logged  # only the first `shift` steps enter the history
         paths = np.concatenate([path_log[None], modes[winner][None], modes], axis=0)  # [2 + K, A, T, 2]
         future_map = scenario.tracks.positions[np.maximum(track, 0), now + 1 + shift : now + 1 + shift + EVAL_STEPS]
-        c, s = np.cos(origin0[2]), np.sin(origin0[2])
-        modes_map = modes @ np.array([[c, -s], [s, c]]).T + origin0[:2]
-        continuation = modes_map[:, :, shift : shift + EVAL_STEPS]  # [K, A, E, 2]
+        continuation = from_frame(modes[:, cols, shift : shift + EVAL_STEPS], origin0)  # [K, C, E, 2] map frame
         for v, tree_cfg in variants.items():
             hist = pseudo_history(root.history, origin0, np.full(len(paths), shift), paths, tree_cfg)
             pred = predict_map(predictor, root.builder(hist))[:, :, :, :EVAL_STEPS]  # [2 + K, K, A, E, 2]
-            for a in cols:
-                from_log = ade(pred[0, :, a], future_map[a]).min()
-                from_winner = ade(pred[1, :, a], future_map[a]).min()
-                consistency = np.median([ade(pred[2 + k, :, a], continuation[k, a]).min() for k in range(len(modes))])
-                per[v].append((float(from_log), float(from_winner), float(consistency)))
+            by_agent = pred[:, :, cols].swapaxes(1, 2)  # [2 + K, C, K', E, 2]: re-predicted modes per agent
+            from_log = ade(by_agent[0], future_map[cols]).min(-1)  # [C]
+            from_winner = ade(by_agent[1], future_map[cols]).min(-1)
+            consistency = np.median(ade(by_agent[2:], continuation).min(-1), axis=0)  # median over the root modes
+            per[v].extend(zip(from_log.tolist(), from_winner.tolist(), consistency.tolist()))
     if not per[args.variants[0]]:
         raise SystemExit(f"no {args.kind} sequence among the first {args.sequences} has a counted agent")
     summary = {f"{w}:{o}": dict(zip(("from_log", "from_winner", "consistency"), np.mean(per[(w, o)], axis=0).round(4).tolist()),

@@ -189,10 +189,12 @@ def to_frame(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
 
 
 def from_frame(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """Points ``[..., 2]`` in the frame ``origin`` back into the map frame."""
-    c, s = math.cos(origin[2]), math.sin(origin[2])
+    """Points ``[..., 2]`` in the frame ``origin`` back into the map frame (``origin [..., 3]``
+    broadcasts against the points' leading axes, one frame per batch entry)."""
+    origin = np.asarray(origin, dtype=np.float64)
+    c, s = np.cos(origin[..., 2]), np.sin(origin[..., 2])
     p = np.asarray(points, dtype=np.float64)
-    return np.stack([c * p[..., 0] - s * p[..., 1], s * p[..., 0] + c * p[..., 1]], -1) + origin[:2]
+    return np.stack([c * p[..., 0] - s * p[..., 1], s * p[..., 0] + c * p[..., 1]], -1) + origin[..., :2]
 
 
 def rotate_covs(covs: np.ndarray, yaw: float) -> np.ndarray:
