@@ -46,3 +46,7 @@ task:
     suite: {suite: true, first_seed: 3000000, kind: intersection}
     # settings are chosen on these (experiment=tune_aime, weight studies), apart from the suite's seeds
     tune: {suite: true, first_seed: 3500000, kind: intersection}
+    # tune episodes whose ego starts slow, as on the AV2 scenarios (hand-over 0.1 / 1.6 / 4.7 m/s):
+    # the first task.num_episodes seeds from 3,600,000 with an ego at <= 5 m/s at the hand-over
+    # (about 1 in 10; the `tune` seeds hand over at a median 7.1 m/s)
+    tune_slow: {suite: true, first_seed: 3600000, kind: intersection, max_handover_speed_mps: 5.0}

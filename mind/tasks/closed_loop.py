@@ -12,7 +12,8 @@
 * ``scenario=<alias>`` (``task.aliases``, e.g. Table III's ``scen1``..``scen3``): an AV2 scenario
   when ``data=av2`` and the root holds it, else its synthetic stand-in seed; an alias with
   ``suite: true`` runs ``task.num_episodes`` synthetic episodes (seeds ``seed .. seed + n - 1``) and
-  reports their means.
+  reports their means; with ``max_handover_speed_mps`` it keeps the first ``n`` seeds from there
+  whose ego is handed over at most that fast (:func:`slow_handover_seeds`).
 
 Writes ``metrics.json`` (via :func:`mind.tasks.runner.run_task`): every
 :class:`~mind.metrics.driving.DrivingMetrics` value as ``sim/<name>`` (means over the episodes of a
@@ -51,7 +52,7 @@ from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard
 from mind.report.records import atomic_write_text
 from mind.sim.env import Observation, Planner, PlanOutput
 from mind.sim.runner import Episode, SimSuite, run_episode
-from mind.types import ScenarioKind
+from mind.types import DT_S, ScenarioKind
 
 log = logging.getLogger(__name__)
 
@@ -130,7 +131,13 @@ def resolve_study(cfg: DictConfig) -> StudyPlan:
                 raise ValueError(f"task.num_episodes={n} must be >= 1")
             first = int(alias.get("first_seed", 0)) + int(cfg.seed)
             skind = _kind(alias.get("kind", kind.value))
-            return StudyPlan(label, tuple(EpisodeSpec("synthetic", None, first + i, skind) for i in range(n)))
+            max_speed = alias.get("max_handover_speed_mps")
+            if max_speed is None:
+                seeds = tuple(range(first, first + n))
+            else:
+                handover_s = float(cfg.sim.synthetic.config.handover_time_s)
+                seeds = slow_handover_seeds(skind, first, n, float(max_speed), handover_s, f"task.aliases.{label}")
+            return StudyPlan(label, tuple(EpisodeSpec("synthetic", None, s, skind) for s in seeds))
         av2_id = alias.get("av2")
         root = cfg.data.get("root")
         if source == "av2" and av2_id and root is not None and Path(str(root)).is_dir():
@@ -146,6 +153,48 @@ def resolve_study(cfg: DictConfig) -> StudyPlan:
     if source == "av2":
         return StudyPlan(label, (EpisodeSpec("av2", label, int(cfg.seed)),))
     return StudyPlan(label, (EpisodeSpec("synthetic", None, _seed_of(scenario, "scenario"), kind),))
+
+
+# how many seeds a hand-over speed filter may scan per episode it keeps before it gives up
+MAX_SEEDS_SCANNED_PER_EPISODE = 200
+
+
+def handover_speed_mps(scenario: Scenario, handover_time_s: float) -> float:
+    """The ego's logged speed (m/s) at the hand-over step of ``handover_time_s``."""
+    step = int(round(handover_time_s / DT_S))
+    if not 0 <= step < scenario.timestamps_ns.shape[0]:
+        raise ValueError(f"{scenario.scenario_id}: hand-over at {handover_time_s} s is outside its "
+                         f"{scenario.timestamps_ns.shape[0]} steps")
+    return float(np.linalg.norm(scenario.tracks.velocities[scenario.ego_index, step]))
+
+
+def slow_handover_seeds(
+    kind: ScenarioKind, first_seed: int, n: int, max_speed_mps: float, handover_time_s: float, key: str
+) -> tuple[int, ...]:
+    """The first ``n`` synthetic seeds from ``first_seed`` whose ego is handed over at <= ``max_speed_mps``.
+
+    A suite alias with ``max_handover_speed_mps`` (e.g. ``tune_slow``) keeps only episodes whose ego
+    starts well below the target speed, as it does on the AV2 scenarios of Table III; generation is
+    deterministic, so the kept seeds are the same on every machine.
+
+    Raises:
+        ValueError: fewer than ``n`` such seeds among the next ``n * MAX_SEEDS_SCANNED_PER_EPISODE``
+            (the message names ``key``).
+    """
+    from mind.data.synthetic import generate_scenario
+
+    if max_speed_mps <= 0:
+        raise ValueError(f"{key}.max_handover_speed_mps={max_speed_mps} must be > 0")
+    kept: list[int] = []
+    for seed in range(first_seed, first_seed + n * MAX_SEEDS_SCANNED_PER_EPISODE):
+        if handover_speed_mps(generate_scenario(kind, seed), handover_time_s) <= max_speed_mps:
+            kept.append(seed)
+            if len(kept) == n:
+                return tuple(kept)
+    raise ValueError(
+        f"{key}: only {len(kept)} of {n * MAX_SEEDS_SCANNED_PER_EPISODE} seeds from {first_seed} hand the "
+        f"ego over at <= {max_speed_mps} m/s; raise max_handover_speed_mps or lower task.num_episodes={n}"
+    )
 
 
 def load_episode_scenario(spec: EpisodeSpec, root: str | Path | None) -> Scenario:
