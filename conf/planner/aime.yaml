@@ -31,7 +31,9 @@ optim:
       max_iterations: 10   # real-time budget per 10 Hz cycle (warm-started from the previous plan); benchmarks solve to 30
     costs:
       collision: 1000.0    # closed loop: chosen on the tune seeds (results/tune_collision_weight.md); the optimiser's default 200
-      # gamma of the ego-decision term, chosen on the tune seeds (results/tune_decision_weight.md; the
-      # optimiser's default 0.2, which NN+CP and MB+CP keep): the tree's ego decisions follow the network's
-      # human-like ego futures, whose slowing down the planner otherwise copies cycle after cycle
-      decision: 0.02
+      # gamma of the ego-decision term, chosen on the tune seeds with and without a slow ego hand-over
+      # (`tune` + `tune_slow`, results/tune_decision_weight.md; the optimiser's default 0.2, which NN+CP
+      # and MB+CP keep): the tree's ego decisions follow the network's human-like ego futures, whose
+      # slowing down the planner otherwise copies cycle after cycle; a smaller gamma (0.02) drove as fast
+      # but collided more where the ego is handed over slowly and must yield
+      decision: 0.05

@@ -1,7 +1,8 @@
 # Table III of the paper: closed-loop planning (conf/experiment/table3.yaml).
 #   python evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime
 # Rows: Scen. I-III (AV2 samples, or their synthetic stand-ins when the samples are absent) and the
-# synthetic intersection suite (means over task.num_episodes episodes; ours only).
+# synthetic intersection suites (means over task.num_episodes episodes; ours only): all hand-overs,
+# and only those at <= 5 m/s.
 # avgSpd (m/s, higher is better), maxAbsAcc and rmsAcc (m/s^2, lower is better) per episode;
 # the collision shares (any contact; contacts the ego caused) and the median planning latency are ours only.
 name: table3
@@ -11,7 +12,7 @@ aggregate: mean
 rows:
   - name: scenario
     source: scenario
-    labels: {scen1: Scen. I, scen2: Scen. II, scen3: Scen. III, suite: Synthetic suite}
+    labels: {scen1: Scen. I, scen2: Scen. II, scen3: Scen. III, suite: Synthetic suite, suite_slow: Synthetic suite (slow hand-over)}
   - name: method
     source: planner
     labels: {mb_cp: MB+CP, nn_cp: NN+CP, aime: MIND}

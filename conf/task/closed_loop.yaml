@@ -44,6 +44,9 @@ task:
     scen2: {av2: 624a047f-598b-4d2f-ba4b-27e6699896dc, synthetic_seed: 3000102, kind: intersection}
     scen3: {av2: 08a8b0c9-f93f-4ade-bcaa-e5348aeca381, synthetic_seed: 3000103, kind: intersection}
     suite: {suite: true, first_seed: 3000000, kind: intersection}
+    # Table III's second suite: the first task.num_episodes seeds from 3,100,000 whose ego is handed over
+    # at <= 5 m/s, as on the AV2 scenarios (0.1 / 1.6 / 4.7 m/s), so the ego has to catch up or yield
+    suite_slow: {suite: true, first_seed: 3100000, kind: intersection, max_handover_speed_mps: 5.0}
     # settings are chosen on these (experiment=tune_aime, weight studies), apart from the suite's seeds
     tune: {suite: true, first_seed: 3500000, kind: intersection}
     # tune episodes whose ego starts slow, as on the AV2 scenarios (hand-over 0.1 / 1.6 / 4.7 m/s):
