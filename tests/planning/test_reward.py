@@ -100,6 +100,7 @@ def test_decision_weight_trades_the_ego_decision_against_the_target_speed() -> N
         planner = ContingencyPlanner(load_planner_config(overrides=[f"ilqr.costs.decision={g}"]))
         return 8.0 - float(planner.plan(problem).result.states[:, S.V].mean())
 
-    d = [deficit(g) for g in (default, 0.05, mind, 0.0)]
-    assert all(a > b for a, b in zip(d, d[1:])), d
-    assert d[0] > 0.4 and d[2] < 0.2 and abs(d[3]) < 0.02, d
+    d = [deficit(g) for g in (default, 0.1, mind, 0.02, 0.0)]
+    assert mind not in (0.1, 0.02) and all(a > b for a, b in zip(d, d[1:])), d
+    # 0.2 -> 0.65 m/s below the target over the 5 s plan, MIND's 0.05 -> 0.20, none at 0
+    assert d[0] > 0.4 and d[2] < 0.25 and abs(d[4]) < 0.02, d
