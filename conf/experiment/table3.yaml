@@ -4,7 +4,8 @@
 #   python evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime task.num_episodes=5   # quick
 # Jobs: planner x scenario in {scen1, scen2, scen3} (AV2 samples of ../shared/av2_samples when
 # present, else synthetic stand-ins), `suite` (task.num_episodes synthetic intersections with
-# reactive agents) and `suite_slow` (as many whose ego is handed over at <= 5 m/s). At the end, results/table3.{md,csv} are written beside the paper's numbers.
+# reactive agents) and `suite_slow` (as many whose ego is handed over at <= 5 m/s). At the end,
+# results/table3.{md,csv} are written beside the paper's numbers.
 defaults:
   - override /task: closed_loop
   - override /data: av2

@@ -52,7 +52,7 @@ from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard
 from mind.report.records import atomic_write_text
 from mind.sim.env import Observation, Planner, PlanOutput
 from mind.sim.runner import Episode, SimSuite, run_episode
-from mind.types import DT_S, ScenarioKind
+from mind.types import ScenarioKind
 
 log = logging.getLogger(__name__)
 
@@ -135,8 +135,8 @@ def resolve_study(cfg: DictConfig) -> StudyPlan:
             if max_speed is None:
                 seeds = tuple(range(first, first + n))
             else:
-                handover_s = float(cfg.sim.synthetic.config.handover_time_s)
-                seeds = slow_handover_seeds(skind, first, n, float(max_speed), handover_s, f"task.aliases.{label}")
+                handover = instantiate(cfg.sim.synthetic.config).handover_step
+                seeds = slow_handover_seeds(skind, first, n, float(max_speed), handover, f"task.aliases.{label}")
             return StudyPlan(label, tuple(EpisodeSpec("synthetic", None, s, skind) for s in seeds))
         av2_id = alias.get("av2")
         root = cfg.data.get("root")
@@ -159,17 +159,16 @@ def resolve_study(cfg: DictConfig) -> StudyPlan:
 MAX_SEEDS_SCANNED_PER_EPISODE = 200
 
 
-def handover_speed_mps(scenario: Scenario, handover_time_s: float) -> float:
-    """The ego's logged speed (m/s) at the hand-over step of ``handover_time_s``."""
-    step = int(round(handover_time_s / DT_S))
-    if not 0 <= step < scenario.timestamps_ns.shape[0]:
-        raise ValueError(f"{scenario.scenario_id}: hand-over at {handover_time_s} s is outside its "
+def handover_speed_mps(scenario: Scenario, handover_step: int) -> float:
+    """The ego's logged speed (m/s) at ``handover_step`` (:attr:`~mind.sim.env.SimConfig.handover_step`)."""
+    if not 0 <= handover_step < scenario.timestamps_ns.shape[0]:
+        raise ValueError(f"{scenario.scenario_id}: hand-over step {handover_step} is outside its "
                          f"{scenario.timestamps_ns.shape[0]} steps")
-    return float(np.linalg.norm(scenario.tracks.velocities[scenario.ego_index, step]))
+    return float(np.linalg.norm(scenario.tracks.velocities[scenario.ego_index, handover_step]))
 
 
 def slow_handover_seeds(
-    kind: ScenarioKind, first_seed: int, n: int, max_speed_mps: float, handover_time_s: float, key: str
+    kind: ScenarioKind, first_seed: int, n: int, max_speed_mps: float, handover_step: int, key: str
 ) -> tuple[int, ...]:
     """The first ``n`` synthetic seeds from ``first_seed`` whose ego is handed over at <= ``max_speed_mps``.
 
@@ -187,7 +186,7 @@ def slow_handover_seeds(
         raise ValueError(f"{key}.max_handover_speed_mps={max_speed_mps} must be > 0")
     kept: list[int] = []
     for seed in range(first_seed, first_seed + n * MAX_SEEDS_SCANNED_PER_EPISODE):
-        if handover_speed_mps(generate_scenario(kind, seed), handover_time_s) <= max_speed_mps:
+        if handover_speed_mps(generate_scenario(kind, seed), handover_step) <= max_speed_mps:
             kept.append(seed)
             if len(kept) == n:
                 return tuple(kept)

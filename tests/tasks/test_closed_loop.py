@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hydra.utils import instantiate
 
 from mind.data.synthetic import generate_scenario
 from mind.tasks.closed_loop import (
@@ -80,16 +81,16 @@ def test_aliases_resolve_to_av2_samples_or_synthetic_stand_ins(av2_samples_dir, 
 def test_slow_handover_alias_keeps_the_first_seeds_with_a_slow_ego():
     cfg = compose_closed_loop(["data=synthetic", "scenario=tune_slow", "task.num_episodes=3"])
     seeds = [e.seed for e in resolve_study(cfg).episodes]
-    handover_s = float(cfg.sim.synthetic.config.handover_time_s)
+    handover = instantiate(cfg.sim.synthetic.config).handover_step  # 4.9 s -> step 49
     kind = ScenarioKind.INTERSECTION
-    speeds = {s: handover_speed_mps(generate_scenario(kind, s), handover_s) for s in range(3600000, seeds[-1] + 1)}
+    speeds = {s: handover_speed_mps(generate_scenario(kind, s), handover) for s in range(3600000, seeds[-1] + 1)}
     # exactly the seeds at <= 5 m/s, in order, and the ego's logged speed at step 49 is what is compared
     assert seeds == [s for s, v in speeds.items() if v <= 5.0] and seeds[0] >= 3600000
     scen = generate_scenario(kind, seeds[0])
     assert speeds[seeds[0]] == pytest.approx(float(np.hypot(*scen.tracks.velocities[scen.ego_index, 49])))
     assert sum(v > 5.0 for v in speeds.values()) > 0  # the filter dropped faster hand-overs
     with pytest.raises(ValueError, match="max_handover_speed_mps"):
-        slow_handover_seeds(kind, 0, 1, 0.0, handover_s, "task.aliases.x")
+        slow_handover_seeds(kind, 0, 1, 0.0, handover, "task.aliases.x")
 
 
 def test_table3_sweep_aggregates_into_a_table(av2_samples_dir, tmp_path):
