@@ -189,6 +189,8 @@ def slow_handover_seeds(
         if handover_speed_mps(generate_scenario(kind, seed), handover_step) <= max_speed_mps:
             kept.append(seed)
             if len(kept) == n:
+                log.info("%s: %d seeds from %d hand the ego over at <= %.1f m/s (%d scanned)", key, n,
+                         first_seed, max_speed_mps, seed - first_seed + 1)
                 return tuple(kept)
     raise ValueError(
         f"{key}: only {len(kept)} of {n * MAX_SEEDS_SCANNED_PER_EPISODE} seeds from {first_seed} hand the "
