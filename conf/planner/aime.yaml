@@ -31,6 +31,9 @@ optim:
       max_iterations: 10   # real-time budget per 10 Hz cycle (warm-started from the previous plan); benchmarks solve to 30
     costs:
       collision: 1000.0    # closed loop: chosen on the tune seeds (results/tune_collision_weight.md); the optimiser's default 200
+      # clearance around every agent's box in the collision cost and the reward's safety term, chosen per
+      # planner on `tune` + `tune_slow` (results/tune_collision_margin.md; the paper's cost has none)
+      collision_margin_m: 0.75
       # gamma of the ego-decision term, chosen on the tune seeds with and without a slow ego hand-over
       # (`tune` + `tune_slow`, results/tune_decision_weight.md; the optimiser's default 0.2, which NN+CP
       # and MB+CP keep): the tree's ego decisions follow the network's human-like ego futures, whose

@@ -20,3 +20,4 @@ optim:
       max_iterations: 10   # real-time budget per 10 Hz cycle (warm-started from the previous plan); benchmarks solve to 30
     costs:
       collision: 1000.0    # closed loop: chosen on the tune seeds (results/tune_collision_weight.md); the optimiser's default 200
+      collision_margin_m: 0.25   # NN+CP's (conf/planner/nn_cp.yaml; results/tune_collision_margin.md)

@@ -29,7 +29,11 @@ the step's scenario probability ``w_s`` (paper §V):
   ``a = sqrt(2) L/2 + r_ego``, ``b = sqrt(2) W/2 + r_ego``, so that with a certain prediction no
   circle inside the boundary ``D = D_bnd`` can touch the box; elsewhere a disc,
   ``Sigma' = Sigma + ((r_ego + r_agent) / D_bnd)^2 I`` with ``r_agent`` the area-equivalent radius
-  (the boundary at the centre distance ``r_ego + r_agent``). Its derivatives
+  (the boundary at the centre distance ``r_ego + r_agent``). A clearance ``m``
+  (``collision_margin_m``, 0 in the paper's cost) is added to ``r_ego`` in both: the semi-axes and
+  the disc radius grow by ``m``, so a certain prediction keeps the ego circles about ``m`` farther
+  from the box (exactly ``m`` along the box's axes and no less than 0.96 ``m`` between them for car-sized
+  ellipses: the grown ellipse is close to, not equal to, the ellipse's parallel curve). Its derivatives
   w.r.t. ``x, y, yaw`` follow by the chain rule through ``dp_c / dyaw = d_c (-sin yaw, cos yaw)``.
 
 The paper also lists a MARC "safety" cost; here the Mahalanobis collision term is that safety
@@ -102,6 +106,7 @@ class CostWeights:
     decision_min_std_m: float = 0.5
     collision: float = 200.0
     collision_violation_prob: float = 0.05  # p
+    collision_margin_m: float = 0.0  # clearance: the agent's boundary ellipse / disc grows by this (m)
     ego_offset_m: float = 0.0  # ego box centre ahead of the state's (x, y) along the heading
     ego_length_m: float = 4.6  # ego box (mind.types.BOX_SIZE_M of a vehicle)
     ego_width_m: float = 1.9
@@ -229,7 +234,7 @@ class MindCost:
     def footprint_inflation(self, problem: TrajectoryTreeProblem) -> torch.Tensor:
         """``[S, A, 2, 2]`` covariance added for the two footprints (module docstring): the oriented
         ellipse around the agent's box where its heading is known, the disc elsewhere."""
-        r_ego = self.weights.ego_circle_radius_m
+        r_ego = self.weights.ego_circle_radius_m + self.weights.collision_margin_m
         d2 = self.d_bnd * self.d_bnd
         eye = torch.eye(2, dtype=problem.agent_mean.dtype, device=problem.agent_mean.device)
         disc = ((r_ego + problem.agent_radius) ** 2 / d2)[..., None, None] * eye

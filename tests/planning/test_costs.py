@@ -180,3 +180,37 @@ def test_oriented_footprint_covers_the_agent_box(heading: float) -> None:
     disc = cost.prepare(dataclasses.replace(problem, agent_heading=torch.full((1, 1), math.nan, dtype=torch.float64)))
     ahead = torch.tensor([[[3.6 * math.cos(heading), 3.6 * math.sin(heading)]]], dtype=torch.float64)
     assert float(cost._collision(disc, ahead)[2].max()) == 0.0 < float(cost._collision(targets, ahead)[2].max())
+
+
+@pytest.mark.parametrize("known_heading", [True, False])
+def test_collision_margin_moves_the_boundary_out_by_the_margin(known_heading: bool) -> None:
+    """With a certain prediction, the boundary curve of circle centres where the collision hinge
+    vanishes moves out by the margin: every point of the grown boundary lies between 0.96 of the
+    margin and the margin from the plain one, exactly the margin along the box's axes (and everywhere
+    for the disc)."""
+    margin = 0.5
+    base = _one_step_problem(np.array([[0.0, 0.0]]), (4.6, 1.9), std_m=0.0)
+    psi = 0.3 if known_heading else math.nan
+    problem = dataclasses.replace(base, agent_half_size=torch.tensor([[[2.3, 0.95]]], dtype=torch.float64),
+                                  agent_heading=torch.tensor([[psi]], dtype=torch.float64))
+    r = np.linspace(0.0, 8.0, 4001)
+
+    def boundary(cost: MindCost, angles: np.ndarray) -> np.ndarray:
+        """``[len(angles), 2]`` farthest centre along each ray where the hinge is still positive."""
+        pts = np.stack([np.outer(np.cos(angles), r), np.outer(np.sin(angles), r)], -1).reshape(-1, 2)
+        _, _, hinge = cost._collision(cost.prepare(problem), torch.as_tensor(pts, dtype=torch.float64)[None])
+        inside = hinge[0, :, 0].numpy().reshape(len(angles), len(r)) > 0
+        far = r[len(r) - 1 - np.argmax(inside[:, ::-1], axis=1)]
+        return np.stack([far * np.cos(angles), far * np.sin(angles)], -1)
+
+    plain, grown = _collision_only(collision=1.0), _collision_only(collision=1.0, collision_margin_m=margin)
+    rot = 0.0 if math.isnan(psi) else psi
+    curve = boundary(plain, rot + np.linspace(0.0, math.pi / 2, 721))
+    axes = rot + np.array([0.0, math.pi / 2])
+    between = rot + np.linspace(0.05, math.pi / 2 - 0.05, 15)
+    for angles, low in ((axes, margin), (between, 0.96 * margin if known_heading else margin)):
+        out = boundary(grown, angles)
+        gap = np.linalg.norm(out[:, None] - curve[None], axis=-1).min(axis=1)
+        assert np.all(gap >= low - 4e-3) and np.all(gap <= margin + 4e-3), gap
+    with pytest.raises(ValueError, match="collision_margin_m"):
+        CostWeights(collision_margin_m=-0.1)

@@ -29,6 +29,7 @@ ilqr:
     decision_min_std_m: 0.5     # floor on the ego-decision std (m)
     collision: 200.0            # G(h) = collision * h^2, h = max(D_bnd - D, 0)
     collision_violation_prob: 0.05   # p: D_bnd = sqrt(chi2.ppf(1 - p, 2))
+    collision_margin_m: 0.0     # clearance added around every agent's footprint (m); 0 = the paper's cost
     # ego footprint: a length x width box whose centre lies ego_offset_m ahead of the state's (x, y)
     # along the heading, covered by ego_circles equal circles (radius: half-diagonal of a
     # length/ego_circles x width sub-box). The closed-loop task sets ego_offset_m per episode from its
