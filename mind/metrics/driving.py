@@ -39,6 +39,7 @@ import numpy as np
 
 from mind.metrics.collision import box_distance, boxes_overlap, contact_points
 from mind.planning.dynamics import S
+from mind.utils.validate import check_numeric_fields
 
 if TYPE_CHECKING:  # pragma: no cover
     from mind.sim.route import Route
@@ -60,6 +61,7 @@ class ComfortBounds:
     max_abs_lon_jerk_mps3: float = 4.13
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "ComfortBounds")  # types before the range checks below
         if not self.min_lon_accel_mps2 < self.max_lon_accel_mps2:
             raise ValueError(
                 f"ComfortBounds.min_lon_accel_mps2={self.min_lon_accel_mps2} must be below "
@@ -86,6 +88,7 @@ class DrivingMetricsConfig:
     moving_speed_mps: float = 0.1
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "DrivingMetricsConfig")  # types before the range checks below
         for key in ("ttc_horizon_s", "ttc_step_s"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"DrivingMetricsConfig.{key}={getattr(self, key)} must be > 0")

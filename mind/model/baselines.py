@@ -10,6 +10,7 @@ from torch import nn
 from mind.data.batch import SceneInputs
 from mind.model.outputs import JointPrediction
 from mind.types import DT_S, NUM_FUTURE_STEPS
+from mind.utils.validate import check_numeric_fields
 
 _VX, _VY, _VALID = 4, 5, 6  # agent_hist feature indices (local frame)
 
@@ -33,6 +34,7 @@ class ConstantVelocityConfig:
     sigma_growth_mps: float = 0.5
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "predictor.config")  # types before the range checks below
         object.__setattr__(self, "speed_factors", tuple(float(f) for f in self.speed_factors))
         if not self.speed_factors or min(self.speed_factors) < 0:
             raise ValueError(f"baseline config key 'speed_factors' must be non-empty and >= 0, got {self.speed_factors}")

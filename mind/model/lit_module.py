@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+import random
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +21,7 @@ import numpy as np
 import torch
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.utilities.exceptions import SIGTERMException
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from torchmetrics import MeanMetric
 
@@ -27,6 +29,7 @@ from mind.data.batch import SceneInputs
 from mind.model.losses import LossConfig, LossTerms, forecast_metrics, prediction_loss
 from mind.model.network import ScenePredictor
 from mind.model.outputs import JointPrediction
+from mind.utils.validate import check_numeric_fields
 
 log = logging.getLogger(__name__)
 
@@ -57,6 +60,7 @@ class ScheduleConfig:
     total_steps: int | None = None
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "model.scheduler")  # types before the range checks below
         if self.warmup_steps < 0:
             raise ValueError(f"scheduler config key 'warmup_steps' must be >= 0, got {self.warmup_steps}")
         for name in ("warmup_start_factor", "min_lr_factor"):
@@ -155,6 +159,7 @@ class ScenePredictionModule(L.LightningModule):
             raise ValueError(f"model config key 'scheduler' must build a ScheduleConfig, got {type(self.schedule)}")
         self.val_ade, self.val_fde, self.val_marginal_ade = MeanMetric(), MeanMetric(), MeanMetric()
         self._plot_batch: tuple[SceneInputs, JointPrediction] | None = None
+        self._rng_to_restore: dict[str, Any] | None = None
 
     # -- steps ------------------------------------------------------------------------------
     def forward(self, inputs: SceneInputs, use_route: bool | None = None) -> JointPrediction:
@@ -234,11 +239,28 @@ class ScenePredictionModule(L.LightningModule):
         return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}
 
     # -- checkpoints ------------------------------------------------------------------------
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Store the global RNG states (torch, CUDA, numpy, Python) for an exact resume (dropout)."""
+        checkpoint["rng_states"] = collect_rng_states()
+
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        """Refuse a checkpoint of another architecture before Lightning loads its weights."""
+        """Refuse a checkpoint of another architecture before Lightning loads its weights.
+
+        The stored RNG states are put back just before the first training step after the
+        resume (:meth:`on_train_batch_start`), so nothing the trainer draws while setting up
+        shifts the dropout stream.
+        """
         source = getattr(self._trainer, "ckpt_path", None) if self._trainer is not None else None
         check_state_dict(self.state_dict(), checkpoint.get("state_dict", {}), source or "<checkpoint>",
                          checkpoint.get("hyper_parameters", {}).get("net"), self.hparams.net)
+        self._rng_to_restore = checkpoint.get("rng_states")
+        if self._rng_to_restore is None and self._trainer is not None:
+            log.warning("checkpoint %s holds no RNG states: the resumed run draws other dropout masks", source)
+
+    def on_train_batch_start(self, batch: SceneInputs, batch_idx: int) -> None:
+        if self._rng_to_restore is not None:
+            restore_rng_states(self._rng_to_restore)
+            self._rng_to_restore = None
 
 
 class RollingLastCheckpoint(ModelCheckpoint):

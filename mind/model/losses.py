@@ -31,6 +31,7 @@ import torch.nn.functional as F
 
 from mind.data.batch import SceneInputs
 from mind.model.outputs import JointPrediction
+from mind.utils.validate import check_numeric_fields
 
 _ASSIGNMENTS = ("joint", "marginal")
 _LOG_2PI = math.log(2.0 * math.pi)
@@ -57,6 +58,7 @@ class LossConfig:
     smooth_l1_beta_m: float = 1.0
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "model.loss")  # types before the range checks below
         if self.assignment not in _ASSIGNMENTS:
             raise ValueError(f"loss config key 'assignment' must be one of {_ASSIGNMENTS}, got {self.assignment!r}")
         for name in ("nll_weight", "reg_weight", "cls_weight", "margin"):

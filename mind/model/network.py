@@ -62,6 +62,7 @@ from mind.model.layers import (
 )
 from mind.model.outputs import JointPrediction
 from mind.types import DT_S, NUM_FUTURE_STEPS, ObjectType
+from mind.utils.validate import check_numeric_fields
 
 _ACTION_PARAMS = 5  # mu_x, mu_y, raw_sigma_x, raw_sigma_y, raw_rho
 
@@ -117,6 +118,7 @@ class NetworkConfig:
     dt_s: float = DT_S
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "model.net.config")  # types before the range checks below
         object.__setattr__(self, "agent_channels", tuple(int(c) for c in self.agent_channels))
         positive_ints = ("d_model", "d_edge", "num_heads", "num_fusion_layers", "d_ffn", "num_modes",
                          "num_future_steps", "agent_blocks_per_scale", "lane_hidden")

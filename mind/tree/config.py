@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 from enum import Enum
 
 from mind.types import DT_S, NUM_FUTURE_STEPS
+from mind.utils.validate import check_numeric_fields
 
 
 class BranchRule(str, Enum):
@@ -113,6 +114,7 @@ class TreeConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "branching", BranchRule.parse(self.branching))
+        check_numeric_fields(self, "tree")  # types first: `beta=abc` names tree.beta, not a TypeError from `>`
         _require(self.beta > 1.0, "beta", f"must be > 1 (a ratio of sigmas), got {self.beta}")
         _require_int(self.check_stride_steps, "check_stride_steps", minimum=1)
         _require_int(self.branch_interval_steps, "branch_interval_steps", minimum=1)

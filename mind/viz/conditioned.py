@@ -45,6 +45,7 @@ from mind.data.scenario import LaneGraph, Scenario, ScenarioError  # noqa: E402
 from mind.tree.builder import Predictor  # noqa: E402
 from mind.types import wrap_angle  # noqa: E402
 from mind.utils.torch_utils import module_device
+from mind.utils.validate import check_numeric_fields  # noqa: E402
 from mind.viz.scene import SceneStyle, plot_scenario  # noqa: E402
 from mind.viz.trees import ellipse_polygons  # noqa: E402
 
@@ -71,6 +72,7 @@ class RouteSettings:
     max_lanes: int = 64
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "RouteSettings")  # types before the range checks below
         for key in ("route_length_m", "fork_threshold_rad"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"RouteSettings.{key}={getattr(self, key)} must be > 0")
@@ -252,6 +254,7 @@ class ConditionedStyle:
     min_view_m: float = 50.0
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "ConditionedStyle")  # types before the range checks below
         for key in ("panel_in", "sigma_scale", "margin_m", "min_view_m"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"ConditionedStyle.{key}={getattr(self, key)} must be > 0")

@@ -30,6 +30,7 @@ from mind.metrics.driving import ComfortBounds  # noqa: E402
 from mind.planning.dynamics import S  # noqa: E402
 from mind.sim.env import PlanOverlay  # noqa: E402
 from mind.sim.runner import Episode  # noqa: E402
+from mind.utils.validate import check_numeric_fields  # noqa: E402
 
 logger = logging.getLogger(__name__)
 
@@ -59,6 +60,7 @@ class EpisodeStyle:
     trail_steps: int = 30
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "EpisodeStyle")  # types before the range checks below
         for key in ("figsize_in", "view_m", "fps"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"EpisodeStyle.{key}={getattr(self, key)} must be > 0")

@@ -30,6 +30,7 @@ from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 
 from mind.data.scenario import Scenario  # noqa: E402
 from mind.types import ObjectType, box_sizes  # noqa: E402
+from mind.utils.validate import check_numeric_fields  # noqa: E402
 
 logger = logging.getLogger(__name__)
 
@@ -71,6 +72,7 @@ class SceneStyle:
     show_lane_ids: bool = False
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "SceneStyle")  # types before the range checks below
         for key in ("figsize_in", "margin_m", "min_view_m", "track_linewidth"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"SceneStyle.{key}={getattr(self, key)} must be > 0")

@@ -31,6 +31,7 @@ from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 
 from mind.data.scenario import Scenario  # noqa: E402
 from mind.tree.scenario_tree import ScenarioTree  # noqa: E402
+from mind.utils.validate import check_numeric_fields  # noqa: E402
 from mind.viz.scene import SceneStyle, plot_scenario  # noqa: E402
 
 logger = logging.getLogger(__name__)
@@ -65,6 +66,7 @@ class TreeFigureStyle:
     colormap: str = "turbo"
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "TreeFigureStyle")  # types before the range checks below
         for key in ("panel_in", "sigma_scale", "margin_m", "min_view_m"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"TreeFigureStyle.{key}={getattr(self, key)} must be > 0")

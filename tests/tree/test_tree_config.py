@@ -46,6 +46,11 @@ def test_command_line_overrides():
         ("branching=sideways", "tree.branching"),
         ("chunk_size=0", "tree.chunk_size"),
         ("delta_rad=-1", "tree.delta_rad"),
+        # wrong types are named before any range check compares them
+        ("beta=abc", "tree.beta"),
+        ("route_deviation_m=far", "tree.route_deviation_m"),
+        ("max_depth=2.5", "tree.max_depth"),
+        ("dt_s=true", "tree.dt_s"),
     ],
 )
 def test_bad_values_name_the_key(override, key):
