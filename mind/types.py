@@ -19,6 +19,10 @@ NUM_TOTAL_STEPS: Final[int] = NUM_OBSERVED_STEPS + NUM_FUTURE_STEPS  # 110 (11 s
 
 EGO_TRACK_ID: Final[str] = "AV"
 
+# --- ego actuation bounds (the simulator enforces them; planners bound their controls by them) ----
+MAX_JERK_MPS3: Final[float] = 30.0
+MAX_STEER_RATE_RADPS: Final[float] = 2.0
+
 
 class ObjectType(IntEnum):
     """Object types with the same meaning (and order) as ``av2`` ``ObjectType``."""

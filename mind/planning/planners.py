@@ -55,6 +55,7 @@ from mind.data.features import FeatureConfig, MapTokens, build_map_tokens
 from mind.planning.dynamics import S
 from mind.planning.ilqr import WarmStart
 from mind.planning.reward import ContingencyPlanner, ContingencyPlannerConfig, PolicySelection
+from mind.planning.sanitize import agents_in_contact, clip_control, sanitize_observation
 from mind.planning.trajectory_tree import TrajectoryTreeProblem
 from mind.sim.env import Observation, PlanOutput, PlanOverlay, StageTiming
 from mind.sim.route import Route
@@ -62,7 +63,7 @@ from mind.tree.builder import Predictor, build_tree
 from mind.tree.config import TreeConfig
 from mind.tree.observation import root_observation_from_scenario
 from mind.tree.scenario_tree import ROOT, ScenarioTree
-from mind.types import box_sizes
+from mind.types import DT_S, MAX_JERK_MPS3, MAX_STEER_RATE_RADPS, box_sizes
 
 logger = logging.getLogger(__name__)
 
@@ -95,6 +96,8 @@ class BridgeConfig:
         overlay: return drawing data (:class:`~mind.sim.env.PlanOverlay`) with each plan.
         overlay_ellipse_every_steps: plan steps between drawn 2-sigma ellipses.
         device: torch device of the iLQR problem.
+        max_jerk_mps3 / max_steer_rate_radps: actuation bounds of the returned control (the
+            closed-loop task sets them to its simulator's); a plan outside them is clipped and flagged.
     """
 
     horizon_steps: int = 50
@@ -108,6 +111,8 @@ class BridgeConfig:
     overlay: bool = True
     overlay_ellipse_every_steps: int = 5
     device: str = "cpu"
+    max_jerk_mps3: float = MAX_JERK_MPS3
+    max_steer_rate_radps: float = MAX_STEER_RATE_RADPS
 
     def __post_init__(self) -> None:
         for key in ("horizon_steps", "max_agents", "route_points", "overlay_ellipse_every_steps"):
@@ -122,6 +127,10 @@ class BridgeConfig:
                 raise ValueError(f"planner bridge.{key} must be a finite number >= 0, got {value!r}")
         if self.route_ahead_m <= 0:
             raise ValueError(f"planner bridge.route_ahead_m must be > 0, got {self.route_ahead_m}")
+        for key in ("max_jerk_mps3", "max_steer_rate_radps"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise ValueError(f"planner bridge.{key} must be a finite number > 0, got {value!r}")
         for key in ("warm_start", "overlay"):
             if not isinstance(getattr(self, key), bool):
                 raise ValueError(f"planner bridge.{key} must be a bool, got {getattr(self, key)!r}")
@@ -217,6 +226,15 @@ def state_from_frame(state: np.ndarray, origin: np.ndarray) -> np.ndarray:
     out[..., [S.X, S.Y]] = from_frame(out[..., [S.X, S.Y]], origin)
     out[..., S.YAW] = (out[..., S.YAW] + origin[2] + np.pi) % (2 * np.pi) - np.pi
     return out
+
+
+def tree_is_finite(tree: ScenarioTree) -> bool:
+    """Whether every real agent's predicted Gaussian on every real step, and every node
+    probability, is finite (padding entries are not looked at)."""
+    if not np.all(np.isfinite(tree.prob)):
+        return False
+    real = tree.span_mask[:, None, :] & tree.agent_mask[None, :, None]  # [N, A, S]
+    return bool(np.isfinite(tree.means[real]).all() and np.isfinite(tree.covs[real]).all())
 
 
 def route_window(route: Route, xy: np.ndarray, behind_m: float, ahead_m: float, num_points: int) -> np.ndarray:
@@ -493,16 +511,31 @@ class ContingencyTreePlanner:
 
     # -- one cycle ---------------------------------------------------------------------------
     def plan(self, obs: Observation) -> PlanOutput:
-        """One planning cycle (module docstring). Deterministic for a deterministic source."""
+        """One planning cycle (module docstring). Deterministic for a deterministic source.
+
+        Agents with non-finite states are masked or dropped before the source sees them, and a tree
+        with non-finite predictions gives the braking fallback (:mod:`mind.planning.sanitize`); both,
+        and an agent box already touching the ego, are reported in :attr:`PlanOutput.warnings`. The
+        control is clipped to the actuation bounds (``bridge.max_jerk_mps3`` / ``max_steer_rate_radps``).
+        """
         t0 = time.perf_counter()
         ego = np.asarray(obs.ego_state, dtype=np.float64)
         if ego.shape != (len(S),) or not np.all(np.isfinite(ego)):
             raise ValueError(f"{self.name}: observation ego_state must be 6 finite numbers, got {obs.ego_state!r}")
+        obs, report = sanitize_observation(obs)
+        warnings = list(report.messages())
+        costs = self.optim.ilqr.costs
+        contact = agents_in_contact(obs, costs.ego_length_m, costs.ego_width_m, costs.ego_offset_m)
+        if len(contact):
+            ids = ", ".join(str(i) for i in obs.scenario.tracks.track_ids[contact[:5]])
+            warnings.append(f"{len(contact)} agent box(es) overlap the ego box now ({ids})")
         route_xy = route_window(obs.route, ego[[S.X, S.Y]], self.bridge.route_behind_m, self.bridge.route_ahead_m,
                                 self.bridge.route_points)
         ctx = PlanContext(route_xy=route_xy, horizon_steps=self.bridge.horizon_steps, memory=self.memory)
         tree, memory = self.source(obs, ctx)
         t1 = time.perf_counter()
+        if not tree_is_finite(tree):
+            return self._braking(ego, memory, (*warnings, "non-finite scenario tree: braking fallback"), t0, t1)
         origin = np.asarray(tree.origin, dtype=np.float64)
         x0 = state_to_frame(ego, origin)
         tracks = obs.scenario.tracks
@@ -525,6 +558,9 @@ class ContingencyTreePlanner:
         fallback = bool(result.fallback[best])
         if not np.all(np.isfinite(control)):  # the solver guarantees finite plans; keep the contract anyway
             control, fallback = np.zeros(2), True
+            warnings.append("non-finite control replaced by zeros")
+        # the actuation bounds are the vehicle's (the simulator applies the same): not a degraded plan
+        control, _ = clip_control(control, self.bridge.max_jerk_mps3, self.bridge.max_steer_rate_radps)
         overlay = self._overlay(tree, policies, states, origin, best) if self.bridge.overlay else None
         self.memory = replace(
             memory,
@@ -540,6 +576,37 @@ class ContingencyTreePlanner:
             fallback=fallback,
             timings=(StageTiming(STAGE_TREE, t1 - t0), StageTiming(STAGE_OPTIM, t2 - t1), StageTiming(STAGE_SELECT, t3 - t2)),
             overlay=overlay,
+            warnings=tuple(warnings),
+        )
+
+    def _braking(self, ego: np.ndarray, memory: PlannerMemory, warnings: tuple[str, ...], t0: float,
+                 t1: float) -> PlanOutput:
+        """The solver's braking fallback (:meth:`TreeILQR.braking_plan`) over the plan horizon from
+        ``ego`` (map frame), flagged; the warm start is dropped."""
+        n_steps = max(self.bridge.horizon_steps // plan_ratio(self.plan_dt_s, DT_S), 1)
+        origin = ego[[S.X, S.Y, S.YAW]]
+        x0 = state_to_frame(ego, origin)
+        problem = TrajectoryTreeProblem.from_segments(
+            x0=x0[None], parent=[-1], num_steps=[n_steps], prob=[1.0], ego_mean=np.zeros((n_steps, 2)),
+            ego_cov=np.tile(np.eye(2), (n_steps, 1, 1)), route=np.array([[0.0, 0.0], [1.0, 0.0]]),
+            target_speed=0.0, dt_s=self.plan_dt_s, dtype=self.dtype, device=self.bridge.device,
+        )
+        states, controls = self.contingency.solver.braking_plan(problem)
+        order = torch.argsort(problem.step_time).cpu().numpy()
+        states = states.detach().cpu().numpy()[order]
+        trajectory = state_from_frame(np.concatenate([x0[None], states], axis=0), origin)
+        control, _ = clip_control(controls[order[0]].detach().cpu().numpy(), self.bridge.max_jerk_mps3,
+                                  self.bridge.max_steer_rate_radps)
+        self.memory = replace(memory, warm_controls=None, warm_time_s=math.nan, cycles=memory.cycles + 1)
+        self.last = None
+        logger.warning("%s: %s", self.name, "; ".join(warnings))
+        t2 = time.perf_counter()
+        return PlanOutput(
+            control=control,
+            trajectory=trajectory,
+            fallback=True,
+            timings=(StageTiming(STAGE_TREE, t1 - t0), StageTiming(STAGE_OPTIM, t2 - t1), StageTiming(STAGE_SELECT, 0.0)),
+            warnings=warnings,
         )
 
     # -- drawing -----------------------------------------------------------------------------

@@ -34,6 +34,7 @@ import numpy as np
 
 from mind.metrics.collision import boxes_overlap
 from mind.planning.dynamics import S, U
+from mind.planning.sanitize import sanitize_observation
 from mind.sim.env import Observation, Planner, PlanOutput, StageTiming
 from mind.types import BOX_SIZE_M, ObjectType, box_sizes
 
@@ -187,7 +188,7 @@ class EmergencyBrakeGuard:
     def plan(self, obs: Observation) -> PlanOutput:
         out = self.inner.plan(obs)
         t0 = time.perf_counter()
-        t_plan, t_brake = self.check(obs, out)
+        t_plan, t_brake = self.check(sanitize_observation(obs)[0], out)
         brake = math.isfinite(t_plan) and t_brake > t_plan
         if brake:
             c = self.config

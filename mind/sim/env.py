@@ -30,7 +30,14 @@ from mind.planning.dynamics import BicycleConfig, KinematicBicycle, S, U
 from mind.sim.agents import AgentsConfig, build_followers, follower_step, initial_follower_state
 from mind.sim.route import MatchConfig, Route, route_from_path
 from mind.sim.state import AgentWindow, WorldState
-from mind.types import DT_S, NUM_OBSERVED_STEPS, SAMPLE_RATE_HZ, box_sizes
+from mind.types import (
+    DT_S,
+    MAX_JERK_MPS3,
+    MAX_STEER_RATE_RADPS,
+    NUM_OBSERVED_STEPS,
+    SAMPLE_RATE_HZ,
+    box_sizes,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -70,8 +77,8 @@ class SimConfig:
     min_accel_mps2: float = -8.0
     max_accel_mps2: float = 5.0
     max_steer_rad: float = 0.6
-    max_jerk_mps3: float = 30.0
-    max_steer_rate_radps: float = 2.0
+    max_jerk_mps3: float = MAX_JERK_MPS3
+    max_steer_rate_radps: float = MAX_STEER_RATE_RADPS
     observation_noise_m: float = 0.0
     route_match: MatchConfig = field(default_factory=MatchConfig)
 
@@ -188,6 +195,9 @@ class PlanOutput:
         overlay: drawing data (optional).
         emergency_brake: an emergency guard replaced the plan's control by braking
             (:mod:`mind.planning.safety`).
+        warnings: what degraded this cycle's plan, one line each (agents masked or dropped for
+            non-finite states, an agent box touching the ego, a non-finite prediction;
+            :mod:`mind.planning.sanitize`). Empty: a normal plan.
     """
 
     control: np.ndarray
@@ -196,6 +206,12 @@ class PlanOutput:
     timings: tuple[StageTiming, ...] = ()
     overlay: PlanOverlay | None = None
     emergency_brake: bool = False
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def flagged(self) -> bool:
+        """The plan is not a normal one: a fallback, an emergency brake or a warning."""
+        return self.fallback or self.emergency_brake or bool(self.warnings)
 
 
 @runtime_checkable

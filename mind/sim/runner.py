@@ -94,6 +94,7 @@ class PlanRecord:
         step: scenario step; control: ``[2]``; fallback; latency_s: wall time of ``plan``;
         trajectory: ``[T, 6]`` or None; overlay: :class:`PlanOverlay` or None;
         emergency_brake: the planner's emergency guard braked in this cycle.
+        warnings: the plan's :attr:`~mind.sim.env.PlanOutput.warnings` (empty: a normal plan).
     """
 
     step: int
@@ -103,6 +104,7 @@ class PlanRecord:
     trajectory: np.ndarray | None = None
     overlay: PlanOverlay | None = None
     emergency_brake: bool = False
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -121,6 +123,7 @@ class Episode:
         plans: per-cycle :class:`PlanRecord`; plan_latency_s: ``[C]``; num_fallbacks;
         num_emergency_brakes: cycles in which an emergency guard braked.
         seed: the seed used.
+        num_flagged: cycles whose plan was flagged (:attr:`~mind.sim.env.PlanOutput.flagged`).
     """
 
     scenario_id: str
@@ -144,6 +147,7 @@ class Episode:
     num_fallbacks: int
     seed: int
     num_emergency_brakes: int = 0
+    num_flagged: int = 0
 
     @property
     def time_s(self) -> np.ndarray:
@@ -219,8 +223,11 @@ def run_episode(
                     trajectory=None if not keep_overlays or out.trajectory is None else np.asarray(out.trajectory),
                     overlay=out.overlay if keep_overlays else None,
                     emergency_brake=bool(out.emergency_brake),
+                    warnings=tuple(getattr(out, "warnings", ())),
                 )
             )
+            if plans[-1].warnings:
+                logger.debug("step %d: %s", state.step, "; ".join(plans[-1].warnings))
         controls[k] = control
         state = env.step(state, control)
         record(k + 1)
@@ -228,9 +235,11 @@ def run_episode(
     bar.close()
     lat = np.array([p.latency_s for p in plans], dtype=np.float64)
     fallbacks = int(sum(p.fallback for p in plans))
+    flagged = int(sum(p.fallback or p.emergency_brake or bool(p.warnings) for p in plans))
     logger.info(
-        "episode %s: %d steps, %d cycles, %d fallbacks, median plan %.1f ms",
-        scenario.scenario_id, n_steps, len(plans), fallbacks, 1e3 * float(np.median(lat)) if len(lat) else float("nan"),
+        "episode %s: %d steps, %d cycles, %d fallbacks, %d flagged, median plan %.1f ms",
+        scenario.scenario_id, n_steps, len(plans), fallbacks, flagged,
+        1e3 * float(np.median(lat)) if len(lat) else float("nan"),
     )
     return Episode(
         scenario_id=scenario.scenario_id,
@@ -254,4 +263,5 @@ def run_episode(
         num_fallbacks=fallbacks,
         seed=int(seed),
         num_emergency_brakes=int(sum(p.emergency_brake for p in plans)),
+        num_flagged=flagged,
     )

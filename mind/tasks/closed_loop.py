@@ -50,7 +50,7 @@ from mind.metrics.driving import episode_metrics
 from mind.planning.planners import STAGES
 from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard
 from mind.report.records import atomic_write_text
-from mind.sim.env import Observation, Planner, PlanOutput
+from mind.sim.env import Observation, Planner, PlanOutput, SimConfig
 from mind.sim.runner import Episode, SimSuite, run_episode
 from mind.types import ScenarioKind
 
@@ -256,8 +256,8 @@ def split_planner_guard(cfg: DictConfig) -> tuple[DictConfig, EmergencyBrakeConf
     return cfg.planner, (guard if guard.enabled else None)
 
 
-def planner_factory(cfg: DictConfig, predictor_loader: Callable[[], Any],
-                    ego_offset_m: float | None = None) -> Callable[[], Planner]:
+def planner_factory(cfg: DictConfig, predictor_loader: Callable[[], Any], ego_offset_m: float | None = None,
+                    sim: SimConfig | None = None) -> Callable[[], Planner]:
     """A function that builds a fresh planner from ``cfg.planner``.
 
     The ``planner`` node is a ``_partial_`` ``_target_``; the runtime arguments it takes among
@@ -266,14 +266,21 @@ def planner_factory(cfg: DictConfig, predictor_loader: Callable[[], Any],
     ``ego_offset_m`` (the simulator's ``ego_box_offset_m``), when given, replaces the planner's
     ``optim.ilqr.costs.ego_offset_m`` so its collision footprint sits where the simulator's ego box is.
     A ``planner.guard`` node (:class:`~mind.planning.safety.EmergencyBrakeConfig`) wraps the planner
-    in the emergency braking guard when enabled (its ego box offset set the same way).
+    in the emergency braking guard when enabled (its ego box offset set the same way). ``sim``, when
+    given, sets the planner's actuation bounds (``bridge.max_jerk_mps3`` / ``max_steer_rate_radps``)
+    and the guard's jerk bound to the simulator's.
     """
     node, guard = split_planner_guard(cfg)
     if guard is not None and ego_offset_m is not None:
         guard = replace(guard, ego_offset_m=float(ego_offset_m))
+    if guard is not None and sim is not None:
+        guard = replace(guard, max_jerk_mps3=float(sim.max_jerk_mps3))
     overrides: dict[str, Any] = {}
     if ego_offset_m is not None and OmegaConf.select(node, "optim.ilqr.costs") is not None:
         overrides["optim"] = {"ilqr": {"costs": {"ego_offset_m": float(ego_offset_m)}}}
+    if sim is not None and OmegaConf.select(node, "bridge") is not None:
+        overrides["bridge"] = {"max_jerk_mps3": float(sim.max_jerk_mps3),
+                               "max_steer_rate_radps": float(sim.max_steer_rate_radps)}
     part = instantiate(node, **overrides)
     if not isinstance(part, functools.partial):
         raise ValueError("planner: the planner config must set `_partial_: true` (it needs runtime arguments)")
@@ -390,7 +397,7 @@ def run_study(cfg: DictConfig, out_dir: Path, predictor: Any | None = None) -> d
         scenario = load_episode_scenario(spec, root)
         suite = suites[spec.source]
         if spec.source not in planners:
-            planners[spec.source] = planner_factory(cfg, loader, suite.config.ego_box_offset_m)()
+            planners[spec.source] = planner_factory(cfg, loader, suite.config.ego_box_offset_m, suite.config)()
         planner = planners[spec.source]
         keep = render and i == 0
         outcome = simulate(spec, scenario, planner, suite, progress=bool(cfg.task.get("progress", False)), keep_overlays=keep)

@@ -93,7 +93,11 @@ def test_planners_on_av2_samples(name, tiny_net, optim, av2_observations):
         score = torch.where(sel.result.fallback, torch.full_like(sel.rewards.total, -np.inf), sel.rewards.total)
         if bool(torch.isfinite(score).any()):
             assert sel.best_tree == int(torch.argmax(score))
-        np.testing.assert_allclose(out.control, sel.result.first_controls(sel.problem)[sel.best_tree].numpy())
+        # its first control, within the actuation bounds
+        first = sel.result.first_controls(sel.problem)[sel.best_tree].numpy()
+        bridge = planner.bridge
+        np.testing.assert_allclose(out.control, np.clip(first, [-bridge.max_jerk_mps3, -bridge.max_steer_rate_radps],
+                                                        [bridge.max_jerk_mps3, bridge.max_steer_rate_radps]))
         # one trajectory tree per policy (root child) of the scenario tree
         assert sel.problem.num_trees == len(planner.last.tree.policies())
 
