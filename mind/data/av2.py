@@ -20,9 +20,12 @@ low-level exception is chained as the cause.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
+import os
 from dataclasses import dataclass, replace
+from fnmatch import fnmatch
 from pathlib import Path
 from typing import Final
 
@@ -106,6 +109,30 @@ def _single_match(folder: Path, pattern: str, expected: Path) -> Path:
         what = "no" if not matches else f"{len(matches)}"
         raise FileNotFoundError(f"{expected}: file not found ({what} files match {pattern!r} in {folder})")
     return matches[0]
+
+
+def scenario_source_identity(scenario_dir: Path | str) -> str:
+    """Identity of the source files of one AV2 scenario folder, for cache keys.
+
+    A 16-hex-digit hash of ``(name, size in bytes, mtime in ns)`` of every ``scenario_*.parquet``
+    and ``log_map_archive_*.json`` file in the folder (one ``scandir``, no file is opened). A file
+    that is rewritten, truncated, added or removed changes the identity; a missing folder has the
+    identity of an empty one.
+    """
+    folder = Path(scenario_dir)
+    stats: list[tuple[str, int, int]] = []
+    try:
+        with os.scandir(folder) as children:
+            for child in children:
+                if fnmatch(child.name, SCENARIO_FILE_PATTERN.format("*")) or fnmatch(
+                    child.name, MAP_FILE_PATTERN.format("*")
+                ):
+                    st = child.stat()
+                    stats.append((child.name, int(st.st_size), int(st.st_mtime_ns)))
+    except (FileNotFoundError, NotADirectoryError):
+        pass
+    text = json.dumps(sorted(stats), separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 # ------------------------------------------------------------------------------------------------

@@ -5,6 +5,12 @@ Layout: ``<root>/<key>/`` where ``key`` is a hash of everything that determines 
 and one ``manifest-<split>-<plan hash>.json`` per prepared split (written last, so a split whose
 manifest exists is complete). ``config.json`` records what the key was made of.
 
+Scenes read from files carry a *source identity* (for AV2, a hash of the size and mtime of the
+scenario's parquet and map JSON, :func:`mind.data.av2.scenario_source_identity`), stored in the
+scene file and in the manifest beside each cached scene and each recorded skip. A scene whose files
+changed since it was cached is built again, and a recorded skip is retried once its files change;
+generated scenes have the empty identity ``""``.
+
 A scene file holds the :class:`SceneInputs` fields of one scene (batch 1, no padding) except the
 RPE, which is recomputed from the stored poses on load (it is ``O(N^2)`` per scene and cheap to
 recompute). Files are written atomically (temporary file + ``os.replace``) and read with
@@ -30,6 +36,7 @@ import torch
 
 from mind.data.batch import SceneInputs
 from mind.data.features import relative_pose_encoding
+from mind.types import ScenarioKind
 
 logger = logging.getLogger(__name__)
 
@@ -37,6 +44,9 @@ logger = logging.getLogger(__name__)
 CACHE_FORMAT_VERSION: Final[int] = 1
 _STORED_FIELDS: Final[tuple[str, ...]] = tuple(f.name for f in dataclasses.fields(SceneInputs) if f.name != "rpe")
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9._-]+$")
+#: key of the source identity in a scene file (absent for generated scenes)
+_SOURCE_FIELD: Final[str] = "source_identity"
+_KIND_NAMES: Final[tuple[str, ...]] = tuple(k.value for k in ScenarioKind)
 
 
 def _canonical(obj: Any) -> Any:
@@ -73,10 +83,36 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
 @dataclass(frozen=True)
 class CacheEntry:
-    """One cached scene: its key (file stem) and scenario kind name."""
+    """One cached scene: its key (file stem), scenario kind name and source identity
+    (``""`` for generated scenes)."""
 
     scene_key: str
     kind: str
+    source: str = ""
+
+
+@dataclass(frozen=True)
+class SkippedScene:
+    """A scene of a split that could not be loaded or featurised.
+
+    Attributes:
+        scene_key: the scene's key (AV2 scenario id, or ``synthetic-<kind>-<seed>``).
+        source: source identity of its files when it failed (``""`` for generated scenes).
+        reason: the error, naming the file and the problem.
+    """
+
+    scene_key: str
+    source: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class Manifest:
+    """A prepared split: its cached scenes and its skipped scenes, in plan order."""
+
+    entries: tuple[CacheEntry, ...]
+    skipped: tuple[SkippedScene, ...] = ()
+    info: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
 
 class FeatureCache:
@@ -104,14 +140,18 @@ class FeatureCache:
     def has(self, scene_key: str) -> bool:
         return self.scene_path(scene_key).is_file()
 
-    def save(self, scene_key: str, inputs: SceneInputs) -> Path:
-        """Store one scene (``inputs.batch_size == 1``) atomically."""
+    def save(self, scene_key: str, inputs: SceneInputs, source: str = "") -> Path:
+        """Store one scene (``inputs.batch_size == 1``) atomically, with the source identity of
+        the files it was built from (``""``: generated, not stored)."""
         if inputs.batch_size != 1:
             raise ValueError(f"FeatureCache.save({scene_key!r}): expected one scene, got a batch of {inputs.batch_size}")
         path = self.scene_path(scene_key)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        torch.save({name: getattr(inputs, name).contiguous() for name in _STORED_FIELDS}, tmp)
+        payload: dict[str, Any] = {name: getattr(inputs, name).contiguous() for name in _STORED_FIELDS}
+        if source:
+            payload[_SOURCE_FIELD] = str(source)
+        torch.save(payload, tmp)
         os.replace(tmp, path)
         if self.description and not (self.dir / "config.json").is_file():
             text = json.dumps(_canonical(self.description), indent=2, sort_keys=True)
@@ -125,6 +165,22 @@ class FeatureCache:
             FileNotFoundError: the scene is not cached.
             ValueError: the file is unreadable or lacks fields (delete the cache folder).
         """
+        data = self._read(scene_key)
+        pose = torch.cat([data["agent_pose"], data["lane_pose"]], dim=1).to(torch.float64)
+        mask = torch.cat([data["agent_mask"], data["lane_mask"]], dim=1)
+        rpe = relative_pose_encoding(pose, mask).to(torch.float32)
+        return SceneInputs(rpe=rpe, **{n: data[n] for n in _STORED_FIELDS})
+
+    def stored_entry(self, scene_key: str) -> CacheEntry:
+        """The entry of a cached scene read from its file (kind and source identity).
+
+        Raises:
+            FileNotFoundError, ValueError: as :meth:`load`.
+        """
+        data = self._read(scene_key)
+        return CacheEntry(scene_key, _KIND_NAMES[int(data["kind"][0])], str(data.get(_SOURCE_FIELD, "")))
+
+    def _read(self, scene_key: str) -> dict[str, Any]:
         path = self.scene_path(scene_key)
         if not path.is_file():
             raise FileNotFoundError(f"{path}: scene {scene_key!r} is not in feature cache {self.dir}")
@@ -135,10 +191,7 @@ class FeatureCache:
         missing = [n for n in _STORED_FIELDS if n not in data]
         if missing:
             raise ValueError(f"{path}: feature cache file lacks {missing}; delete {self.dir} to rebuild")
-        pose = torch.cat([data["agent_pose"], data["lane_pose"]], dim=1).to(torch.float64)
-        mask = torch.cat([data["agent_mask"], data["lane_mask"]], dim=1)
-        rpe = relative_pose_encoding(pose, mask).to(torch.float32)
-        return SceneInputs(rpe=rpe, **{n: data[n] for n in _STORED_FIELDS})
+        return data
 
     # --- manifests ------------------------------------------------------------------------------
     def manifest_path(self, name: str) -> Path:
@@ -146,19 +199,42 @@ class FeatureCache:
             raise ValueError(f"manifest name {name!r} must match {_SAFE_NAME.pattern}")
         return self.dir / f"manifest-{name}.json"
 
-    def write_manifest(self, name: str, entries: Sequence[CacheEntry], info: Mapping[str, Any] | None = None) -> Path:
+    def write_manifest(
+        self,
+        name: str,
+        entries: Sequence[CacheEntry],
+        info: Mapping[str, Any] | None = None,
+        skipped: Sequence[SkippedScene] = (),
+    ) -> Path:
+        """Write the manifest of a prepared split: cached scenes and skipped scenes, each with
+        its source identity."""
         path = self.manifest_path(name)
-        payload = {"entries": [[e.scene_key, e.kind] for e in entries], "info": _canonical(dict(info or {}))}
+        payload = {
+            "entries": [[e.scene_key, e.kind, e.source] for e in entries],
+            "skipped": [[s.scene_key, s.source, s.reason] for s in skipped],
+            "info": _canonical(dict(info or {})),
+        }
         atomic_write_bytes(path, json.dumps(payload).encode())
         return path
 
-    def read_manifest(self, name: str) -> list[CacheEntry] | None:
-        """Entries of a complete split, or ``None`` if it was never prepared."""
+    def read_manifest(self, name: str) -> Manifest | None:
+        """The manifest of a complete split, or ``None`` if it was never prepared.
+
+        Entries of a manifest written before source identities were recorded read with
+        ``source == ""`` (so an AV2 scene among them is rebuilt), and its skips are not known.
+
+        Raises:
+            ValueError: the manifest is not valid JSON or lacks fields (names the file).
+        """
         path = self.manifest_path(name)
         if not path.is_file():
             return None
         try:
             payload = json.loads(path.read_text())
-            return [CacheEntry(str(k), str(kind)) for k, kind in payload["entries"]]
-        except (ValueError, KeyError, TypeError) as err:
+            entries = tuple(
+                CacheEntry(str(row[0]), str(row[1]), str(row[2]) if len(row) > 2 else "") for row in payload["entries"]
+            )
+            skipped = tuple(SkippedScene(str(k), str(src), str(why)) for k, src, why in payload.get("skipped", []))
+            return Manifest(entries=entries, skipped=skipped, info=dict(payload.get("info") or {}))
+        except (ValueError, KeyError, TypeError, IndexError, AttributeError) as err:
             raise ValueError(f"{path}: malformed cache manifest ({err}); delete it to rebuild the split") from err

@@ -12,9 +12,13 @@ Two sources:
 
 Features are computed once (``prepare_data``, or lazily in ``setup``) and cached on disk under a
 hash of the feature config, the source config and the code versions (:mod:`mind.data.cache`); a
-second run with the same configuration reads the cache and generates nothing. Scenes that fail
-to load or build are skipped with a counted warning. ``kind`` restricts a run to one scenario
-family (for synthetic data it restricts the generated mix; for AV2 it filters the cached split).
+second run with the same configuration reads the cache and generates nothing. An AV2 scene is
+cached with the identity (size, mtime) of its parquet and map JSON: a scene whose files changed is
+built again, and a skip recorded in the manifest is retried once the files change, each with a
+logged warning. Scenes that fail to load or build are skipped with a counted warning; their
+reasons are in ``skipped_scenes`` (and in the split's manifest). ``kind`` restricts a run to one
+scenario family (for synthetic data it restricts the generated mix; for AV2 it filters the cached
+split).
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from mind.data.batch import SceneInputs
-from mind.data.cache import CACHE_FORMAT_VERSION, CacheEntry, FeatureCache, config_hash
+from mind.data.cache import CACHE_FORMAT_VERSION, CacheEntry, FeatureCache, SkippedScene, config_hash
 from mind.data.features import FEATURE_CODE_VERSION, FeatureConfig, build_scene_inputs, collate_scene_inputs
 from mind.data.scenario import Scenario, ScenarioError
 from mind.types import ScenarioKind
@@ -188,6 +192,7 @@ class _Job:
     seed: int | None = None
     generator_config: Any = None
     folder: str | None = None
+    source: str = ""  # identity of the scene's files (AV2), "" for generated scenes
 
 
 def _run_job(job: _Job) -> tuple[CacheEntry | None, str]:
@@ -203,8 +208,8 @@ def _run_job(job: _Job) -> tuple[CacheEntry | None, str]:
         inputs = build_scene_inputs([scenario], job.features)
     except (ScenarioError, FileNotFoundError, ValueError) as err:
         return None, f"{job.folder or job.scene_key}: {err}"
-    cache.save(job.scene_key, inputs)
-    return CacheEntry(job.scene_key, scenario.kind.value), ""
+    cache.save(job.scene_key, inputs, source=job.source)
+    return CacheEntry(job.scene_key, scenario.kind.value, job.source), ""
 
 
 # ------------------------------------------------------------------------------------------------
@@ -295,6 +300,8 @@ class SceneDataModule(L.LightningDataModule):
         self.cache = FeatureCache(cache_dir, self._cache_key(), self._cache_description())
         self.datasets: dict[str, CachedSceneDataset] = {}
         self.last_prepare: dict[str, _Counts] = {}
+        #: per split, the scenes that could not be loaded or featurised (filled by ``setup``)
+        self.skipped_scenes: dict[str, tuple[SkippedScene, ...]] = {}
 
     # --- cache identity -------------------------------------------------------------------------
     def _cache_description(self) -> dict[str, Any]:
@@ -325,6 +332,7 @@ class SceneDataModule(L.LightningDataModule):
             ]
             name = f"{split}-{config_hash(plan, 12)}"
             return name, jobs
+        from mind.data.av2 import scenario_source_identity
         from mind.data.index import ScenarioIndex
 
         folder = getattr(self.av2, f"{split}_split")
@@ -332,7 +340,10 @@ class SceneDataModule(L.LightningDataModule):
         entries = list(index)[: self.av2.max_scenarios] if self.av2.max_scenarios else list(index)
         if not entries:
             raise FileNotFoundError(f"{self.av2.root}: no scenarios in split folder {folder!r} (module split {split})")
-        jobs = [_Job(scene_key=e.scenario_id, folder=str(e.folder), **common) for e in entries]
+        jobs = [
+            _Job(scene_key=e.scenario_id, folder=str(e.folder), source=scenario_source_identity(e.folder), **common)
+            for e in entries
+        ]
         name = f"{split}-{config_hash([folder, self.av2.max_scenarios, [e.scenario_id for e in entries]], 12)}"
         return name, jobs
 
@@ -343,20 +354,56 @@ class SceneDataModule(L.LightningDataModule):
             self._prepare_split(split)
 
     def _prepare_split(self, split: str) -> list[CacheEntry]:
+        """Cached entries of ``split``, building the scenes that are not cached with the current
+        source identity of their files; fills ``last_prepare`` and ``skipped_scenes``."""
         name, jobs = self._split_plan(split)
-        entries = self.cache.read_manifest(name)
-        if entries is not None:
-            return entries
+        manifest = self.cache.read_manifest(name)
+        known = {} if manifest is None else {e.scene_key: e for e in manifest.entries}
+        known_skips = {} if manifest is None else {s.scene_key: s for s in manifest.skipped}
+        recorded = {k: e.source for k, e in known.items()} | {k: s.source for k, s in known_skips.items()}
+        if manifest is not None and all(recorded.get(j.scene_key) == j.source for j in jobs):
+            skips = manifest.skipped
+            self.last_prepare[split] = _Counts(reused=len(manifest.entries), skipped=len(skips), reasons=[s.reason for s in skips])
+            self.skipped_scenes[split] = tuple(skips)
+            if skips:
+                logger.warning(
+                    "%s split %s: %d of %d scenes skipped (recorded in %s; retried once their files change); first: %s",
+                    self.source, split, len(skips), len(jobs), self.cache.manifest_path(name), skips[0].reason,
+                )
+            return list(manifest.entries)
         counts = _Counts()
-        todo = [j for j in jobs if not self.cache.has(j.scene_key)]
-        done = {j.scene_key for j in jobs} - {j.scene_key for j in todo}
-        counts.reused = len(done)
         results: dict[str, CacheEntry] = {}
-        if done:  # scenes cached by an earlier, interrupted run: their kinds from the files
-            for key in done:
-                kind_idx = int(self.cache.load(key).kind[0])
-                results[key] = CacheEntry(key, list(ScenarioKind)[kind_idx].value)
-        logger.info("preparing %s split %s: %d scenes to build, %d cached (%s)", self.source, split, len(todo), len(done), self.cache.dir)
+        kept_skips: dict[str, SkippedScene] = {}
+        changed: list[str] = []
+        retried: list[str] = []
+        todo: list[_Job] = []
+        for job in jobs:
+            key = job.scene_key
+            if key in known_skips:
+                if known_skips[key].source == job.source:
+                    kept_skips[key] = known_skips[key]
+                    continue
+                retried.append(key)
+            elif self.cache.has(key):
+                # listed in this manifest, or cached by an earlier run (another manifest, or interrupted)
+                entry = known[key] if key in known else self.cache.stored_entry(key)
+                if entry.source == job.source:
+                    results[key] = entry
+                    continue
+                changed.append(key)
+            todo.append(job)
+        counts.reused = len(results)
+        if changed:
+            logger.warning(
+                "%s split %s: %d cached scenes changed on disk since they were cached; building them again: %s",
+                self.source, split, len(changed), ", ".join(changed[:5]) + (", ..." if len(changed) > 5 else ""),
+            )
+        if retried:
+            logger.warning(
+                "%s split %s: the files of %d skipped scenes changed; trying them again: %s",
+                self.source, split, len(retried), ", ".join(retried[:5]) + (", ..." if len(retried) > 5 else ""),
+            )
+        logger.info("preparing %s split %s: %d scenes to build, %d cached (%s)", self.source, split, len(todo), len(results), self.cache.dir)
         if self.prepare_workers > 0 and len(todo) > 1:
             with ProcessPoolExecutor(self.prepare_workers, mp_context=get_context("spawn")) as pool:
                 outcomes = list(pool.map(_run_job, todo, chunksize=max(1, len(todo) // (8 * self.prepare_workers))))
@@ -364,17 +411,22 @@ class SceneDataModule(L.LightningDataModule):
             outcomes = [_run_job(j) for j in todo]
         for job, (entry, reason) in zip(todo, outcomes):
             if entry is None:
-                counts.skipped += 1
-                counts.reasons.append(reason)
+                kept_skips[job.scene_key] = SkippedScene(job.scene_key, job.source, reason)
                 logger.warning("skipping scene: %s", reason)
             else:
                 counts.made += 1
                 results[job.scene_key] = entry
+        ordered = [results[j.scene_key] for j in jobs if j.scene_key in results]
+        skips = [kept_skips[j.scene_key] for j in jobs if j.scene_key in kept_skips]
+        counts.skipped = len(skips)
+        counts.reasons = [s.reason for s in skips]
         if counts.skipped:
             logger.warning("%s split %s: skipped %d of %d scenes", self.source, split, counts.skipped, len(jobs))
-        ordered = [results[j.scene_key] for j in jobs if j.scene_key in results]
-        self.cache.write_manifest(name, ordered, info={"split": split, "skipped": counts.skipped, "reasons": counts.reasons[:100]})
+        self.cache.write_manifest(
+            name, ordered, info={"split": split, "skipped": counts.skipped, "reasons": counts.reasons[:100]}, skipped=skips
+        )
         self.last_prepare[split] = counts
+        self.skipped_scenes[split] = tuple(skips)
         return ordered
 
     def setup(self, stage: str | None = None) -> None:
@@ -383,10 +435,12 @@ class SceneDataModule(L.LightningDataModule):
             if self.kind is not None:
                 entries = [e for e in entries if e.kind == self.kind]
             if not entries:
+                skips = self.skipped_scenes.get(split, ())
                 raise ValueError(
                     f"SceneDataModule: split {split!r} has no scenes"
                     + (f" of kind {self.kind!r}" if self.kind else "")
                     + f" (cache {self.cache.dir})"
+                    + (f"; {len(skips)} skipped, first: {skips[0].reason}" if skips else "")
                 )
             self.datasets[split] = CachedSceneDataset(self.cache, entries)
 

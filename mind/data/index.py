@@ -6,9 +6,11 @@ Two layouts are accepted under ``root``:
 * a flat folder of scenario folders ``<root>/<scenario_id>/`` (e.g. ``../shared/av2_samples``);
   such entries have ``split == ""``.
 
-A child of ``root`` is a scenario folder when it holds ``scenario_<name>.parquet``; any other child
-folder is a split whose child folders are all taken as scenarios (one ``scandir`` per split, no
-per-scenario file checks, so listing 250k scenarios stays fast).
+A child of ``root`` is a scenario folder when it holds ``scenario_<name>.parquet`` or
+``log_map_archive_<name>.json`` (a folder with a map and no parquet is a bad scenario, reported
+when it is loaded, not a split); any other child folder is a split whose child folders are all
+taken as scenarios (one ``scandir`` per split, no per-scenario file checks, so listing 250k
+scenarios stays fast).
 """
 
 from __future__ import annotations
@@ -19,12 +21,20 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from mind.data.av2 import SCENARIO_FILE_PATTERN, load_scenario
+from mind.data.av2 import MAP_FILE_PATTERN, SCENARIO_FILE_PATTERN, load_scenario
 from mind.data.scenario import Scenario, ScenarioError
 
 logger = logging.getLogger(__name__)
 
 FLAT_SPLIT = ""
+
+
+def _is_scenario_folder(path: str, name: str) -> bool:
+    """A child of the root is a scenario folder when it holds its parquet or its map JSON (a
+    scenario whose parquet is missing is still a scenario: a bad one, not a split)."""
+    return os.path.isfile(os.path.join(path, SCENARIO_FILE_PATTERN.format(name))) or os.path.isfile(
+        os.path.join(path, MAP_FILE_PATTERN.format(name))
+    )
 
 
 @dataclass(frozen=True)
@@ -78,7 +88,7 @@ class ScenarioIndex(Sequence[ScenarioEntry]):
                 (c for c in children if c.is_dir() and not c.name.startswith(".")), key=lambda c: c.name
             )
         for child in dirs:
-            if os.path.isfile(os.path.join(child.path, SCENARIO_FILE_PATTERN.format(child.name))):
+            if _is_scenario_folder(child.path, child.name):
                 if wanted is None or FLAT_SPLIT in wanted:
                     entries.append(ScenarioEntry(child.name, FLAT_SPLIT, Path(child.path)))
                 continue

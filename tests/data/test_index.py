@@ -101,3 +101,24 @@ def test_load_all_counts_missing_files(tmp_path, av2_samples_dir, caplog):
 def test_missing_root(tmp_path):
     with pytest.raises(FileNotFoundError, match="data root not found"):
         ScenarioIndex(tmp_path / "absent")
+
+
+def test_map_without_parquet_is_a_scenario_not_a_split(tmp_path, av2_samples_dir, caplog):
+    """A folder holding a map and no parquet is indexed as a (bad) scenario, alone or among good ones."""
+    root = tmp_path / "flat"
+    root.mkdir()
+    _copy(av2_samples_dir / SAMPLE_IDS[0], root / SAMPLE_IDS[0])
+    broken = _copy(av2_samples_dir / SAMPLE_IDS[1], root / SAMPLE_IDS[1])
+    (broken / f"scenario_{SAMPLE_IDS[1]}.parquet").unlink()
+    index = ScenarioIndex(root)
+    assert index.scenario_ids == SAMPLE_IDS[:2] and index.splits == [FLAT_SPLIT]
+    with caplog.at_level(logging.WARNING, logger="mind.data.index"):
+        report = index.load_all()
+    assert report.skipped == 1 and [s.scenario_id for s in report.scenarios] == SAMPLE_IDS[:1]
+    assert report.failures[0][0] == broken
+    assert f"scenario_{SAMPLE_IDS[1]}.parquet: file not found" in report.failures[0][1]
+    shutil.rmtree(root / SAMPLE_IDS[0])
+    alone = ScenarioIndex(root, splits=[FLAT_SPLIT])
+    assert alone.scenario_ids == [SAMPLE_IDS[1]]
+    with pytest.raises(FileNotFoundError, match=f"scenario_{SAMPLE_IDS[1]}.parquet: file not found"):
+        alone.load(0)
