@@ -13,8 +13,9 @@ BF-SRCH tree config with the method's horizon, delta and route setting):
   the SS row, ``conf/report/table2.yaml``) and **network calls**.
 
 ``metrics.json`` holds the means over sequences (``tree/coverage``, ``tree/num_leaves``,
-``tree/wall_time_s``, ``tree/network_calls`` and a few more, see :func:`summarise`);
-``sequences.csv`` one row per sequence.
+``tree/wall_time_s``, ``tree/network_calls`` and a few more, see :func:`summarise`) and
+``scenes_evaluated``, ``scenes_skipped`` and ``skip_reasons`` (unreadable AV2 scenarios passed
+over, by scenario id); ``sequences.csv`` one row per sequence.
 
 Reference cache: BF-SRCH is expensive (``6^5 = 7776`` leaves). Its modality set is computed once
 per sequence and stored in ``task.reference_cache_dir`` (one ``.npz`` per sequence, written
@@ -448,13 +449,20 @@ def evaluate_sequence(
 # ------------------------------------------------------------------------------------------------
 
 
-def split_sequences(data_cfg: DictConfig, kind: str | None, num: int, split: str = "test") -> Iterator[Scenario]:
+def split_sequences(
+    data_cfg: DictConfig,
+    kind: str | None,
+    num: int,
+    split: str = "test",
+    skipped: list[tuple[str, str]] | None = None,
+) -> Iterator[Scenario]:
     """The first ``num`` sequences of ``kind`` (``None``: all kinds) of one split of the data config.
 
     Synthetic data: the ``split`` seeds of ``data.synthetic`` (``plan(split, kind)``), generated on
     the fly. AV2: the scenarios of ``data.av2.<split>_split`` under ``data.av2.root`` whose kind
-    matches, in id order; unreadable scenarios are skipped with a warning. ``split`` is ``test``
-    for Table II and ``val`` to choose settings (e.g. ``planner.tree.beta``) apart from it.
+    matches, in id order; unreadable scenarios are skipped with a warning and, when ``skipped`` is
+    given, appended to it as ``(scenario id, reason)``. ``split`` is ``test`` for Table II and
+    ``val`` to choose settings (e.g. ``planner.tree.beta``) apart from it.
 
     Raises:
         ValueError: the split holds fewer than ``num`` sequences of ``kind``.
@@ -488,6 +496,8 @@ def split_sequences(data_cfg: DictConfig, kind: str | None, num: int, split: str
             scenario = load_scenario(entry.folder)
         except (ScenarioError, FileNotFoundError, ValueError) as err:
             log.warning("skipping %s: %s", entry.folder, err)
+            if skipped is not None:
+                skipped.append((entry.scenario_id, f"{entry.folder}: {err}"))
             continue
         if kind is not None and scenario.kind.value != kind:
             continue
@@ -626,7 +636,8 @@ def run(cfg: DictConfig, out_dir: Path) -> dict[str, Any]:
 
     results: list[SequenceResult] = []
     figure_data: tuple[Scenario, SequenceOutcome] | None = None
-    sequences = split_sequences(cfg.data, settings.kind, settings.num_sequences, settings.split)
+    skipped: list[tuple[str, str]] = []
+    sequences = split_sequences(cfg.data, settings.kind, settings.num_sequences, settings.split, skipped)
     for i, scenario in enumerate(tqdm(sequences, total=settings.num_sequences, desc=f"{method.name} trees", unit="seq")):
         if i == 0 and settings.warmup_calls:
             warm_up(predictor, root_observation_from_scenario(scenario, features), settings.warmup_calls, method.use_route)
@@ -640,6 +651,9 @@ def run(cfg: DictConfig, out_dir: Path) -> dict[str, Any]:
     frame = pd.DataFrame([asdict(r) for r in results])
     atomic_write_text(out_dir / "sequences.csv", frame.to_csv(index=False))
     metrics = summarise(results)
+    metrics["scenes_evaluated"] = len(results)
+    metrics["scenes_skipped"] = len(skipped)
+    metrics["skip_reasons"] = dict(skipped)
     if figure_data is not None:
         metrics["figure"] = str(_render_figure(cfg, settings, predictor, figure_data, method, reference, rule))
     log.info(

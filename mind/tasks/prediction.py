@@ -3,13 +3,17 @@
 ``python evaluate.py task=prediction predictor=<joint|marginal|cv> data=<synthetic|av2>`` scores
 K=6 joint worlds of all scored agents with the official av2 functions
 (:mod:`mind.metrics.prediction`), overall and per scenario kind, and writes ``metrics.json``
-(overall + per kind) and ``scenarios.csv`` (one row per scenario) into the run dir.
+(overall + per kind, plus ``scenes_evaluated``, ``scenes_skipped`` and ``skip_reasons``: the
+scenes of the split that could not be loaded or featurised, by scene key) and ``scenarios.csv``
+(one row per scored scenario, ``scenario_id`` = the AV2 scenario id or ``synthetic-<kind>-<seed>``)
+into the run dir.
 """
 
 from __future__ import annotations
 
 import logging
 from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,8 +45,14 @@ def local_to_scene(points: torch.Tensor, agent_pose: torch.Tensor) -> torch.Tens
     ) + agent_pose[:, :, None, :2]
 
 
-def score_batch(batch: SceneInputs, pred: JointPrediction, first_index: int) -> list[ScenarioPredictionMetrics]:
-    """Per-scene metrics for the scored agents with a fully observed future."""
+def score_batch(batch: SceneInputs, pred: JointPrediction, scene_ids: Sequence[str]) -> list[ScenarioPredictionMetrics]:
+    """Per-scene metrics for the scored agents with a fully observed future.
+
+    Args:
+        scene_ids: id of each scene of the batch (``[B]``), written as ``scenario_id``.
+    """
+    if len(scene_ids) != batch.batch_size:
+        raise ValueError(f"score_batch: {len(scene_ids)} scene ids for a batch of {batch.batch_size} scenes")
     scene_pred = pred.to_scene_frame(batch.agent_pose)
     gt = local_to_scene(batch.fut_pos, batch.agent_pose)
     probs = pred.probs.detach().cpu().numpy()
@@ -56,7 +66,7 @@ def score_batch(batch: SceneInputs, pred: JointPrediction, first_index: int) -> 
             continue
         forecasts = np.transpose(means[b][:, idx], (1, 0, 2, 3))  # [M, K, F, 2]
         kind = _KINDS[int(batch.kind[b])].value
-        out.append(scenario_metrics(f"scene-{first_index + b:06d}", kind, forecasts, gt_np[b, idx], probs[b]))
+        out.append(scenario_metrics(str(scene_ids[b]), kind, forecasts, gt_np[b, idx], probs[b]))
     return out
 
 
@@ -77,7 +87,17 @@ class PredictionRun:
     ego_fde_no_route: np.ndarray
 
 
-def evaluate_predictor(predictor: torch.nn.Module, loader, use_route: bool = True) -> PredictionRun:
+def evaluate_predictor(
+    predictor: torch.nn.Module, loader, use_route: bool = True, scene_ids: Sequence[str] | None = None
+) -> PredictionRun:
+    """Score every batch of ``loader`` (in order, unshuffled).
+
+    Args:
+        scene_ids: id of each scene in loader order; ``None`` takes ``loader.dataset.scene_keys``
+            (a :class:`~mind.data.datamodule.CachedSceneDataset`), else ``scene-<index>``.
+    """
+    if scene_ids is None:
+        scene_ids = getattr(getattr(loader, "dataset", None), "scene_keys", None)
     records: list[ScenarioPredictionMetrics] = []
     ego_route: list[np.ndarray] = []
     ego_plain: list[np.ndarray] = []
@@ -86,7 +106,12 @@ def evaluate_predictor(predictor: torch.nn.Module, loader, use_route: bool = Tru
     with torch.no_grad():
         for batch in tqdm(loader, desc="prediction", unit="batch"):
             pred = predictor(batch, use_route=use_route)
-            records.extend(score_batch(batch, pred, seen))
+            ids = (
+                [f"scene-{seen + b:06d}" for b in range(batch.batch_size)]
+                if scene_ids is None
+                else list(scene_ids[seen : seen + batch.batch_size])
+            )
+            records.extend(score_batch(batch, pred, ids))
             has_route = batch.route_mask.cpu().numpy()
             ego_route.append(ego_min_fde(batch, predictor(batch, use_route=True))[has_route[_ego_known(batch)]])
             ego_plain.append(ego_min_fde(batch, predictor(batch, use_route=False))[has_route[_ego_known(batch)]])
@@ -119,6 +144,12 @@ def run(cfg: DictConfig, out_dir: Path) -> dict[str, Any]:
         raise ValueError("no scene with scored agents in the test split")
     atomic_write_text(out_dir / "scenarios.csv", pd.DataFrame([r.__dict__ for r in records]).to_csv(index=False))
     metrics = summarise(records)
+    skipped = datamodule.skipped_scenes.get("test", ())
+    metrics["scenes_evaluated"] = len(records)
+    metrics["scenes_skipped"] = len(skipped)
+    metrics["skip_reasons"] = {s.scene_key: s.reason for s in skipped}
+    if skipped:
+        log.warning("%d scenes of the test split were skipped (reasons in metrics.json)", len(skipped))
     metrics["ego"] = {
         "num_scenes": int(len(result.ego_fde_route)),
         "min_fde6_route": float(np.mean(result.ego_fde_route)) if len(result.ego_fde_route) else float("nan"),

@@ -137,6 +137,7 @@ def test_task_coverage_leaves_and_reference_cache(tiny_ckpt: Path, tmp_path: Pat
     cache = tmp_path / "refs"
     ss = run(compose_task(*_task_overrides(tiny_ckpt, cache, "ss")), _mkdir(tmp_path / "ss"))
     assert ss["tree/references_built"] == 2 and ss["tree/num_sequences"] == 2
+    assert ss["scenes_evaluated"] == 2 and ss["scenes_skipped"] == 0 and ss["skip_reasons"] == {}
     assert ss["tree/num_leaves"] == K_TINY and ss["tree/network_calls"] == 1.0
     assert 0.0 <= ss["tree/coverage"] <= 1.0
     files = sorted(cache.glob("*.npz"))
@@ -217,6 +218,29 @@ def test_split_selects_the_seeds_of_that_split() -> None:
     assert set(want).isdisjoint(s.scenario_id for s in split_sequences(cfg.data, "intersection", 2, "val"))
     with pytest.raises(ValueError, match="synthetic val split has only"):
         next(split_sequences(cfg.data, "intersection", 10**6, "val"))
+
+
+def test_av2_sequences_count_the_unreadable_ones(tmp_path: Path, av2_samples_dir: Path) -> None:
+    import shutil
+
+    from mind.tasks.aime_effectiveness import split_sequences
+
+    bad, map_only, good = sorted(p.name for p in av2_samples_dir.iterdir() if p.is_dir())[:3]
+    root = tmp_path / "av2"
+    for sid in (bad, map_only, good):
+        shutil.copytree(av2_samples_dir / sid, root / sid)
+        for f in (root / sid).iterdir():
+            f.chmod(0o644)
+    parquet = root / bad / f"scenario_{bad}.parquet"
+    parquet.write_bytes(parquet.read_bytes()[:500])
+    (root / map_only / f"scenario_{map_only}.parquet").unlink()
+    cfg = compose_task("data=av2_samples", f"data.av2.root={root}", f"paths.root_dir={REPO_ROOT}")
+    skipped: list[tuple[str, str]] = []
+    got = [s.scenario_id for s in split_sequences(cfg.data, None, 1, "test", skipped)]
+    assert got == [good]
+    assert [sid for sid, _ in skipped] == [bad, map_only]
+    assert "cannot read scenario parquet" in skipped[0][1]
+    assert f"scenario_{map_only}.parquet: file not found" in skipped[1][1]
 
 
 def _mkdir(path: Path) -> Path:
