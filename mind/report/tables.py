@@ -8,15 +8,18 @@ A Hydra multirun leaves one folder per job under the sweep dir (``<sweep_dir>/<s
    job x metric (columns ``job``, one column per override key, ``status``, ``error``, ``metric``,
    ``value``). Nested metric dicts are flattened with ``/`` (``{"overall": {"avg_min_ade6": 0.7}}``
    -> ``overall/avg_min_ade6``); non-numeric metric values (names, lists) are left out. A job that
-   did not complete (failed, killed while running, or with no record at all) appears as one row
-   with its status and error and no metric.
+   did not complete (failed, killed while running, with no record at all, or whose ``record.json``
+   is truncated or corrupt) appears as one row with its status and error and no metric; the table
+   is built from the other jobs.
 2. :func:`build_table` pivots that frame into a paper table described by a :class:`TableSpec`:
    one row per combination of the spec's row keys, our value (mean or median over the complete
    jobs of that row) beside the paper's for every column.
 3. :func:`write_table` renders ``<results_dir>/<name>.md`` (header with the exact command, git
    revision, date; failed rows marked ``failed``; a list of failed jobs with their errors) and
-   ``<results_dir>/<name>.csv``, each written atomically; when the second file cannot be written
-   the first is put back as it was, so a failed aggregation leaves no partial output.
+   ``<results_dir>/<name>.csv``, replaced together through temporary files, then
+   ``<name>.manifest.json`` with the hash of both (:func:`write_table_files`); a failed
+   aggregation leaves the previous pair as it was, and :func:`check_table_files` tells whether
+   the pair on disk is the one the manifest names.
 
 Table specs (row keys, columns, the paper's reference values) live in YAML under ``conf/report/``
 (``table1.yaml`` ...), loaded with :func:`load_table_spec`. Re-aggregate a sweep by hand with
@@ -27,12 +30,14 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import hashlib
 import json
 import logging
 import math
 import os
 import shlex
 import sys
+import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -44,6 +49,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import DictConfig, OmegaConf
 
 from mind.report.records import REPO_ROOT, atomic_write_text, git_info
+from mind.utils.locks import lock_directory
 
 log = logging.getLogger(__name__)
 
@@ -330,7 +336,8 @@ def collect_records(sweep_dir: str | os.PathLike, keys: Iterable[str] = ()) -> p
 
     Returns:
         Columns ``job`` (job folder relative to the sweep dir), every override key, every extra
-        key, ``status`` (``complete`` | ``failed`` | ``running`` | ``missing``), ``error``,
+        key, ``status`` (``complete`` | ``failed`` | ``running`` | ``missing``; ``failed`` also for an
+        unreadable ``record.json``, with the parse error as ``error``), ``error``,
         ``metric`` and ``value`` (float). Override and key values are strings.
     """
     sweep_dir = Path(sweep_dir)
@@ -342,12 +349,19 @@ def collect_records(sweep_dir: str | os.PathLike, keys: Iterable[str] = ()) -> p
         clash = set(overrides) & set(RESERVED_COLUMNS)
         if clash:
             raise ValueError(f"{job_dir}: override keys {sorted(clash)} clash with the frame's own columns")
-        record = _read_json(job_dir / "record.json")
+        unreadable: str | None = None
+        try:
+            record = _read_json(job_dir / "record.json")
+        except ValueError as err:  # truncated or corrupt: this job failed, the others still count
+            record, unreadable = None, str(err)
+            log.warning("job %s counted as failed: %s", job, err)
         base: dict[str, Any] = {"job": job, **overrides}
         for key in keys:
             if key not in base:
                 base[key] = _lookup(job_dir, key, overrides, record)
-        if record is None:
+        if unreadable is not None:
+            status, error = FAILED, unreadable
+        elif record is None:
             status, error = "missing", "no record.json (the job never started or was killed before)"
         else:
             status = str(record.get("status", "missing"))
@@ -356,7 +370,14 @@ def collect_records(sweep_dir: str | os.PathLike, keys: Iterable[str] = ()) -> p
                 error = "job did not finish (record still 'running': killed or timed out)"
         metrics: dict[str, float] = {}
         if status == _COMPLETE:
-            raw = _read_json(job_dir / "metrics.json")
+            try:
+                raw = _read_json(job_dir / "metrics.json")
+            except ValueError as err:
+                raw = None
+                if not (record or {}).get("metrics"):
+                    status, error = FAILED, str(err)
+                fallback = "using the record's metrics" if status == _COMPLETE else "counted as failed"
+                log.warning("job %s: %s; %s", job, err, fallback)
             metrics = flatten_metrics(raw if raw is not None else (record or {}).get("metrics") or {})
         if not metrics:
             rows.append({**base, "status": status, "error": error, "metric": None, "value": np.nan})
@@ -668,6 +689,23 @@ class TablePaths:
     markdown: Path
     csv: Path
 
+    @property
+    def manifest(self) -> Path:
+        """``<name>.manifest.json`` beside the two files (see :func:`check_table_files`)."""
+        return self.csv.with_name(self.csv.stem + MANIFEST_SUFFIX)
+
+
+MANIFEST_SUFFIX = ".manifest.json"
+
+
+class TableFilesError(ValueError):
+    """A table's ``.csv`` and ``.md`` are not the pair its manifest names; the message says which file."""
+
+
+def table_paths(results_dir: str | os.PathLike, name: str) -> TablePaths:
+    results_dir = Path(results_dir)
+    return TablePaths(markdown=results_dir / f"{name}.md", csv=results_dir / f"{name}.csv")
+
 
 def write_table(
     spec: TableSpec,
@@ -675,21 +713,18 @@ def write_table(
     results_dir: str | os.PathLike,
     command: str | None = None,
 ) -> TablePaths:
-    """Collect ``sweep_dir``, build ``spec`` and write ``<results_dir>/<name>.{md,csv}`` atomically.
+    """Collect ``sweep_dir``, build ``spec`` and write ``<results_dir>/<name>.{csv,md}`` as a pair.
 
-    Both files are rendered in memory first. Each is written through a temporary file and
-    ``os.replace``; if the second write fails the first file is restored to its previous content
-    (or removed if it did not exist), so either both files are new or neither changed.
+    See :func:`write_table_files` for how the two files are replaced together.
     """
     frame = collect_records(sweep_dir, keys=[r.source for r in spec.rows])
     result = build_table(spec, frame)
     revisions = _job_revisions(Path(sweep_dir), frame["job"].unique())
     result = replace(result, revisions=revisions)
     provenance = TableProvenance.current(Path(sweep_dir).resolve(), command)
-    texts = {".csv": render_csv(result), ".md": render_markdown(result, provenance)}
-    results_dir = Path(results_dir)
-    paths = TablePaths(markdown=results_dir / f"{spec.name}.md", csv=results_dir / f"{spec.name}.csv")
-    _write_all([(paths.csv, texts[".csv"]), (paths.markdown, texts[".md"])])
+    paths = write_table_files(
+        results_dir, spec.name, csv=render_csv(result), markdown=render_markdown(result, provenance)
+    )
     log.info(
         "table %s: %d jobs (%d complete) -> %s, %s",
         spec.name,
@@ -701,31 +736,133 @@ def write_table(
     return paths
 
 
-def _write_all(files: Sequence[tuple[Path, str]]) -> None:
-    """Write several files atomically as a group: on failure the ones already written are rolled back."""
-    previous = [(path, path.read_text() if path.is_file() else None) for path, _ in files]
-    written: list[int] = []
+def write_table_files(results_dir: str | os.PathLike, name: str, *, csv: str, markdown: str) -> TablePaths:
+    """Replace ``<name>.csv`` and ``<name>.md`` in ``results_dir`` together, then their manifest.
+
+    Under a lock on ``results_dir`` (two aggregations of one folder take turns):
+
+    1. temporary files ``.<name>.{csv,md,manifest.json}.*.tmp`` left by a writer that was killed
+       are removed (no live writer can own them while the lock is held);
+    2. both texts are written to temporary files in ``results_dir`` and flushed to disk; a
+       failure here leaves the previous pair untouched;
+    3. ``os.replace`` puts the CSV in place, then the markdown file;
+    4. ``<name>.manifest.json`` is written (atomically) with the SHA-256 of both files.
+
+    An error in steps 3-4 restores the files already replaced to their previous content (or
+    removes them if there were none). Only a process killed between the two renames of step 3
+    (microseconds) can leave the new CSV beside the old markdown file; a reader can tell, because
+    the manifest still names the previous pair until step 4: :func:`check_table_files` then
+    raises, and the next write puts a matching pair in place. A reader who opens the files
+    between steps 3 and 4 is told the same about a pair that is in fact new and whole.
+    """
+    results_dir = Path(results_dir)
+    results_dir.mkdir(parents=True, exist_ok=True)
+    paths = table_paths(results_dir, name)
+    texts = ((paths.csv, csv), (paths.markdown, markdown))
+    with lock_directory(results_dir) as locked:
+        if locked:
+            _remove_stray_temps(results_dir, (paths.csv, paths.markdown, paths.manifest))
+        temps: list[Path] = []
+        previous = {path: path.read_text() if path.is_file() else None for path, _ in texts}
+        previous[paths.manifest] = paths.manifest.read_text() if paths.manifest.is_file() else None
+        replaced: list[Path] = []
+        try:
+            for path, text in texts:
+                temps.append(_write_temp(path, text))
+            for tmp, (path, _) in zip(temps, texts):
+                os.replace(tmp, path)
+                replaced.append(path)
+            manifest = {
+                "table": name,
+                "files": {path.name: hashlib.sha256(text.encode()).hexdigest() for path, text in texts},
+            }
+            atomic_write_text(paths.manifest, json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+            replaced.append(paths.manifest)
+        except BaseException:
+            for tmp in temps:
+                tmp.unlink(missing_ok=True)
+            for path in reversed(replaced):
+                try:
+                    if previous[path] is None:
+                        path.unlink(missing_ok=True)
+                    else:
+                        atomic_write_text(path, previous[path])  # type: ignore[arg-type]
+                except BaseException:  # noqa: BLE001 - the original error is the one to report
+                    log.exception("could not restore %s", path)
+            raise
+        _fsync_directory(results_dir)
+    return paths
+
+
+def check_table_files(results_dir: str | os.PathLike, name: str) -> TablePaths:
+    """Check that ``<name>.csv`` and ``<name>.md`` are the pair ``<name>.manifest.json`` names.
+
+    Raises:
+        FileNotFoundError: one of the three files is missing.
+        TableFilesError: a file's content is not the one the manifest records (a write of the pair
+            was cut short, or a file was edited by hand), or the manifest is unreadable.
+    """
+    paths = table_paths(results_dir, name)
+    for path in (paths.csv, paths.markdown, paths.manifest):
+        if not path.is_file():
+            raise FileNotFoundError(f"table {name}: {path} not found")
     try:
-        for i, (path, text) in enumerate(files):
-            atomic_write_text(path, text)
-            written.append(i)
+        recorded = json.loads(paths.manifest.read_text())["files"]
+    except (ValueError, KeyError, TypeError) as err:
+        raise TableFilesError(f"{paths.manifest}: unreadable manifest ({err!r})") from err
+    for path in (paths.csv, paths.markdown):
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        if recorded.get(path.name) != digest:
+            raise TableFilesError(
+                f"{path}: content differs from {paths.manifest.name} (a write of the pair was cut short "
+                f"or the file was edited); rebuild the table to get a matching pair"
+            )
+    return paths
+
+
+def _write_temp(path: Path, text: str) -> Path:
+    """``text`` in a new temporary file ``.<path.name>.*.tmp`` beside ``path``, flushed to disk."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.chmod(tmp, 0o644)
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
     except BaseException:
-        for i in written:
-            path, old = previous[i]
-            try:
-                if old is None:
-                    path.unlink(missing_ok=True)
-                else:
-                    atomic_write_text(path, old)
-            except BaseException:  # noqa: BLE001 - the original error is the one to report
-                log.exception("could not roll back %s", path)
+        Path(tmp).unlink(missing_ok=True)
         raise
+    return Path(tmp)
+
+
+def _remove_stray_temps(folder: Path, targets: Iterable[Path]) -> None:
+    for target in targets:
+        for stray in folder.glob(f".{target.name}.*.tmp"):
+            log.info("removing %s, left by an interrupted write of %s", stray, target.name)
+            stray.unlink(missing_ok=True)
+
+
+def _fsync_directory(folder: Path) -> None:
+    """Make the renames in ``folder`` durable (where the platform allows it)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def _job_revisions(sweep_dir: Path, jobs: Iterable[str]) -> tuple[str, ...]:
     revisions: list[str] = []
     for job in jobs:
-        record = _read_json(sweep_dir / job / "record.json")
+        try:
+            record = _read_json(sweep_dir / job / "record.json")
+        except ValueError:  # an unreadable record is a failed job (collect_records), with no revision
+            continue
         if record and record.get("git_revision"):
             rev = str(record["git_revision"]) + (" (uncommitted changes)" if record.get("git_dirty") else "")
             if rev not in revisions:

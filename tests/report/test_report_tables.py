@@ -6,6 +6,8 @@ import json
 import logging
 import math
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -14,13 +16,16 @@ from omegaconf import OmegaConf
 
 from mind.report.callbacks import AggregateTablesCallback
 from mind.report.tables import (
+    TableFilesError,
     TableSpec,
     TableSpecError,
     build_table,
+    check_table_files,
     collect_records,
     flatten_metrics,
     load_table_spec,
     write_table,
+    write_table_files,
 )
 from mind.tasks import runner
 
@@ -122,6 +127,37 @@ def test_collect_records_is_tidy(sweep: Path) -> None:
     assert failed["error"].item() == "RuntimeError: diverged"
     running = frame[frame["job"] == "12"].iloc[0]
     assert running["status"] == "running" and "did not finish" in running["error"]
+
+
+def test_a_truncated_record_is_a_failed_job_and_the_rest_make_the_table(sweep: Path, tmp_path: Path) -> None:
+    record = sweep / "1" / "record.json"
+    record.write_text(record.read_text()[:25])  # the writer of job 1 was cut off
+    frame = collect_records(sweep, keys=["data.kind", "planner"])
+    job1 = frame[frame["job"] == "1"]
+    assert len(job1) == 1 and job1["status"].item() == "failed" and math.isnan(job1["value"].item())
+    assert str(record) in job1["error"].item() and "unreadable JSON" in job1["error"].item()
+    assert job1["planner"].item() == "aime"  # row keys still come from the job's overrides
+    paths = write_table(TableSpec.from_mapping(SPEC), sweep, tmp_path / "results", command="c")
+    t = pd.read_csv(paths.csv).set_index(["kind", "method"])
+    assert t.loc[("highway", "aime"), "cov"] == pytest.approx(100.0)  # job 2 alone
+    assert t.loc[("highway", "aime"), ["jobs_complete", "jobs_total"]].tolist() == [1, 2]
+    assert t.loc[("highway", "aime"), "status"] == "partial" and t.loc[("highway", "ss"), "status"] == "complete"
+    assert "- `1` (kind=Highway, method=AIME): failed: " in paths.markdown.read_text()
+
+
+def test_a_corrupt_metrics_file_falls_back_to_the_record(tmp_path: Path) -> None:
+    s = tmp_path / "s"
+    metrics = {"tree": {"coverage": 0.25, "wall_time_s": 1.0}}
+    make_job(s, "0", ["planner=ss", "data.kind=street"], metrics=metrics)
+    (s / "0" / "metrics.json").write_text('{"tree": {"cov')  # the record still holds the metrics
+    bare = make_job(s, "1", ["planner=aime", "data.kind=street"], metrics=metrics)
+    (bare / "record.json").write_text(json.dumps({"status": "complete", "metrics": {}}))
+    (bare / "metrics.json").write_text("")
+    frame = collect_records(s, keys=["data.kind", "planner"])
+    job0 = frame[(frame["job"] == "0") & (frame["metric"] == "tree/coverage")]
+    assert job0["status"].item() == "complete" and job0["value"].item() == 0.25
+    job1 = frame[frame["job"] == "1"]
+    assert job1["status"].tolist() == ["failed"] and "metrics.json" in job1["error"].item()
 
 
 def test_missing_key_names_the_job_and_key(sweep: Path) -> None:
@@ -234,6 +270,55 @@ def test_killed_writer_leaves_nothing(sweep: Path, tmp_path: Path, monkeypatch) 
     with pytest.raises(KeyboardInterrupt):
         write_table(TableSpec.from_mapping(SPEC), sweep, results)
     assert list(results.iterdir()) == []
+
+
+def test_table_pair_has_a_manifest_and_a_new_write_removes_stray_temps(sweep: Path, tmp_path: Path) -> None:
+    results = tmp_path / "results"
+    spec = TableSpec.from_mapping(SPEC)
+    paths = write_table(spec, sweep, results, command="c")
+    assert check_table_files(results, "demo") == paths
+    manifest = json.loads(paths.manifest.read_text())
+    assert manifest["table"] == "demo" and sorted(manifest["files"]) == ["demo.csv", "demo.md"]
+    paths.csv.write_text(paths.csv.read_text().replace("highway", "Highway"))  # no longer the recorded pair
+    with pytest.raises(TableFilesError, match=r"demo\.csv: content differs from demo\.manifest\.json"):
+        check_table_files(results, "demo")
+    stray = results / ".demo.md.k1ll3d.tmp"
+    stray.write_text("half a table")
+    other = results / ".other.md.k1ll3d.tmp"  # another table's file is not touched
+    other.write_text("x")
+    write_table(spec, sweep, results, command="c")
+    check_table_files(results, "demo")
+    assert not stray.exists() and other.exists()
+
+
+_KILL_BETWEEN_RENAMES = """
+import os, sys
+from mind.report.tables import write_table_files
+real = os.replace
+calls = []
+def replace_then_die(src, dst):
+    calls.append(dst)
+    if len(calls) == 2:  # SIGKILL-like death after the CSV went in, before the markdown file
+        os._exit(9)
+    real(src, dst)
+os.replace = replace_then_die
+write_table_files(sys.argv[1], "demo", csv="new csv\\n", markdown="new md\\n")
+"""
+
+
+def test_a_writer_killed_between_the_renames_is_detected_and_repaired(tmp_path: Path) -> None:
+    results = tmp_path / "results"
+    write_table_files(results, "demo", csv="old csv\n", markdown="old md\n")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    proc = subprocess.run([sys.executable, "-c", _KILL_BETWEEN_RENAMES, str(results)], env=env, timeout=60)
+    assert proc.returncode == 9
+    assert (results / "demo.csv").read_text() == "new csv\n" and (results / "demo.md").read_text() == "old md\n"
+    assert [p.name for p in results.glob(".demo.md.*.tmp")]  # the killed writer's temporary file
+    with pytest.raises(TableFilesError, match=r"demo\.csv: content differs"):
+        check_table_files(results, "demo")
+    write_table_files(results, "demo", csv="next csv\n", markdown="next md\n")
+    check_table_files(results, "demo")
+    assert sorted(p.name for p in results.iterdir()) == ["demo.csv", "demo.manifest.json", "demo.md"]
 
 
 def test_callback_strict_reraises_and_uses_config_report(sweep: Path, tmp_path: Path) -> None:
