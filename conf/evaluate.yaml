@@ -27,6 +27,9 @@ objective: null
 skip_complete: true
 # where table commands write (results/ in the repo)
 results_dir: ${paths.root_dir}/results
+# a multirun ends with a summary line of its failed jobs and exit status 1 when any failed;
+# false: the summary only, exit status 0 (mind/report/callbacks.py SweepStatusCallback)
+fail_on_job_errors: true
 
 hydra:
   run:
@@ -38,4 +41,10 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [experiment, hydra.sweep.dir, results_dir, print_config]
+        exclude_keys: [experiment, hydra.sweep.dir, results_dir, print_config, fail_on_job_errors]
+  callbacks:
+    # first in this list: Hydra ends a multirun with the callbacks in reverse order, so this runs
+    # after the tables an experiment adds (hydra.callbacks.aggregate)
+    job_status:
+      _target_: mind.report.callbacks.SweepStatusCallback
+      fail_on_job_errors: ${fail_on_job_errors}

@@ -21,6 +21,9 @@ objective: null
 skip_complete: true
 # torch intra-op threads (null: torch's default)
 torch_threads: null
+# a multirun ends with a summary line of its failed jobs and exit status 1 when any failed;
+# false: the summary only, exit status 0 (mind/report/callbacks.py SweepStatusCallback)
+fail_on_job_errors: true
 
 hydra:
   run:
@@ -30,3 +33,7 @@ hydra:
     subdir: ${hydra.job.num}
   job:
     chdir: false
+  callbacks:
+    job_status:
+      _target_: mind.report.callbacks.SweepStatusCallback
+      fail_on_job_errors: ${fail_on_job_errors}

@@ -1,4 +1,4 @@
-"""Hydra callback that turns a finished multirun into the paper's tables.
+"""Hydra callbacks at the end of a multirun: the paper's tables, and the sweep's failed jobs.
 
 Add it to an experiment (``conf/experiment/table2.yaml``)::
 
@@ -14,13 +14,24 @@ At the end of ``python evaluate.py -m experiment=table2 ...`` every job's record
 :mod:`mind.report.tables`). The jobs have already run by then, so a failing aggregation does not
 fail the sweep: the error and its traceback are logged, no table file is left half-written, and
 the table can be rebuilt with ``python -m mind.report.tables <sweep_dir> --spec table2``. With
-``strict: true`` the error is re-raised after logging (the command then exits non-zero).
+``strict: true`` the command ends with exit status 1 after logging the error.
+
+:class:`SweepStatusCallback` (``hydra.callbacks.job_status`` in ``conf/evaluate.yaml`` and
+``conf/train.yaml``) ends every multirun with one summary line of its failed jobs and exit status 1
+when any failed (``fail_on_job_errors=false``: the summary only, exit status 0). A job that raises
+is recorded as failed by :func:`mind.tasks.runner.run_task` and the sweep goes on, so Hydra itself
+would return normally.
+
+Hydra calls ``on_multirun_end`` in the reverse order of ``hydra.callbacks`` and turns an exception
+raised there into a warning; these callbacks therefore end the command with ``SystemExit``, and
+``job_status`` is the first entry of ``hydra.callbacks`` so that it runs after the aggregation.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -31,7 +42,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from mind.report.records import REPO_ROOT
 
 if TYPE_CHECKING:
-    from mind.report.tables import TablePaths, TableSpec
+    from mind.report.tables import JobStatus, TablePaths, TableSpec
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +56,7 @@ class AggregateTablesCallback(Callback):
         results_dir: folder of the outputs; a relative path is taken from the directory the
             command was started in (``hydra.runtime.cwd``).
         report_dir: folder of the spec YAML files (default ``conf/report`` of this checkout).
-        strict: re-raise an aggregation error after logging it.
+        strict: end the command with exit status 1 after logging an aggregation error.
     """
 
     def __init__(
@@ -91,17 +102,12 @@ class AggregateTablesCallback(Callback):
                 )
                 errors.append(err)
         if errors and self.strict:
-            raise RuntimeError(f"{len(errors)} table aggregation(s) failed; first: {errors[0]}") from errors[
-                0
-            ]
+            # SystemExit, not an exception: Hydra would turn that into a warning and exit 0
+            raise SystemExit(f"{len(errors)} table aggregation(s) failed; first: {errors[0]}") from errors[0]
 
     def _paths(self, config: DictConfig) -> tuple[Path, Path]:
+        sweep_dir = sweep_dir_of(config)
         cwd = Path(OmegaConf.select(config, "hydra.runtime.cwd", default=None) or os.getcwd())
-        sweep = OmegaConf.select(config, "hydra.sweep.dir", default=None)
-        if sweep is None:
-            raise ValueError("hydra.sweep.dir is not set in the config")
-        sweep_dir = Path(sweep)
-        sweep_dir = sweep_dir if sweep_dir.is_absolute() else cwd / sweep_dir
         results_dir = self.results_dir if self.results_dir.is_absolute() else cwd / self.results_dir
         return sweep_dir, results_dir
 
@@ -118,3 +124,60 @@ class AggregateTablesCallback(Callback):
             spec = OmegaConf.to_container(node, resolve=True) if OmegaConf.is_config(node) else node
         items = list(spec) if isinstance(spec, list | tuple) else [spec]
         return [load_table_spec(item, self.report_dir) for item in items]
+
+
+def sweep_dir_of(config: DictConfig) -> Path:
+    """``hydra.sweep.dir`` of a multirun config as an absolute path (relative: from ``hydra.runtime.cwd``)."""
+    cwd = Path(OmegaConf.select(config, "hydra.runtime.cwd", default=None) or os.getcwd())
+    sweep = OmegaConf.select(config, "hydra.sweep.dir", default=None)
+    if sweep is None:
+        raise ValueError("hydra.sweep.dir is not set in the config")
+    sweep_dir = Path(sweep)
+    return sweep_dir if sweep_dir.is_absolute() else cwd / sweep_dir
+
+
+class SweepStatusCallback(Callback):
+    """Log a summary line of a multirun's failed jobs and exit with status 1 when any failed.
+
+    The jobs are those this multirun set up under ``hydra.sweep.dir`` (see
+    :func:`mind.report.tables.sweep_job_statuses`); a job counts as failed unless its
+    ``record.json`` says ``complete`` (a job killed while running, or with an unreadable record,
+    fails too).
+
+    Args:
+        fail_on_job_errors: end the command with exit status 1 when a job failed; ``False`` only
+            logs the summary.
+        mtime_slack_s: a job folder written up to this many seconds before the multirun started
+            still counts as this multirun's (file systems that store times in whole seconds).
+    """
+
+    def __init__(self, fail_on_job_errors: bool = True, mtime_slack_s: float = 2.0) -> None:
+        if not isinstance(fail_on_job_errors, bool):
+            raise ValueError(f"fail_on_job_errors: must be true or false, got {fail_on_job_errors!r}")
+        self.fail_on_job_errors = fail_on_job_errors
+        self.mtime_slack_s = float(mtime_slack_s)
+        self.started: float | None = None
+        self.failed: list[JobStatus] = []
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        self.started = time.time()
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        from mind.report.tables import sweep_job_statuses
+
+        sweep_dir = sweep_dir_of(config)
+        since = None if self.started is None else self.started - self.mtime_slack_s
+        jobs = sweep_job_statuses(sweep_dir, since=since) if sweep_dir.is_dir() else []
+        self.failed = [j for j in jobs if not j.complete]
+        if not self.failed:
+            log.info("sweep %s: all %d jobs complete", sweep_dir, len(jobs))
+            return
+        details = "; ".join(
+            f"{j.job}: {j.status}: {' '.join(str(j.error or '').split())[:200]}" for j in self.failed
+        )
+        log.error("sweep %s: %d of %d jobs failed -- %s", sweep_dir, len(self.failed), len(jobs), details)
+        if self.fail_on_job_errors:
+            raise SystemExit(
+                f"{len(self.failed)} of {len(jobs)} jobs failed in {sweep_dir} (see the log above; "
+                "fail_on_job_errors=false ends such a sweep with exit status 0)"
+            )

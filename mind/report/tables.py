@@ -349,25 +349,11 @@ def collect_records(sweep_dir: str | os.PathLike, keys: Iterable[str] = ()) -> p
         clash = set(overrides) & set(RESERVED_COLUMNS)
         if clash:
             raise ValueError(f"{job_dir}: override keys {sorted(clash)} clash with the frame's own columns")
-        unreadable: str | None = None
-        try:
-            record = _read_json(job_dir / "record.json")
-        except ValueError as err:  # truncated or corrupt: this job failed, the others still count
-            record, unreadable = None, str(err)
-            log.warning("job %s counted as failed: %s", job, err)
+        record, status, error = _job_status(job_dir, job)
         base: dict[str, Any] = {"job": job, **overrides}
         for key in keys:
             if key not in base:
                 base[key] = _lookup(job_dir, key, overrides, record)
-        if unreadable is not None:
-            status, error = FAILED, unreadable
-        elif record is None:
-            status, error = "missing", "no record.json (the job never started or was killed before)"
-        else:
-            status = str(record.get("status", "missing"))
-            error = record.get("error")
-            if status == "running":
-                error = "job did not finish (record still 'running': killed or timed out)"
         metrics: dict[str, float] = {}
         if status == _COMPLETE:
             try:
@@ -388,6 +374,68 @@ def collect_records(sweep_dir: str | os.PathLike, keys: Iterable[str] = ()) -> p
     frame = pd.DataFrame(rows, columns=list(dict.fromkeys(columns)))
     frame["value"] = frame["value"].astype(float)
     return frame
+
+
+@dataclass(frozen=True)
+class JobStatus:
+    """How one job of a sweep ended, read from its folder.
+
+    Attributes:
+        job: the job folder relative to the sweep dir.
+        status: ``complete`` | ``failed`` (also for an unreadable ``record.json``) | ``running``
+            (killed or still going) | ``missing`` (no record) | another status a record states.
+        error: the recorded error, or what is wrong with the folder; ``None`` when complete.
+    """
+
+    job: str
+    status: str
+    error: str | None
+
+    @property
+    def complete(self) -> bool:
+        return self.status == _COMPLETE
+
+
+def sweep_job_statuses(sweep_dir: str | os.PathLike, since: float | None = None) -> list[JobStatus]:
+    """The status of every job under ``sweep_dir`` (:func:`find_job_dirs`), by the rules of :func:`collect_records`.
+
+    Args:
+        sweep_dir: the multirun sweep dir.
+        since: Unix time in s; when given, only the jobs set up at or after it are returned: those
+            whose ``.hydra/overrides.yaml`` or ``record.json`` was written since (Hydra rewrites
+            the former for every job it launches, also one that :func:`mind.tasks.runner.run_task`
+            then skips as complete). Folders of earlier sweeps into the same dir are left out.
+    """
+    sweep_dir = Path(sweep_dir)
+    out = []
+    for job_dir in find_job_dirs(sweep_dir):
+        if since is not None and _last_setup_time(job_dir) < since:
+            continue
+        job = job_dir.relative_to(sweep_dir).as_posix() or "."
+        _, status, error = _job_status(job_dir, job)
+        out.append(JobStatus(job=job, status=status, error=error))
+    return out
+
+
+def _last_setup_time(job_dir: Path) -> float:
+    times = [p.stat().st_mtime for p in (job_dir / ".hydra" / "overrides.yaml", job_dir / "record.json") if p.is_file()]
+    return max(times, default=-math.inf)
+
+
+def _job_status(job_dir: Path, job: str) -> tuple[dict[str, Any] | None, str, str | None]:
+    """``(record or None, status, error)`` of one job folder."""
+    try:
+        record = _read_json(job_dir / "record.json")
+    except ValueError as err:  # truncated or corrupt: this job failed, the others still count
+        log.warning("job %s counted as failed: %s", job, err)
+        return None, FAILED, str(err)
+    if record is None:
+        return None, "missing", "no record.json (the job never started or was killed before)"
+    status = str(record.get("status", "missing"))
+    error = record.get("error")
+    if status == "running":
+        error = "job did not finish (record still 'running': killed or timed out)"
+    return record, status, None if status == _COMPLETE else error
 
 
 def flatten_metrics(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, float]:

@@ -31,29 +31,34 @@ class Sweep:
     results: Path
     counter: Path
     args: tuple[str, ...]
+    stdout: str = ""
+    stderr: str = ""
 
     def counted(self) -> list[str]:
         return self.counter.read_text().splitlines() if self.counter.exists() else []
 
 
-def run_app(root: Path, *overrides: str, spec: str = "toy", timeout: float = 60.0) -> Sweep:
+def run_app(
+    root: Path, *overrides: str, spec: str = "toy", timeout: float = 60.0, returncode: int = 0
+) -> Sweep:
     """``python app.py -m <overrides>`` with its sweep dir, counter file and results under ``root``."""
     root.mkdir(parents=True, exist_ok=True)
-    sweep = Sweep(root, root / "sweep", root / "results", root / "counter.txt", tuple(overrides))
     cmd = [
         sys.executable,
         str(APP_DIR / "app.py"),
         "-m",
         *overrides,
-        f"counter_file={sweep.counter}",
-        f"hydra.sweep.dir={sweep.sweep_dir}",
+        f"counter_file={root / 'counter.txt'}",
+        f"hydra.sweep.dir={root / 'sweep'}",
         f"hydra.callbacks.aggregate.spec={APP_DIR / 'report' / f'{spec}.yaml'}",
         f"hydra.searchpath=[file://{CONF_DIR}]",
     ]
     env = {**os.environ, "PYTHONPATH": str(REPO_ROOT), "OMP_NUM_THREADS": "1", "HYDRA_FULL_ERROR": "1"}
     proc = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True, timeout=timeout)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    return sweep
+    assert proc.returncode == returncode, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return Sweep(
+        root, root / "sweep", root / "results", root / "counter.txt", tuple(overrides), proc.stdout, proc.stderr
+    )
 
 
 def expected_score(x: int, kind: str) -> float:
@@ -64,7 +69,12 @@ def expected_score(x: int, kind: str) -> float:
 def failing_sweep(tmp_path_factory) -> Sweep:
     """x in {1, 2, 3} x kind in {a, b} on the joblib launcher (2 processes); the jobs with x = 3 raise."""
     return run_app(
-        tmp_path_factory.mktemp("failing"), "hydra/launcher=joblib", "x=1,2,3", "kind=a,b", "fail_x=3"
+        tmp_path_factory.mktemp("failing"),
+        "hydra/launcher=joblib",
+        "x=1,2,3",
+        "kind=a,b",
+        "fail_x=3",
+        returncode=1,  # after the table is written: fail_on_job_errors
     )
 
 
@@ -93,6 +103,25 @@ def test_sweep_with_a_failing_value_finishes_and_aggregates(failing_sweep: Sweep
         ("b", "3"),
         ("b", "9"),
     ]
+
+
+def test_failed_jobs_are_summed_up_and_fail_the_command(failing_sweep: Sweep) -> None:
+    assert f"2 of 6 jobs failed in {failing_sweep.sweep_dir}" in failing_sweep.stderr
+    (summary,) = [line for line in failing_sweep.stdout.splitlines() if "jobs failed --" in line]
+    assert "4: failed: ValueError: x=3 is the failing value" in summary
+    assert "5: failed: ValueError: x=3 is the failing value" in summary
+
+
+def test_opt_out_of_the_failing_exit(tmp_path: Path) -> None:
+    sweep = run_app(tmp_path / "opt_out", "x=1,3", "kind=a", "fail_x=3", "fail_on_job_errors=false")
+    assert "1 of 2 jobs failed --" in sweep.stdout
+    assert pd.read_csv(sweep.results / "toy.csv", dtype={"x": str}).set_index("x").loc["3", "status"] == "failed"
+
+
+def test_a_strict_aggregation_error_fails_the_command(tmp_path: Path) -> None:
+    sweep = run_app(tmp_path / "strict", "x=1", "kind=a", spec="no_such_table", returncode=1)
+    assert "1 table aggregation(s) failed" in sweep.stderr and "no_such_table.yaml not found" in sweep.stderr
+    assert not sweep.results.exists()
 
 
 def test_markdown_header_and_failure_marks(failing_sweep: Sweep) -> None:

@@ -321,13 +321,13 @@ def test_a_writer_killed_between_the_renames_is_detected_and_repaired(tmp_path: 
     assert sorted(p.name for p in results.iterdir()) == ["demo.csv", "demo.manifest.json", "demo.md"]
 
 
-def test_callback_strict_reraises_and_uses_config_report(sweep: Path, tmp_path: Path) -> None:
+def test_callback_strict_exits_and_uses_config_report(sweep: Path, tmp_path: Path) -> None:
     cfg = {"hydra": {"sweep": {"dir": "sweep"}, "runtime": {"cwd": str(sweep.parent)}}, "report": SPEC}
     callback = AggregateTablesCallback(spec=None, results_dir="out")
     callback.on_multirun_end(OmegaConf.create(cfg))
     assert [p.markdown for p in callback.written] == [sweep.parent / "out" / "demo.md"]
     bad = AggregateTablesCallback(spec="no_such_table", results_dir=tmp_path / "r", strict=True)
-    with pytest.raises(RuntimeError, match="no_such_table"):
+    with pytest.raises(SystemExit, match="no_such_table"):  # Hydra would only warn about an exception
         bad.on_multirun_end(OmegaConf.create(cfg))
     assert not (tmp_path / "r").exists()
 
