@@ -52,8 +52,9 @@ import casadi as ca
 import numpy as np
 import torch
 
+from mind.core.state import S, U
 from mind.planning.costs import MindCost
-from mind.planning.dynamics import KinematicBicycle, S, U
+from mind.planning.dynamics import KinematicBicycle
 from mind.planning.examples import ScenarioSegment, build_problem
 from mind.planning.ilqr import ILQRConfig, TreeILQR
 from mind.planning.reward import load_planner_config

@@ -37,8 +37,8 @@ from hydra.utils import instantiate
 from tqdm import tqdm
 
 from benchmarks.tree_drift import add_common_arguments, table2_setup
+from mind.core.geometry import from_frame, to_frame
 from mind.data.synthetic import generate_scenario
-from mind.planning.planners import from_frame, to_frame
 from mind.report.records import atomic_write_json, atomic_write_text, git_info
 from mind.tasks.aime_effectiveness import root_prediction
 from mind.tree import root_observation_from_scenario

@@ -33,8 +33,8 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig
 from tqdm import tqdm
 
+from mind.core.geometry import to_frame
 from mind.data.synthetic import generate_scenario
-from mind.planning.planners import to_frame
 from mind.report.records import atomic_write_json, atomic_write_text, git_info
 from mind.tasks.aime_effectiveness import root_prediction
 from mind.tree import build_tree, root_observation_from_scenario

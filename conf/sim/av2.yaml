@@ -1,6 +1,6 @@
 # Closed-loop simulation on AV2 logs (DESIGN §7): the ego is handed to the planner at 4.0 s
 # (step 40) and driven until 10 s; every other track replays its log (non-reactive).
-_target_: mind.sim.runner.SimSuite
+_target_: mind.tasks.suite.SimSuite
 _convert_: object   # nested lists of dataclasses stay dataclasses
 config:
   _target_: mind.sim.env.SimConfig

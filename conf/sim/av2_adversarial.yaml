@@ -10,7 +10,7 @@ agents:
   default_behavior: reactive
 
 scenarios:
-  - _target_: mind.sim.runner.ScenarioSetup
+  - _target_: mind.tasks.suite.ScenarioSetup
     scenario_id: 24520ce8-038f-4e5e-a455-8c06877504ab
     target_speed_mps: 4.0
     agents:
@@ -29,7 +29,7 @@ scenarios:
         trigger_time_s: 5.0
         accel_mps2: 3.5
         target_speed_mps: 11.0
-  - _target_: mind.sim.runner.ScenarioSetup
+  - _target_: mind.tasks.suite.ScenarioSetup
     scenario_id: 08a8b0c9-f93f-4ade-bcaa-e5348aeca381
     target_speed_mps: 8.0
     agents:

@@ -58,6 +58,7 @@ from typing import Final
 import numpy as np
 import torch
 
+from mind.core.geometry import to_frame
 from mind.data.batch import (
     AGENT_FEAT_DIM,
     LANE_ATTR_DIM,
@@ -227,15 +228,6 @@ def _polyline_pose(samples: np.ndarray) -> np.ndarray:
     return np.concatenate([centre, np.arctan2(d[:, 1], d[:, 0])[:, None]], axis=-1)
 
 
-def _to_frame(xy: np.ndarray, pose: np.ndarray) -> np.ndarray:
-    """Points ``[..., K, 2]`` into frames ``pose [..., 3]`` (broadcast over ``K``)."""
-    c = np.cos(pose[..., 2])[..., None]
-    s = np.sin(pose[..., 2])[..., None]
-    rx = xy[..., 0] - pose[..., None, 0]
-    ry = xy[..., 1] - pose[..., None, 1]
-    return np.stack([c * rx + s * ry, -s * rx + c * ry], axis=-1)
-
-
 def _rotate_into(vec: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """Vectors ``[..., K, 2]`` rotated by ``-yaw [...]``."""
     c = np.cos(yaw)[..., None]
@@ -245,7 +237,7 @@ def _rotate_into(vec: np.ndarray, yaw: np.ndarray) -> np.ndarray:
 
 def _point_features(samples: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """(x, y, dx, dy) of samples ``[T, P, 2]`` in the token frames ``[T, 3]``."""
-    local = _to_frame(samples, pose)
+    local = to_frame(samples, pose[..., None, :])
     step = np.diff(local, axis=1)
     step = np.concatenate([step, step[:, -1:]], axis=1)
     return np.concatenate([local, step], axis=-1)
@@ -509,7 +501,7 @@ def route_points_from_polyline(
     xy = np.stack([np.interp(s, cum, poly[:, 0]), np.interp(s, cum, poly[:, 1])], axis=-1)
     beyond = np.maximum(s - cum[-1], 0.0)[..., None]
     xy = xy + beyond * (seg[-1] / seg_len[-1])
-    return _to_frame(xy, ego_pose), np.ones(m, dtype=bool)
+    return to_frame(xy, ego_pose[..., None, :]), np.ones(m, dtype=bool)
 
 
 def scenario_route_polyline(scenario: Scenario, tokens: MapTokens, cfg: FeatureConfig) -> np.ndarray | None:
@@ -654,17 +646,17 @@ def _assemble(
     cur_pose = np.concatenate([pos[:, :, -1], head[:, :, -1:]], axis=-1)  # [B, A, 3]
     origin = cur_pose[:, 0]  # [B, 3]
     valid = valid & agent_mask[..., None]
-    local = _to_frame(pos, cur_pose)  # [B, A, H, 2]
+    local = to_frame(pos, cur_pose[..., None, :])  # [B, A, H, 2]
     dyaw = head - cur_pose[..., 2:3]
     lvel = _rotate_into(vel, cur_pose[..., 2])
     v = valid.astype(np.float64)
     hist = np.concatenate([local, np.cos(dyaw)[..., None], np.sin(dyaw)[..., None], lvel, v[..., None]], axis=-1)
     hist = np.where(valid[..., None], hist, 0.0)  # unobserved values are undefined (maybe NaN)
     fut_valid = fut_valid & agent_mask[..., None]
-    fut = np.where(fut_valid[..., None], _to_frame(fut_pos, cur_pose), 0.0)
+    fut = np.where(fut_valid[..., None], to_frame(fut_pos, cur_pose[..., None, :]), 0.0)
 
     def scene_pose(pose_map: np.ndarray, mask: np.ndarray) -> np.ndarray:
-        xy = _to_frame(pose_map[..., :2], origin)
+        xy = to_frame(pose_map[..., :2], origin[..., None, :])
         yaw = wrap_angle(pose_map[..., 2] - origin[:, None, 2])
         return np.where(mask[..., None], np.concatenate([xy, yaw[..., None]], axis=-1), 0.0)
 

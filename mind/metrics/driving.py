@@ -37,12 +37,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from mind.metrics.collision import box_distance, boxes_overlap, contact_points
-from mind.planning.dynamics import S
+from mind.core.geometry import box_distance, boxes_overlap, contact_points
+from mind.core.state import S
 from mind.utils.validate import check_numeric_fields
 
 if TYPE_CHECKING:  # pragma: no cover
-    from mind.sim.route import Route
+    from mind.core.geometry import Route
     from mind.sim.runner import Episode
 
 

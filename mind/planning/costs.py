@@ -54,8 +54,8 @@ import numpy as np
 import torch
 from scipy.stats import chi2
 
+from mind.core.state import CONTROL_DIM, STATE_DIM, S, U
 from mind.planning._jit import collision_derivative_kernel, collision_value_kernel, route_nearest_kernel
-from mind.planning.dynamics import CONTROL_DIM, STATE_DIM, S, U
 from mind.planning.trajectory_tree import TrajectoryTreeProblem
 
 

@@ -22,32 +22,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import IntEnum
-from typing import Final, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import torch
 
+from mind.core.state import CONTROL_DIM, STATE_DIM, S, U
 
-class S(IntEnum):
-    """Named indices of the ego state vector."""
-
-    X = 0
-    Y = 1
-    V = 2
-    YAW = 3
-    ACC = 4
-    STEER = 5
-
-
-class U(IntEnum):
-    """Named indices of the ego control vector."""
-
-    JERK = 0
-    STEER_RATE = 1
-
-
-STATE_DIM: Final[int] = len(S)
-CONTROL_DIM: Final[int] = len(U)
+__all__ = ["CONTROL_DIM", "STATE_DIM", "BicycleConfig", "Dynamics", "KinematicBicycle", "LinearDynamics", "S", "U"]
 
 
 @dataclass(frozen=True)

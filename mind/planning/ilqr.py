@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from mind.core.state import S, U
 from mind.planning._jit import riccati_kernel, rollout_kernel
 from mind.planning.costs import (
     CostTargets,
@@ -53,7 +54,7 @@ from mind.planning.costs import (
     NumpyCostTargets,
     NumpyMindCost,
 )
-from mind.planning.dynamics import BicycleConfig, Dynamics, KinematicBicycle, LinearDynamics, S, U
+from mind.planning.dynamics import BicycleConfig, Dynamics, KinematicBicycle, LinearDynamics
 from mind.planning.trajectory_tree import TrajectoryTreeProblem
 
 log = logging.getLogger(__name__)

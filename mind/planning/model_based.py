@@ -45,10 +45,10 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from mind.core.interfaces import Observation
 from mind.data.scenario import LaneGraph
 from mind.planning.planners import BridgeConfig, ContingencyTreePlanner, PlanContext, PlannerMemory
 from mind.planning.reward import ContingencyPlannerConfig
-from mind.sim.env import Observation
 from mind.tree.scenario_tree import ScenarioTree
 from mind.types import DT_S, ObjectType
 

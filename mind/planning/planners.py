@@ -51,14 +51,14 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
+from mind.core.geometry import Route, from_frame, rotate_covs, state_from_frame, state_to_frame, to_frame
+from mind.core.interfaces import Observation, PlanOutput, PlanOverlay, StageTiming
+from mind.core.state import S
 from mind.data.features import FeatureConfig, MapTokens, build_map_tokens
-from mind.planning.dynamics import S
 from mind.planning.ilqr import WarmStart
 from mind.planning.reward import ContingencyPlanner, ContingencyPlannerConfig, PolicySelection
 from mind.planning.sanitize import agents_in_contact, clip_control, sanitize_observation
 from mind.planning.trajectory_tree import TrajectoryTreeProblem
-from mind.sim.env import Observation, PlanOutput, PlanOverlay, StageTiming
-from mind.sim.route import Route
 from mind.tree.builder import Predictor, build_tree
 from mind.tree.config import TreeConfig
 from mind.tree.observation import root_observation_from_scenario
@@ -183,49 +183,6 @@ class TreeSource(Protocol):
     name: str
 
     def __call__(self, obs: Observation, ctx: PlanContext) -> tuple[ScenarioTree, PlannerMemory]: ...
-
-
-# ------------------------------------------------------------------------------------------------
-# frames
-# ------------------------------------------------------------------------------------------------
-
-
-def to_frame(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """Map-frame points ``[..., 2]`` into the frame ``origin = (x, y, yaw)``."""
-    c, s = math.cos(origin[2]), math.sin(origin[2])
-    d = np.asarray(points, dtype=np.float64) - origin[:2]
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], -1)
-
-
-def from_frame(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """Points ``[..., 2]`` in the frame ``origin`` back into the map frame (``origin [..., 3]``
-    broadcasts against the points' leading axes, one frame per batch entry)."""
-    origin = np.asarray(origin, dtype=np.float64)
-    c, s = np.cos(origin[..., 2]), np.sin(origin[..., 2])
-    p = np.asarray(points, dtype=np.float64)
-    return np.stack([c * p[..., 0] - s * p[..., 1], s * p[..., 0] + c * p[..., 1]], -1) + origin[..., :2]
-
-
-def rotate_covs(covs: np.ndarray, yaw: float) -> np.ndarray:
-    """Rotate covariances ``[..., 2, 2]`` by ``yaw`` (frame -> map)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    rot = np.array([[c, -s], [s, c]])
-    return rot @ covs @ rot.T
-
-
-def state_to_frame(state: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """Ego state(s) ``[..., 6]`` into the frame ``origin`` (position and yaw change)."""
-    out = np.array(state, dtype=np.float64, copy=True)
-    out[..., [S.X, S.Y]] = to_frame(out[..., [S.X, S.Y]], origin)
-    out[..., S.YAW] = (out[..., S.YAW] - origin[2] + np.pi) % (2 * np.pi) - np.pi
-    return out
-
-
-def state_from_frame(state: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    out = np.array(state, dtype=np.float64, copy=True)
-    out[..., [S.X, S.Y]] = from_frame(out[..., [S.X, S.Y]], origin)
-    out[..., S.YAW] = (out[..., S.YAW] + origin[2] + np.pi) % (2 * np.pi) - np.pi
-    return out
 
 
 def tree_is_finite(tree: ScenarioTree) -> bool:

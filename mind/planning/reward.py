@@ -28,7 +28,7 @@ from pathlib import Path
 
 import torch
 
-from mind.planning.dynamics import S, U
+from mind.core.state import S, U
 from mind.planning.ilqr import ILQRConfig, ILQRResult, TreeILQR, WarmStart
 from mind.planning.trajectory_tree import TrajectoryTreeProblem
 

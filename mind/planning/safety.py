@@ -32,10 +32,10 @@ from typing import Any
 
 import numpy as np
 
-from mind.metrics.collision import boxes_overlap
-from mind.planning.dynamics import S, U
+from mind.core.geometry import boxes_overlap
+from mind.core.interfaces import Observation, Planner, PlanOutput, StageTiming
+from mind.core.state import S, U
 from mind.planning.sanitize import sanitize_observation
-from mind.sim.env import Observation, Planner, PlanOutput, StageTiming
 from mind.types import BOX_SIZE_M, ObjectType, box_sizes
 
 STAGE_GUARD = "guard"

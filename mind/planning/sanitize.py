@@ -21,9 +21,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from mind.metrics.collision import boxes_overlap
-from mind.planning.dynamics import S, U
-from mind.sim.env import Observation
+from mind.core.geometry import boxes_overlap
+from mind.core.interfaces import Observation
+from mind.core.state import S, U
 from mind.types import box_sizes
 
 

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from mind.planning.dynamics import STATE_DIM
+from mind.core.state import STATE_DIM
 
 
 def _as_tensor(value: Any, dtype: torch.dtype, device: torch.device | None) -> torch.Tensor:

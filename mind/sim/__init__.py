@@ -1,22 +1,16 @@
-"""Closed-loop simulator: world state, agents (replay, reactive, adversarial), environment, runner."""
+"""Closed-loop simulator: world state, agents (replay, reactive, adversarial), environment, runner.
+
+The planner interface it drives is :mod:`mind.core.interfaces`; the suites of a closed-loop study
+(simulator + agents + metric settings, ``conf/sim``) are :mod:`mind.tasks.suite`.
+"""
 
 from mind.sim.agents import AgentsConfig, AgentSpec, Behavior, IDMConfig, Script
-from mind.sim.env import (
-    Observation,
-    Planner,
-    PlanOutput,
-    PlanOverlay,
-    SimConfig,
-    SimEnv,
-    StageTiming,
-    ego_route,
-)
-from mind.sim.route import MatchConfig, Route
-from mind.sim.runner import Episode, PlanRecord, ScenarioSetup, SimSuite, run_episode
+from mind.sim.env import SimConfig, SimEnv, ego_route
+from mind.sim.route import MatchConfig
+from mind.sim.runner import Episode, PlanRecord, run_episode
 from mind.sim.state import AgentWindow, FollowerState, WorldState
 
 __all__ = [
     "AgentSpec", "AgentWindow", "AgentsConfig", "Behavior", "Episode", "FollowerState", "IDMConfig", "MatchConfig",
-    "Observation", "PlanOutput", "PlanOverlay", "PlanRecord", "Planner", "Route", "ScenarioSetup", "Script",
-    "SimConfig", "SimEnv", "SimSuite", "StageTiming", "WorldState", "ego_route", "run_episode",
+    "PlanRecord", "Script", "SimConfig", "SimEnv", "WorldState", "ego_route", "run_episode",
 ]

@@ -40,20 +40,16 @@ from enum import Enum
 
 import numpy as np
 
-from mind.data.scenario import Scenario
-from mind.sim.route import (
-    MatchConfig,
+from mind.core.geometry import (
     Route,
-    chain_polyline,
     dedupe_points,
-    extend_lane_chain,
     extend_straight,
     interpolate_polyline,
-    match_lanes,
-    pick_branch,
     project_to_polyline,
     resample_polyline,
 )
+from mind.data.scenario import Scenario
+from mind.sim.route import MatchConfig, chain_polyline, extend_lane_chain, match_lanes, pick_branch
 from mind.sim.state import FollowerState
 from mind.types import DT_S, ObjectType, box_sizes
 

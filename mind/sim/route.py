@@ -16,128 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mind.core.geometry import Route, dedupe_points, extend_straight, polyline_length, project_to_polyline
 from mind.data.scenario import LaneGraph
 from mind.types import wrap_angle
 
 logger = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class Route:
-    """A route polyline.
-
-    Attributes:
-        points: float64 ``[P, 2]`` metres, map frame, ``P >= 2``, no repeated points.
-        arc_length: float64 ``[P]`` metres from the first point.
-        lane_indices: int64 ``[R]`` lane-graph indices the route follows (empty when not map-matched).
-    """
-
-    points: np.ndarray
-    arc_length: np.ndarray
-    lane_indices: np.ndarray
-
-    @staticmethod
-    def from_points(points: np.ndarray, lane_indices: np.ndarray | None = None) -> Route:
-        pts = dedupe_points(np.asarray(points, dtype=np.float64))
-        if len(pts) < 2:
-            raise ValueError(f"a route needs at least 2 distinct points, got {len(pts)}")
-        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-        lanes = np.zeros(0, dtype=np.int64) if lane_indices is None else np.asarray(lane_indices, dtype=np.int64)
-        return Route(points=pts, arc_length=s, lane_indices=lanes)
-
-    @property
-    def length_m(self) -> float:
-        return float(self.arc_length[-1])
-
-    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Arc length and signed lateral offset (left positive) of ``points [..., 2]``."""
-        return project_to_polyline(points, self.points, self.arc_length)
-
-
-def dedupe_points(points: np.ndarray, min_spacing_m: float = 1e-3) -> np.ndarray:
-    """Drop consecutive points closer than ``min_spacing_m`` to the previous kept one (vectorised
-    approximation: compares consecutive points). ``[P, 2] -> [P', 2]``."""
-    if len(points) < 2:
-        return points
-    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    keep = np.concatenate([[True], step > min_spacing_m])
-    return points[keep]
-
-
-def project_to_polyline(
-    points: np.ndarray, polyline: np.ndarray, arc_length: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Project points onto one polyline (nearest point over all segments).
-
-    Args:
-        points: ``[..., 2]``.
-        polyline: ``[P, 2]``, ``P >= 2``.
-        arc_length: ``[P]`` cumulative length.
-    Returns:
-        ``(s [...], lateral [...])``: arc length of the foot point and signed lateral offset
-        (positive to the left of the direction of travel), metres.
-    """
-    p = np.asarray(points, dtype=np.float64)[..., None, :]  # [..., 1, 2]
-    a, b = polyline[:-1], polyline[1:]  # [S, 2]
-    ab = b - a
-    seg_len2 = np.maximum(np.sum(ab * ab, -1), 1e-18)
-    t = np.clip(np.sum((p - a) * ab, -1) / seg_len2, 0.0, 1.0)  # [..., S]
-    foot = a + t[..., None] * ab
-    d2 = np.sum((p - foot) ** 2, -1)
-    k = np.argmin(d2, axis=-1)  # [...]
-    tk = np.take_along_axis(t, k[..., None], -1)[..., 0]
-    s = arc_length[k] + tk * np.sqrt(seg_len2[k])
-    rel = p[..., 0, :] - np.take_along_axis(foot, k[..., None, None].repeat(2, -1), -2)[..., 0, :]
-    cross = ab[k, 0] * rel[..., 1] - ab[k, 1] * rel[..., 0]
-    lateral = np.sign(cross) * np.sqrt(np.take_along_axis(d2, k[..., None], -1)[..., 0])
-    return s, lateral
-
-
-def interpolate_polyline(
-    polylines: np.ndarray, arc_lengths: np.ndarray, s: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Positions and tangent headings at arc lengths ``s`` on a batch of polylines.
-
-    Args:
-        polylines: ``[N, M, 2]`` (each row strictly increasing arc length).
-        arc_lengths: ``[N, M]``.
-        s: ``[N]`` metres, clipped to each polyline's range.
-    Returns:
-        ``(xy [N, 2], heading [N])``.
-    """
-    m = polylines.shape[1]
-    s = np.clip(s, arc_lengths[:, 0], arc_lengths[:, -1])
-    k = np.clip(np.sum(arc_lengths <= s[:, None], axis=1) - 1, 0, m - 2)  # segment index [N]
-    rows = np.arange(len(s))
-    p0, p1 = polylines[rows, k], polylines[rows, k + 1]
-    s0, s1 = arc_lengths[rows, k], arc_lengths[rows, k + 1]
-    frac = np.clip((s - s0) / np.maximum(s1 - s0, 1e-12), 0.0, 1.0)
-    d = p1 - p0
-    return p0 + frac[:, None] * d, np.arctan2(d[:, 1], d[:, 0])
-
-
-def resample_polyline(points: np.ndarray, num_points: int) -> np.ndarray:
-    """Resample one polyline ``[P, 2]`` to ``num_points`` vertices equally spaced in arc length."""
-    pts = dedupe_points(points)
-    if len(pts) < 2:
-        raise ValueError("cannot resample a polyline with fewer than 2 distinct points")
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    u = np.linspace(0.0, s[-1], num_points)
-    return np.stack([np.interp(u, s, pts[:, 0]), np.interp(u, s, pts[:, 1])], axis=-1)
-
-
-def extend_straight(points: np.ndarray, length_m: float, backward_m: float = 0.0) -> np.ndarray:
-    """Append a straight segment of ``length_m`` along the last direction (and prepend ``backward_m``
-    along the first direction reversed). ``[P, 2] -> [P + 1 or 2, 2]``."""
-    pts = dedupe_points(points)
-    d_end = pts[-1] - pts[-2]
-    d_end = d_end / max(np.linalg.norm(d_end), 1e-12)
-    out = [pts, (pts[-1] + length_m * d_end)[None]]
-    if backward_m > 0:
-        d0 = pts[1] - pts[0]
-        d0 = d0 / max(np.linalg.norm(d0), 1e-12)
-        out.insert(0, (pts[0] - backward_m * d0)[None])
-    return np.concatenate(out)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -265,7 +148,7 @@ def extend_lane_chain(
     chain = list(np.asarray(chain, dtype=np.int64))
     if not chain:
         return np.zeros(0, dtype=np.int64)
-    lengths = np.array([_polyline_length(lanes.centerlines[i]) for i in chain])
+    lengths = np.array([polyline_length(lanes.centerlines[i]) for i in chain])
     total = float(lengths.sum())
     while total < min_length_m and len(chain) < max_lanes:
         succ = lanes.successors[lanes.successors[:, 0] == chain[-1], 1] if len(lanes.successors) else []
@@ -274,7 +157,7 @@ def extend_lane_chain(
             break
         nxt = int(pick_branch(lanes, np.asarray(succ), maneuver))
         chain.append(nxt)
-        total += _polyline_length(lanes.centerlines[nxt])
+        total += polyline_length(lanes.centerlines[nxt])
     return np.asarray(chain, dtype=np.int64)
 
 
@@ -288,10 +171,6 @@ def pick_branch(lanes: LaneGraph, candidates: np.ndarray, maneuver: str) -> int:
     if maneuver == "right":
         return int(candidates[np.argmin(turns)])
     raise ValueError(f"unknown manoeuvre {maneuver!r}; expected straight, left or right")
-
-
-def _polyline_length(points: np.ndarray) -> float:
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum()) if len(points) > 1 else 0.0
 
 
 def chain_polyline(lanes: LaneGraph, chain: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mind.planning.dynamics import S
+from mind.core.state import S
 
 
 @dataclass(frozen=True)

@@ -44,14 +44,16 @@ import torch
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from mind.core.interfaces import Observation, Planner, PlanOutput
 from mind.data.index import ScenarioIndex
 from mind.data.scenario import Scenario
 from mind.metrics.driving import episode_metrics
 from mind.planning.planners import STAGES
 from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard
 from mind.report.records import atomic_write_text
-from mind.sim.env import Observation, Planner, PlanOutput, SimConfig
-from mind.sim.runner import Episode, SimSuite, run_episode
+from mind.sim.env import SimConfig
+from mind.sim.runner import Episode, run_episode
+from mind.tasks.suite import SimSuite
 from mind.types import ScenarioKind
 
 log = logging.getLogger(__name__)

@@ -39,6 +39,7 @@ import numpy as np
 import torch
 from scipy.signal import savgol_coeffs
 
+from mind.core.geometry import to_frame
 from mind.data.batch import SceneInputs
 from mind.model.outputs import JointPrediction
 from mind.tree.branching import fixed_branch_times, max_sigma, no_branch_times, uncertainty_branch_times
@@ -170,7 +171,7 @@ def build_tree(predictor: Predictor, root: RootObservation, cfg: TreeConfig) -> 
         raise ValueError("root observation: column 0 (the ego) must be a real, currently observed agent")
     route_root = None
     if cfg.route_deviation_m is not None and root.route_xy is not None:
-        route_root = _extend_polyline(_map_to_frame(root.route_xy, origin0), _ROUTE_EXTENSION_M)
+        route_root = _extend_polyline(to_frame(root.route_xy, origin0), _ROUTE_EXTENSION_M)
     device = module_device(predictor)
 
     # node storage, one entry per depth (parents-first order by construction)
@@ -605,13 +606,6 @@ def _rigid_transform(
     xy = cs * (a - d) + (cc - ss) * b
     out_covs = torch.stack([torch.stack([xx, xy], -1), torch.stack([xy, yy], -1)], -2)
     return out_means, out_covs
-
-
-def _map_to_frame(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
-    """Map-frame points ``[..., 2]`` into the frame ``origin = (x, y, yaw)``."""
-    c, s = np.cos(origin[2]), np.sin(origin[2])
-    d = np.asarray(points, dtype=np.float64) - origin[:2]
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], -1)
 
 
 def _extend_polyline(polyline: np.ndarray, length_m: float) -> np.ndarray:

@@ -40,6 +40,7 @@ import torch  # noqa: E402
 from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 from omegaconf import MISSING, OmegaConf  # noqa: E402
 
+from mind.core.geometry import polyline_length  # noqa: E402
 from mind.data.features import FeatureConfig, build_map_tokens, build_scene_inputs  # noqa: E402
 from mind.data.scenario import LaneGraph, Scenario, ScenarioError  # noqa: E402
 from mind.tree.builder import Predictor  # noqa: E402
@@ -146,7 +147,7 @@ def command_routes(scenario: Scenario, settings: RouteSettings | None = None) ->
     for command in COMMANDS:
         lane = start_lane
         points = [xy[None], lanes.centerlines[lane][start_seg + 1 :]]
-        length = _polyline_length(np.concatenate(points))
+        length = polyline_length(np.concatenate(points))
         applied = False
         visited = {lane}
         while length < settings.route_length_m and len(visited) < settings.max_lanes:
@@ -164,7 +165,7 @@ def command_routes(scenario: Scenario, settings: RouteSettings | None = None) ->
             visited.add(lane)
             line = lanes.centerlines[lane]
             points.append(line)
-            length += _polyline_length(np.concatenate([points[-2][-1:], line]))
+            length += polyline_length(np.concatenate([points[-2][-1:], line]))
         routes[command] = _dedupe(np.concatenate(points))
         forked[command] = applied
     same = [(a, b) for i, a in enumerate(COMMANDS) for b in COMMANDS[i + 1 :]
@@ -175,10 +176,6 @@ def command_routes(scenario: Scenario, settings: RouteSettings | None = None) ->
             f"option within {settings.route_length_m} m (coinciding routes: {same or 'all'})"
         )
     return routes
-
-
-def _polyline_length(points: np.ndarray) -> float:
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=-1).sum()) if len(points) > 1 else 0.0
 
 
 def _dedupe(points: np.ndarray) -> np.ndarray:

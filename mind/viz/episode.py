@@ -24,11 +24,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import EllipseCollection, LineCollection, PolyCollection  # noqa: E402
 
+from mind.core.geometry import box_corners  # noqa: E402
+from mind.core.interfaces import PlanOverlay  # noqa: E402
+from mind.core.state import S  # noqa: E402
 from mind.data.scenario import ScenarioMap  # noqa: E402
-from mind.metrics.collision import box_corners  # noqa: E402
 from mind.metrics.driving import ComfortBounds  # noqa: E402
-from mind.planning.dynamics import S  # noqa: E402
-from mind.sim.env import PlanOverlay  # noqa: E402
 from mind.sim.runner import Episode  # noqa: E402
 from mind.utils.validate import check_numeric_fields  # noqa: E402
 

@@ -29,6 +29,7 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 
+from mind.core.geometry import rotate_covs  # noqa: E402
 from mind.data.scenario import Scenario  # noqa: E402
 from mind.tree.scenario_tree import ScenarioTree  # noqa: E402
 from mind.utils.validate import check_numeric_fields  # noqa: E402
@@ -150,12 +151,6 @@ def _to_map(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
     return points @ rot.T + origin[:2]
 
 
-def _rotate_covs(covs: np.ndarray, yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    rot = np.array([[c, -s], [s, c]])
-    return rot @ covs @ rot.T
-
-
 def plot_tree_predictions(
     ax: Axes,
     scenario: Scenario,
@@ -183,7 +178,7 @@ def plot_tree_predictions(
     tr = tree.trajectories(leaves)
     real = tree.agent_mask
     means = _to_map(tr.means.astype(np.float64), tree.origin)  # [L', A, T, 2]
-    covs = _rotate_covs(tr.covs.astype(np.float64), float(tree.origin[2]))  # [L', A, T, 2, 2]
+    covs = rotate_covs(tr.covs.astype(np.float64), float(tree.origin[2]))  # [L', A, T, 2, 2]
     lw = np.where(np.zeros(tree.num_agents, dtype=bool) if agents is None else np.asarray(agents, dtype=bool), 1.6, 0.8)
     lw[0] = 2.0
     steps = int(tr.valid.shape[1])

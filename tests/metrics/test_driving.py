@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from mind.core.geometry import Route
+from mind.core.state import S
 from mind.metrics.driving import ComfortBounds, DrivingMetricsConfig, comfort_metrics, driving_metrics
-from mind.planning.dynamics import S
-from mind.sim.route import Route
 
 DT = 0.1
 CAR = np.array([4.6, 1.9])

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
+from mind.core.state import S
 from mind.planning.costs import CostWeights, KinematicLimits, MindCost, NumpyCostTargets, NumpyMindCost
-from mind.planning.dynamics import S
 from mind.planning.examples import ScenarioSegment, build_problem
 from mind.planning.trajectory_tree import TrajectoryTreeProblem, footprint_radius
 
@@ -157,7 +157,7 @@ def test_oriented_footprint_covers_the_agent_box(heading: float) -> None:
     agent's 4.6 x 1.9 box (box distance below r_ego, less 10 cm: the ellipse is within 4 % of the
     grown box, under 10 cm for a car) lies inside the
     Mahalanobis boundary, while a car one lane (3.5 m) to the side is free."""
-    from mind.metrics.collision import box_distance
+    from mind.core.geometry import box_distance
 
     cost = _collision_only(collision=1.0)
     base = _one_step_problem(np.array([[0.0, 0.0]]), (4.6, 1.9), std_m=0.0)

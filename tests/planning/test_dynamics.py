@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from mind.planning.dynamics import BicycleConfig, KinematicBicycle, LinearDynamics, S, U
+from mind.core.state import S, U
+from mind.planning.dynamics import BicycleConfig, KinematicBicycle, LinearDynamics
 
 
 @pytest.fixture

@@ -10,8 +10,9 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from mind.core.state import S
 from mind.planning.costs import CostWeights, KinematicLimits, MindCost
-from mind.planning.dynamics import LinearDynamics, S
+from mind.planning.dynamics import LinearDynamics
 from mind.planning.examples import ScenarioSegment, build_problem
 from mind.planning.ilqr import ILQRConfig, SolverConfig, TreeILQR, WarmStart
 from mind.planning.reward import load_planner_config

@@ -16,17 +16,17 @@ import numpy as np
 import pytest
 import torch
 
+from mind.core.geometry import Route, boxes_overlap
+from mind.core.interfaces import Observation
+from mind.core.state import S, U
 from mind.data.scenario import Tracks
 from mind.data.synthetic import generate_scenario
-from mind.metrics.collision import boxes_overlap
 from mind.model.network import NetworkConfig, ScenePredictor
 from mind.model.outputs import JointPrediction
-from mind.planning.dynamics import S, U
 from mind.planning.reward import load_planner_config
 from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard
 from mind.sim.agents import AgentsConfig
-from mind.sim.env import Observation, SimConfig, SimEnv
-from mind.sim.route import Route
+from mind.sim.env import SimConfig, SimEnv
 from mind.types import box_sizes
 from tests.planning.test_planners import make_planner
 

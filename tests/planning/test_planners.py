@@ -10,18 +10,19 @@ import pytest
 import torch
 from hydra.utils import instantiate
 
+from mind.core.interfaces import Planner
+from mind.core.state import S
 from mind.data.features import FeatureConfig
 from mind.data.index import ScenarioIndex
 from mind.data.scenario import Tracks
 from mind.data.synthetic import generate_scenario
 from mind.model.baselines import ConstantVelocityConfig, ConstantVelocityPredictor
 from mind.model.network import NetworkConfig, ScenePredictor
-from mind.planning.dynamics import S
 from mind.planning.model_based import ModelBasedConfig, ModelBasedPlanner, lane_paths, model_based_tree
 from mind.planning.planners import BridgeConfig, NetworkTreePlanner, tree_to_problem
 from mind.planning.reward import load_planner_config
 from mind.sim.agents import AgentsConfig
-from mind.sim.env import Planner, SimConfig, SimEnv
+from mind.sim.env import SimConfig, SimEnv
 from mind.tasks.closed_loop import compose_closed_loop, split_planner_guard
 from mind.tree import ss_config
 from mind.types import EGO_TRACK_ID

@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 import torch
 
-from mind.planning.dynamics import S
+from mind.core.state import S
 from mind.planning.examples import ScenarioSegment, build_problem
 from mind.planning.reward import (
     ContingencyPlanner,

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 from hydra.utils import instantiate
 
+from mind.core.interfaces import Observation, PlanOutput
+from mind.core.state import S
 from mind.metrics.driving import episode_metrics
-from mind.planning.dynamics import S
 from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard, braked_along, first_contact_time
-from mind.sim import Observation, PlanOutput, SimConfig, run_episode
+from mind.sim import SimConfig, run_episode
 from mind.sim.agents import AgentsConfig
 from tests.sim.conftest import make_scenario
 

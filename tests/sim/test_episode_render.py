@@ -5,8 +5,9 @@ from __future__ import annotations
 import imageio.v2 as imageio
 import numpy as np
 
+from mind.core.interfaces import PlanOutput, PlanOverlay
 from mind.metrics.driving import episode_metrics
-from mind.sim import AgentsConfig, PlanOutput, PlanOverlay, SimConfig, run_episode
+from mind.sim import AgentsConfig, SimConfig, run_episode
 from mind.viz.episode import EpisodeStyle, plot_speed_accel, render_episode_gif
 
 

@@ -10,19 +10,10 @@ import pytest
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
-from mind.planning.dynamics import S
-from mind.sim import (
-    AgentsConfig,
-    AgentSpec,
-    IDMConfig,
-    Observation,
-    Planner,
-    PlanOutput,
-    SimConfig,
-    SimEnv,
-    SimSuite,
-    run_episode,
-)
+from mind.core.interfaces import Observation, Planner, PlanOutput
+from mind.core.state import S
+from mind.sim import AgentsConfig, AgentSpec, IDMConfig, SimConfig, SimEnv, run_episode
+from mind.tasks.suite import SimSuite
 from tests.sim.conftest import make_scenario
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
@@ -170,7 +161,7 @@ def test_deterministic_for_a_seed(handmade) -> None:
 
 def test_reactive_follower_stops_behind_the_ego() -> None:
     """A car approaching a braking ego from behind on its lane yields: no contact, it stops."""
-    from mind.metrics.collision import box_distance
+    from mind.core.geometry import box_distance
 
     sc = make_scenario(follower_gap=30.0, follower_speed=9.0)
     ep = run_episode(sc, Brake(), SimConfig(ego_box_offset_m=0.0), AgentsConfig(default_behavior="reactive"))
@@ -274,7 +265,7 @@ def test_bad_planner_output_raises(handmade) -> None:
 def test_reactive_crossing_car_yields_to_an_earlier_ego() -> None:
     """A car crossing the ego's route that would meet it there stops before the conflict point,
     waits until the ego is through, then goes on; without gap acceptance they collide."""
-    from mind.metrics.collision import box_distance
+    from mind.core.geometry import box_distance
 
     sc = make_scenario(ego_speed=7.5, leader_gap=200.0)  # both would reach (60, 0) at t = 8 s
     row = int(np.flatnonzero(sc.tracks.track_ids == "cross")[0])

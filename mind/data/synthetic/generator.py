@@ -31,6 +31,7 @@ from typing import Final
 
 import numpy as np
 
+from mind.core.geometry import boxes_overlap
 from mind.data.scenario import Crosswalks, Scenario, ScenarioError, ScenarioMap, Tracks
 from mind.data.synthetic.config import SyntheticConfig
 from mind.data.synthetic.drivers import (
@@ -434,7 +435,8 @@ def _rollout(setup: _Setup, future: tuple[SimState, DriverParams] | None = None,
 
 def oriented_box_overlaps(positions: np.ndarray, headings: np.ndarray, valid: np.ndarray,
                           sizes: np.ndarray) -> np.ndarray:
-    """Pairs of oriented boxes that overlap at some step (separating-axis test, vectorised).
+    """Pairs of oriented boxes that overlap at some step (:func:`mind.core.geometry.boxes_overlap`
+    on the pairs whose bounding circles meet).
 
     Args:
         positions: float ``[A, T, 2]`` box centres (m).
@@ -455,23 +457,8 @@ def oriented_box_overlaps(positions: np.ndarray, headings: np.ndarray, valid: np
     if len(p_idx) == 0:
         return np.zeros((0, 3), np.int64)
     i, j = iu[p_idx], ju[p_idx]
-
-    def corners(k):
-        c, s = np.cos(headings[k, t_idx]), np.sin(headings[k, t_idx])
-        ax = np.stack([c, s], -1) * (0.5 * sizes[k, 0])[:, None]
-        ay = np.stack([-s, c], -1) * (0.5 * sizes[k, 1])[:, None]
-        ctr = positions[k, t_idx]
-        signs = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]], dtype=np.float64)
-        return ctr[:, None] + signs[None, :, 0:1] * ax[:, None] + signs[None, :, 1:2] * ay[:, None], c, s
-
-    ci, cos_i, sin_i = corners(i)
-    cj, cos_j, sin_j = corners(j)
-    axes = np.stack([np.stack([cos_i, sin_i], -1), np.stack([-sin_i, cos_i], -1),
-                     np.stack([cos_j, sin_j], -1), np.stack([-sin_j, cos_j], -1)], axis=1)  # [K, 4, 2]
-    pi = np.einsum("kcd,kad->kac", ci, axes)
-    pj = np.einsum("kcd,kad->kac", cj, axes)
-    separated = (pi.max(-1) < pj.min(-1)) | (pj.max(-1) < pi.min(-1))
-    hit = ~separated.any(-1)
+    hit = boxes_overlap(positions[i, t_idx], headings[i, t_idx], sizes[i], positions[j, t_idx], headings[j, t_idx],
+                        sizes[j])
     return np.stack([i[hit], j[hit], t_idx[hit]], axis=-1).astype(np.int64)
 
 

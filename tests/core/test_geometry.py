@@ -1,4 +1,4 @@
-"""Oriented-box overlap and distance: constructed cases and a comparison with shapely."""
+"""Plane geometry: oriented-box overlap and distance (constructed cases, a comparison with shapely) and frames."""
 
 from __future__ import annotations
 
@@ -6,7 +6,17 @@ import numpy as np
 import pytest
 from shapely.geometry import Polygon
 
-from mind.metrics.collision import box_corners, box_distance, boxes_overlap, contact_points
+from mind.core.geometry import (
+    box_corners,
+    box_distance,
+    boxes_overlap,
+    contact_points,
+    from_frame,
+    rotate_covs,
+    state_from_frame,
+    state_to_frame,
+    to_frame,
+)
 
 CAR = np.array([4.0, 2.0])
 
@@ -73,3 +83,27 @@ def test_contact_point_of_rear_end() -> None:
     """A car whose front corners poke into the rear of another: contact at the rear edge."""
     c = contact_points(np.zeros(2), 0.0, CAR, np.array([-3.8, 0.0]), 0.0, CAR)
     np.testing.assert_allclose(c, [-1.9, 0.0], atol=1e-9)
+
+
+def test_frames_round_trip_and_broadcast_over_origins():
+    rng = np.random.default_rng(3)
+    pts = rng.normal(0.0, 30.0, (4, 7, 2))
+    origins = np.concatenate([rng.normal(0.0, 50.0, (4, 1, 2)), rng.uniform(-np.pi, np.pi, (4, 1, 1))], -1)
+    local = to_frame(pts, origins)
+    np.testing.assert_allclose(from_frame(local, origins), pts, atol=1e-9)
+    # one origin at a time gives the same as the broadcast call; distances are kept
+    for k in range(4):
+        np.testing.assert_array_equal(to_frame(pts[k], origins[k, 0]), local[k])
+    np.testing.assert_allclose(np.linalg.norm(local[:, 1:] - local[:, :-1], axis=-1),
+                               np.linalg.norm(pts[:, 1:] - pts[:, :-1], axis=-1), atol=1e-9)
+    # the origin itself maps to (0, 0); a point straight ahead of it lies on the +x axis
+    o = np.array([2.0, -1.0, 0.5])
+    ahead = o[:2] + 3.0 * np.array([np.cos(o[2]), np.sin(o[2])])
+    np.testing.assert_allclose(to_frame(np.stack([o[:2], ahead]), o), [[0.0, 0.0], [3.0, 0.0]], atol=1e-12)
+    state = np.array([5.0, 1.0, 7.0, 3.0, 0.5, -0.1])
+    back = state_from_frame(state_to_frame(state, o), o)
+    np.testing.assert_allclose(back[[0, 1, 2, 4, 5]], state[[0, 1, 2, 4, 5]], atol=1e-12)
+    assert abs((back[3] - state[3] + np.pi) % (2 * np.pi) - np.pi) < 1e-12
+    cov = np.array([[4.0, 0.0], [0.0, 1.0]])
+    turned = rotate_covs(cov, np.pi / 2)
+    np.testing.assert_allclose(turned, [[1.0, 0.0], [0.0, 4.0]], atol=1e-12)
