@@ -36,6 +36,7 @@ from av2.map.map_api import ArgoverseStaticMap
 
 from mind.data.scenario import Crosswalks, LaneGraph, Polylines, Scenario, ScenarioError, ScenarioMap, Tracks
 from mind.types import EGO_TRACK_ID, NUM_OBSERVED_STEPS, LaneType, ObjectType, ScenarioKind, wrap_angle
+from mind.utils.validate import check_numeric_fields
 
 logger = logging.getLogger(__name__)
 
@@ -352,6 +353,7 @@ class KindRule:
     max_neighbour_hops: int = 8
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "KindRule")  # types before the range checks below
         if self.min_parallel_lanes < 1:
             raise ValueError(f"min_parallel_lanes={self.min_parallel_lanes} must be >= 1")
         if self.highway_min_speed_mps < 0:
@@ -445,6 +447,29 @@ def _parallel_lane_counts(lanes: LaneGraph, rule: KindRule) -> np.ndarray:
     return counts
 
 
+@dataclass(frozen=True)
+class KindDecision:
+    """What :func:`classify_scenario_kind` decided and which rule decided it.
+
+    Attributes:
+        kind: the scenario kind.
+        rule: the rule that fired: ``no_lanes`` / ``no_ego_positions`` (nothing to classify: street
+            by default, with a warning), ``intersection``, ``slow`` (street: the ego never exceeds
+            ``highway_min_speed_mps``), ``off_lane`` (street: no ego position on a lane running its
+            way), ``parallel_lanes`` (highway) or ``few_lanes`` (street: too few same-direction lanes).
+        detail: the numbers behind it, for the log.
+    """
+
+    kind: ScenarioKind
+    rule: str
+    detail: str
+
+    @property
+    def is_default(self) -> bool:
+        """The map or ego path held nothing to classify; the kind is the street default."""
+        return self.rule in ("no_lanes", "no_ego_positions")
+
+
 def scenario_kind(scenario: Scenario, rule: KindRule | None = None) -> ScenarioKind:
     """Classify a scenario from the map around the ego path (DESIGN §3.1).
 
@@ -460,34 +485,72 @@ def scenario_kind(scenario: Scenario, rule: KindRule | None = None) -> ScenarioK
        over valid steps exceeds ``rule.highway_min_speed_mps`` (15 m/s, a speed-limit proxy);
     3. else **street**.
 
+    A map with no lanes, or an ego with no valid position, cannot be classified: the kind is
+    **street** and a warning names the scenario. The rule that fired is logged at debug level
+    (:func:`classify_scenario_kind` returns it).
+
     Args:
         scenario: a scenario with a lane graph (AV2 or synthetic).
         rule: thresholds; defaults to :class:`KindRule` ().
     Returns:
         The :class:`ScenarioKind`.
     """
+    decision = classify_scenario_kind(scenario, rule)
+    if decision.is_default:
+        logger.warning(
+            "scenario %s: %s; kind set to %s by default (rule %s), not from its map",
+            scenario.scenario_id, decision.detail, decision.kind.value, decision.rule,
+        )
+    else:
+        logger.debug(
+            "scenario %s: kind %s (rule %s: %s)", scenario.scenario_id, decision.kind.value, decision.rule,
+            decision.detail,
+        )
+    return decision.kind
+
+
+def classify_scenario_kind(scenario: Scenario, rule: KindRule | None = None) -> KindDecision:
+    """:func:`scenario_kind` with the rule that decided it (:class:`KindDecision`); logs nothing."""
     rule = rule or KindRule()
     lanes = scenario.map.lanes
     t = scenario.tracks
     ego_valid = t.valid[scenario.ego_index]
     points = t.positions[scenario.ego_index][ego_valid]
-    if lanes.num_lanes == 0 or len(points) == 0:
-        return ScenarioKind.STREET
+    if lanes.num_lanes == 0:
+        return KindDecision(ScenarioKind.STREET, "no_lanes", "the map has no lanes")
+    if len(points) == 0:
+        return KindDecision(ScenarioKind.STREET, "no_ego_positions", "the ego track has no valid position")
     inside = _points_in_lanes(lanes, points)  # [N, L]
-    if (inside & lanes.is_intersection[None, :]).any():
-        return ScenarioKind.INTERSECTION
+    on_intersection = inside & lanes.is_intersection[None, :]
+    if on_intersection.any():
+        return KindDecision(
+            ScenarioKind.INTERSECTION, "intersection",
+            f"{int(on_intersection.any(axis=1).sum())} of {len(points)} ego positions on intersection lanes",
+        )
     speeds = np.linalg.norm(t.velocities[scenario.ego_index][ego_valid], axis=-1)
-    if not speeds.size or float(speeds.max()) <= rule.highway_min_speed_mps:
-        return ScenarioKind.STREET
+    max_speed = float(speeds.max()) if speeds.size else 0.0
+    if max_speed <= rule.highway_min_speed_mps:
+        return KindDecision(
+            ScenarioKind.STREET, "slow",
+            f"ego max speed {max_speed:.1f} m/s <= highway_min_speed_mps {rule.highway_min_speed_mps}",
+        )
     lane_heading = _lane_headings_at(lanes, points)  # [N, L]
     ego_heading = t.headings[scenario.ego_index][ego_valid]
     aligned = np.abs(wrap_angle(lane_heading - ego_heading[:, None])) < rule.max_heading_diff_rad
     ego_lanes = (inside & aligned).any(axis=0)
     if not ego_lanes.any():
-        return ScenarioKind.STREET
-    if _parallel_lane_counts(lanes, rule)[ego_lanes].max() >= rule.min_parallel_lanes:
-        return ScenarioKind.HIGHWAY
-    return ScenarioKind.STREET
+        return KindDecision(ScenarioKind.STREET, "off_lane", "no ego position on a lane running the ego's way")
+    parallel = int(_parallel_lane_counts(lanes, rule)[ego_lanes].max())
+    if parallel >= rule.min_parallel_lanes:
+        return KindDecision(
+            ScenarioKind.HIGHWAY, "parallel_lanes",
+            f"{parallel} same-direction lanes >= min_parallel_lanes {rule.min_parallel_lanes}, "
+            f"ego max speed {max_speed:.1f} m/s",
+        )
+    return KindDecision(
+        ScenarioKind.STREET, "few_lanes",
+        f"{parallel} same-direction lanes < min_parallel_lanes {rule.min_parallel_lanes}",
+    )
 
 
 # ------------------------------------------------------------------------------------------------

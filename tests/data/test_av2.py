@@ -13,7 +13,7 @@ import pytest
 from av2.datasets.motion_forecasting.scenario_serialization import load_argoverse_scenario_parquet
 from av2.map.map_api import ArgoverseStaticMap
 
-from mind.data.av2 import KindRule, ScenarioFiles, load_scenario, scenario_kind
+from mind.data.av2 import KindRule, ScenarioFiles, classify_scenario_kind, load_scenario, scenario_kind
 from mind.data.scenario import (
     Crosswalks,
     LaneGraph,
@@ -250,6 +250,56 @@ def test_scenario_kind_rule(num_lanes, opposite, intersection, speed, lane_y, ex
     assert scenario_kind(scen) == expected
 
 
+@pytest.mark.parametrize(
+    ("num_lanes", "opposite", "intersection", "speed", "lane_y", "rule"),
+    [
+        (3, (), (), 20.0, 3.5, "parallel_lanes"),
+        (3, (), (), 10.0, 3.5, "slow"),
+        (2, (), (), 20.0, 0.0, "few_lanes"),
+        (3, (), (1,), 20.0, 3.5, "intersection"),
+        (3, (), (), 20.0, 30.0, "off_lane"),  # driving beside the road
+    ],
+    ids=["highway", "slow", "two-lanes", "intersection", "off-lane"],
+)
+def test_scenario_kind_names_the_rule_that_fired(num_lanes, opposite, intersection, speed, lane_y, rule, caplog):
+    scen = _ego_scenario(_straight_map(num_lanes, opposite, intersection), speed, lane_y)
+    decision = classify_scenario_kind(scen)
+    assert decision.rule == rule and not decision.is_default
+    with caplog.at_level("DEBUG", logger="mind.data.av2"):
+        assert scenario_kind(scen) == decision.kind
+    (message,) = [r.getMessage() for r in caplog.records if r.name == "mind.data.av2"]
+    assert f"scenario hand-made: kind {decision.kind.value} (rule {rule}: " in message
+    assert not [r for r in caplog.records if r.levelname == "WARNING"]
+
+
+def test_a_map_without_lanes_is_street_with_a_warning(caplog):
+    lanes = _straight_map(3).lanes
+    none = np.zeros(0, dtype=np.int64)
+    no_lanes = LaneGraph(
+        lane_ids=none,
+        centerlines=Polylines.from_list([]),
+        left_boundaries=Polylines.from_list([]),
+        right_boundaries=Polylines.from_list([]),
+        is_intersection=np.zeros(0, dtype=bool),
+        lane_types=none,
+        successors=lanes.successors,
+        predecessors=lanes.predecessors,
+        left_neighbors=none,
+        right_neighbors=none,
+        left_mark_types=np.zeros(0, dtype=object),
+        right_mark_types=np.zeros(0, dtype=object),
+    )
+    empty_map = ScenarioMap(lanes=no_lanes, crosswalks=_straight_map(1).crosswalks)
+    scen = _ego_scenario(empty_map, 20.0)
+    assert classify_scenario_kind(scen).rule == "no_lanes"
+    with caplog.at_level("WARNING", logger="mind.data.av2"):
+        assert scenario_kind(scen) == ScenarioKind.STREET
+    (warning,) = [r for r in caplog.records if r.levelname == "WARNING"]
+    assert warning.getMessage() == (
+        "scenario hand-made: the map has no lanes; kind set to street by default (rule no_lanes), not from its map"
+    )
+
+
 def test_kind_rule_thresholds():
     scen = _ego_scenario(_straight_map(3), 20.0, 3.5)
     assert scenario_kind(scen, KindRule(highway_min_speed_mps=25.0)) == ScenarioKind.STREET
@@ -258,6 +308,8 @@ def test_kind_rule_thresholds():
         KindRule(min_parallel_lanes=0)
     with pytest.raises(ValueError, match="max_heading_diff_rad"):
         KindRule(max_heading_diff_rad=0.0)
+    with pytest.raises(ValueError, match=r"KindRule\.highway_min_speed_mps: must be a number, got 'fast'"):
+        KindRule(highway_min_speed_mps="fast")
 
 
 # ------------------------------------------------------------------------------------------------
