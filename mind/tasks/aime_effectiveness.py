@@ -74,6 +74,7 @@ from mind.tree.metrics import distinct_modalities
 from mind.tree.observation import RootObservation, root_observation_from_scenario
 from mind.types import ScenarioKind
 from mind.utils.torch_utils import module_device
+from mind.utils.validate import check_numeric_fields
 
 log = logging.getLogger(__name__)
 
@@ -107,6 +108,7 @@ class ModalityAgentRule:
     min_displacement_m: float = 2.0
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "task.modality_agents")  # types before the range checks below
         if not (math.isfinite(self.radius_m) and self.radius_m > 0):
             raise ValueError(f"task.modality_agents.radius_m: must be > 0, got {self.radius_m}")
         if self.max_agents is not None and (

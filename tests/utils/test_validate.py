@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
+from mind.data.av2 import KindRule
 from mind.metrics.driving import ComfortBounds, DrivingMetricsConfig
 from mind.model.baselines import ConstantVelocityConfig
 from mind.model.lit_module import ScheduleConfig
 from mind.model.losses import LossConfig
 from mind.model.network import NetworkConfig
+from mind.tasks.aime_effectiveness import ModalityAgentRule
 from mind.tree.config import TreeConfig
 from mind.utils.validate import check_number, check_numeric_fields, numeric_fields
 from mind.viz.conditioned import ConditionedStyle, RouteSettings
@@ -83,6 +85,8 @@ def test_check_numeric_fields_names_the_field_and_item() -> None:
 
 CONFIGS = [
     (TreeConfig, "tree"),
+    (KindRule, "KindRule"),
+    (ModalityAgentRule, "task.modality_agents"),
     (ComfortBounds, "ComfortBounds"),
     (DrivingMetricsConfig, "DrivingMetricsConfig"),
     (ConstantVelocityConfig, "predictor.config"),
