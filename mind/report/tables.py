@@ -434,7 +434,7 @@ def _job_status(job_dir: Path, job: str) -> tuple[dict[str, Any] | None, str, st
     status = str(record.get("status", "missing"))
     error = record.get("error")
     if status == "running":
-        error = "job did not finish (record still 'running': killed or timed out)"
+        error = "job did not finish (record still 'running': killed, timed out, or still running)"
     return record, status, None if status == _COMPLETE else error
 
 
