@@ -52,6 +52,7 @@ from mind.data.scenario import Scenario
 from mind.sim.route import MatchConfig, chain_polyline, extend_lane_chain, match_lanes, pick_branch
 from mind.sim.state import FollowerState
 from mind.types import DT_S, ObjectType, box_sizes
+from mind.utils.validate import check_numeric_fields
 
 logger = logging.getLogger(__name__)
 
@@ -131,6 +132,7 @@ class IDMConfig:
     yield_range_m: float = 50.0
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "IDMConfig")
         if not isinstance(self.yield_to_ego, bool):
             raise ValueError(f"IDMConfig.yield_to_ego={self.yield_to_ego!r} must be a bool")
         _positive(
@@ -175,6 +177,7 @@ class AgentSpec:
 
     def __post_init__(self) -> None:
         where = f"AgentSpec(track_id={self.track_id!r})"
+        check_numeric_fields(self, where)
         try:
             object.__setattr__(self, "behavior", Behavior(self.behavior))
         except ValueError as err:

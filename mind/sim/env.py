@@ -40,6 +40,7 @@ from mind.types import (
     SAMPLE_RATE_HZ,
     box_sizes,
 )
+from mind.utils.validate import check_numeric_fields
 
 logger = logging.getLogger(__name__)
 
@@ -85,6 +86,7 @@ class SimConfig:
     route_match: MatchConfig = field(default_factory=MatchConfig)
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "SimConfig")
         for key in (
             "plan_rate_hz", "substep_s", "episode_length_s", "target_speed_mps", "wheelbase_m", "max_speed_mps",
             "max_accel_mps2", "max_steer_rad", "max_jerk_mps3", "max_steer_rate_radps",

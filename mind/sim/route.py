@@ -19,6 +19,7 @@ import numpy as np
 from mind.core.geometry import Route, dedupe_points, extend_straight, polyline_length, project_to_polyline
 from mind.data.scenario import LaneGraph
 from mind.types import wrap_angle
+from mind.utils.validate import check_numeric_fields
 
 logger = logging.getLogger(__name__)
 
@@ -49,6 +50,7 @@ class MatchConfig:
     backward_m: float = 10.0
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "MatchConfig")
         for key in ("heading_weight", "max_lateral_m", "lane_change_cost", "min_length_m"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"MatchConfig.{key}={getattr(self, key)} must be > 0")

@@ -16,6 +16,9 @@ from mind.model.lit_module import ScheduleConfig
 from mind.model.losses import LossConfig
 from mind.model.network import NetworkConfig
 from mind.tasks.aime_effectiveness import ModalityAgentRule
+from mind.sim.agents import IDMConfig
+from mind.sim.env import SimConfig
+from mind.sim.route import MatchConfig
 from mind.tree.config import TreeConfig
 from mind.utils.validate import check_number, check_numeric_fields, numeric_fields
 from mind.viz.conditioned import ConditionedStyle, RouteSettings
@@ -98,6 +101,9 @@ CONFIGS = [
     (EpisodeStyle, "EpisodeStyle"),
     (SceneStyle, "SceneStyle"),
     (TreeFigureStyle, "TreeFigureStyle"),
+    (SimConfig, "SimConfig"),
+    (IDMConfig, "IDMConfig"),
+    (MatchConfig, "MatchConfig"),
 ]
 CASES = [
     pytest.param(cls, owner, f.name, id=f"{cls.__name__}.{f.name}")
