@@ -10,6 +10,8 @@ eval_batch_size: 32
 num_workers: 2
 pin_memory: true
 prepare_workers: 0
+# train order of epoch e: a permutation seeded by shuffle_seed + e (the run's seed; resumable)
+shuffle_seed: ${oc.select:seed,0}
 features:
   _target_: mind.data.features.FeatureConfig
   max_agents: 64

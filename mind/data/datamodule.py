@@ -24,7 +24,8 @@ split).
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping, Sequence
+import signal
+from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from multiprocessing import get_context
@@ -34,7 +35,8 @@ from typing import Any, Final, Literal
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader, Dataset
+from lightning.fabric.utilities.seed import pl_worker_init_function
+from torch.utils.data import DataLoader, Dataset, DistributedSampler
 
 from mind.data.batch import SceneInputs
 from mind.data.cache import CACHE_FORMAT_VERSION, CacheEntry, FeatureCache, SkippedScene, config_hash
@@ -236,6 +238,95 @@ class CachedSceneDataset(Dataset):
         return [e.scene_key for e in self.entries]
 
 
+class EpochShuffleSampler(DistributedSampler):
+    """Train order that is a function of ``(seed, epoch)``: epoch ``e`` is ``randperm`` seeded by ``seed + e``.
+
+    A :class:`~torch.utils.data.DistributedSampler` (``num_replicas`` processes, this one's shard;
+    ``num_replicas=1`` is the whole dataset), so Lightning's DDP keeps it instead of wrapping it.
+    ``skip(n)`` drops the first ``n`` indices of the next iteration only, so a resumed run
+    continues an epoch where it stopped.
+    """
+
+    def __init__(self, dataset: Dataset, seed: int, num_replicas: int = 1, rank: int = 0) -> None:
+        super().__init__(dataset, num_replicas=num_replicas, rank=rank, shuffle=True, seed=int(seed), drop_last=False)
+        self._skip = 0
+
+    def skip(self, num_indices: int) -> None:
+        """Start the next iteration ``num_indices`` indices into this epoch's order."""
+        if num_indices < 0:
+            raise ValueError(f"EpochShuffleSampler.skip: expected a count >= 0, got {num_indices}")
+        self._skip = int(num_indices)
+
+    def __iter__(self) -> Iterator[int]:
+        indices = list(super().__iter__())
+        start, self._skip = self._skip, 0
+        return iter(indices[start:])
+
+
+class ResumableDataLoader(DataLoader):
+    """A train loader over an :class:`EpochShuffleSampler` whose place in its epochs goes into checkpoints.
+
+    The loader numbers its epochs itself: each iteration that hands out a batch is the next epoch
+    and sets the sampler's epoch (Lightning's own ``set_epoch`` is one ahead after a resume from
+    an epoch-end checkpoint in step-limited runs). ``state_dict()`` is ``{"epoch", "consumed"}``:
+    the epoch being iterated (-1 before the first) and the batches handed out in it, which is the
+    number trained on, since Lightning does not prefetch from a sized loader (worker prefetching
+    happens behind this count). After ``load_state_dict`` an unfinished epoch continues from its
+    next batch (the consumed ones are skipped without being loaded), a finished one is followed
+    by the next epoch. Lightning saves and restores this state for a train loader that has it
+    (checkpoint key ``loops.fit_loop.state_dict.combined_loader``); :class:`SceneDataModule` does too.
+    """
+
+    _epoch: int = -1  # epoch being iterated
+    _consumed: int = 0  # batches of it handed out
+    _resume_from: int | None = None  # batch at which a restored, unfinished epoch continues
+
+    @property
+    def shuffle_sampler(self) -> EpochShuffleSampler:
+        if not isinstance(self.sampler, EpochShuffleSampler):
+            raise TypeError(f"ResumableDataLoader needs an EpochShuffleSampler, got {type(self.sampler).__name__}")
+        return self.sampler
+
+    def __iter__(self) -> Iterator[Any]:
+        # a generator: nothing below runs (and no epoch is counted) until the first batch is asked for
+        sampler = self.shuffle_sampler
+        if self._resume_from is not None:
+            start, self._resume_from = self._resume_from, None
+        else:
+            self._epoch, start = self._epoch + 1, 0
+        sampler.set_epoch(self._epoch)
+        sampler.skip(start * int(self.batch_size or 1))
+        self._consumed = start
+        for batch in super().__iter__():
+            self._consumed += 1
+            yield batch
+
+    def state_dict(self) -> dict[str, int]:
+        return {"epoch": self._epoch, "consumed": self._consumed}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        key = "checkpoint key loops.fit_loop.state_dict.combined_loader (train loader state)"
+        try:
+            epoch, consumed = int(state["epoch"]), int(state["consumed"])
+        except (KeyError, TypeError, ValueError) as err:
+            raise ValueError(f"{key}: expected {{'epoch': int, 'consumed': int}}, got {state!r}") from err
+        if epoch < -1 or not 0 <= consumed <= len(self):
+            raise ValueError(
+                f"{key}: epoch {epoch}, consumed {consumed} is outside the {len(self)} batches of this train "
+                "loader (another dataset or batch size?)"
+            )
+        self._epoch, self._consumed = epoch, consumed
+        self._resume_from = consumed if epoch >= 0 and consumed < len(self) else None
+
+
+def _quiet_worker_init(worker_id: int) -> None:
+    """DataLoader workers leave SIGINT/SIGTERM to the main process, which stops training cleanly
+    and then shuts them down (a Ctrl-C reaches the whole process group); seeds as Lightning does."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    pl_worker_init_function(worker_id)
+
+
 @dataclass
 class _Counts:
     made: int = 0
@@ -258,6 +349,9 @@ class SceneDataModule(L.LightningDataModule):
         num_workers, pin_memory: DataLoader settings.
         prepare_workers: processes used to generate/featurise scenes when filling the cache
             (0: in this process).
+        shuffle_seed: seed of the train order; epoch ``e`` is a permutation seeded by
+            ``shuffle_seed + e`` (:class:`EpochShuffleSampler`), and the train loader's place in
+            the epoch is saved with each checkpoint, so a resumed run sees the same batches.
     """
 
     def __init__(
@@ -273,6 +367,7 @@ class SceneDataModule(L.LightningDataModule):
         num_workers: int = 0,
         pin_memory: bool = False,
         prepare_workers: int = 0,
+        shuffle_seed: int = 0,
     ) -> None:
         super().__init__()
         if source not in ("synthetic", "av2"):
@@ -286,6 +381,7 @@ class SceneDataModule(L.LightningDataModule):
             ("batch_size", batch_size, 1),
             ("num_workers", num_workers, 0),
             ("prepare_workers", prepare_workers, 0),
+            ("shuffle_seed", shuffle_seed, 0),
             ("eval_batch_size", batch_size if eval_batch_size is None else eval_batch_size, 1),
         ):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
@@ -297,6 +393,9 @@ class SceneDataModule(L.LightningDataModule):
         self.num_workers = int(num_workers)
         self.pin_memory = bool(pin_memory)
         self.prepare_workers = int(prepare_workers)
+        self.shuffle_seed = int(shuffle_seed)
+        self._train_loader: ResumableDataLoader | None = None
+        self._train_loader_state: dict[str, Any] | None = None  # restored before the loader exists
         self.cache = FeatureCache(cache_dir, self._cache_key(), self._cache_description())
         self.datasets: dict[str, CachedSceneDataset] = {}
         self.last_prepare: dict[str, _Counts] = {}
@@ -444,21 +543,58 @@ class SceneDataModule(L.LightningDataModule):
                 )
             self.datasets[split] = CachedSceneDataset(self.cache, entries)
 
-    def _loader(self, split: str, shuffle: bool, batch_size: int) -> DataLoader:
+    def _loader_kwargs(self, split: str, batch_size: int) -> dict[str, Any]:
+        """DataLoader settings shared by all splits.
+
+        Every loader draws its worker seeds from its own generator, never from torch's global
+        RNG, so iterating data leaves the dropout stream (saved with checkpoints) untouched.
+        """
         if split not in self.datasets:
             raise RuntimeError(f"SceneDataModule: call setup() before asking for the {split} dataloader")
-        return DataLoader(
-            self.datasets[split],
+        return dict(
             batch_size=batch_size,
-            shuffle=shuffle,
             num_workers=self.num_workers,
             pin_memory=self.pin_memory and torch.cuda.is_available(),
             collate_fn=collate_scene_inputs,
             persistent_workers=self.num_workers > 0,
+            worker_init_fn=_quiet_worker_init if self.num_workers > 0 else None,
+            generator=torch.Generator().manual_seed(self.shuffle_seed),
         )
 
-    def train_dataloader(self) -> DataLoader:
-        return self._loader("train", True, self.batch_size)
+    def _loader(self, split: str, shuffle: bool, batch_size: int) -> DataLoader:
+        """Val/test loaders (in dataset order; Lightning shards them under DDP)."""
+        kwargs = self._loader_kwargs(split, batch_size)
+        return DataLoader(self.datasets[split], shuffle=shuffle, **kwargs)
+
+    def train_dataloader(self) -> ResumableDataLoader:
+        """Shuffled by (``shuffle_seed``, epoch), one shard per process under DDP, resumable mid-epoch."""
+        kwargs = self._loader_kwargs("train", self.batch_size)
+        dataset = self.datasets["train"]
+        trainer = self.trainer
+        replicas, rank = (trainer.world_size, trainer.global_rank) if trainer is not None else (1, 0)
+        sampler = EpochShuffleSampler(dataset, self.shuffle_seed, num_replicas=replicas, rank=rank)
+        loader = ResumableDataLoader(dataset, sampler=sampler, **kwargs)
+        if self._train_loader_state is not None:
+            loader.load_state_dict(self._train_loader_state)
+            self._train_loader_state = None
+        self._train_loader = loader
+        return loader
+
+    # --- checkpoint state -----------------------------------------------------------------------
+    # The train loader's place is also saved here, not only by Lightning's fit loop (which it
+    # drops when ``estimated_stepping_batches`` built the loader before the restore, as our
+    # learning-rate schedule does: Lightning issue #20550).
+    def state_dict(self) -> dict[str, Any]:
+        return {} if self._train_loader is None else {"train_loader": self._train_loader.state_dict()}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        loader_state = state_dict.get("train_loader")
+        if loader_state is None:
+            return
+        if self._train_loader is not None:
+            self._train_loader.load_state_dict(loader_state)
+        else:
+            self._train_loader_state = dict(loader_state)
 
     def val_dataloader(self) -> DataLoader:
         return self._loader("val", False, self.eval_batch_size)
