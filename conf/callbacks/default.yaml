@@ -1,5 +1,5 @@
-# best: lowest val/minFDE; last: rolling last.ckpt every N training steps and every epoch (mid-epoch
-# resume after a kill: `ckpt_path=<output_dir>/checkpoints/last.ckpt`).
+# best: lowest val/minFDE; last: rolling last.ckpt every N training steps, every epoch and at a
+# SIGTERM / SIGINT (exact resume, mid-epoch too: `ckpt_path=<output_dir>/checkpoints/last.ckpt`).
 model_checkpoint:
   _target_: lightning.pytorch.callbacks.ModelCheckpoint
   dirpath: ${paths.output_dir}/checkpoints

@@ -264,17 +264,64 @@ class ScenePredictionModule(L.LightningModule):
 
 
 class RollingLastCheckpoint(ModelCheckpoint):
-    """Keeps ``last.ckpt`` fresh: every ``every_n_train_steps`` steps *and* at every epoch end.
+    """Keeps ``last.ckpt`` fresh: every ``every_n_train_steps`` steps, at every epoch end and at an interrupt.
 
     Lightning's ``ModelCheckpoint`` triggers on steps or on epochs, not both; a killed run
     resumes from this file (``ckpt_path=.../last.ckpt``) at most ``every_n_train_steps`` steps
-    back, mid-epoch included (exactly, when the train loader implements ``state_dict``).
+    back, mid-epoch included (exactly, when the train loader implements ``state_dict``). On
+    SIGTERM (and SIGINT, which :mod:`mind.tasks.runner` hands to the same handler) Lightning
+    stops after the current batch by raising ``SIGTERMException``; ``last.ckpt`` is then written
+    at that step, so the resumed run loses nothing. Other exceptions can stop training in the
+    middle of a step and leave ``last.ckpt`` as it was.
     """
 
     def on_train_epoch_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
         super().on_train_epoch_end(trainer, pl_module)
         if self.save_last and not self._should_skip_saving_checkpoint(trainer):
             self._save_last_checkpoint(trainer, self._monitor_candidates(trainer))
+
+    def on_exception(self, trainer: L.Trainer, pl_module: L.LightningModule, exception: BaseException) -> None:
+        super().on_exception(trainer, pl_module, exception)
+        if not isinstance(exception, SIGTERMException) or not self.save_last:
+            return
+        if self._should_skip_saving_checkpoint(trainer):  # e.g. already written at this step
+            log.info("interrupted at global step %d; %s is up to date", trainer.global_step, self.last_model_path)
+            return
+        self._save_last_checkpoint(trainer, self._monitor_candidates(trainer))
+        log.info("interrupted at global step %d: wrote %s", trainer.global_step, self.last_model_path)
+
+
+def collect_rng_states() -> dict[str, Any]:
+    """Global RNG states of torch (CPU and every CUDA device), numpy and Python ``random``.
+
+    Plain containers and tensors only, so a checkpoint holding them still loads with
+    ``torch.load(..., weights_only=True)``.
+    """
+    name, keys, pos, has_gauss, cached_gaussian = np.random.get_state(legacy=True)
+    return {
+        "torch": torch.get_rng_state(),
+        "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+        "numpy": {"name": str(name), "keys": torch.from_numpy(np.asarray(keys, dtype=np.int64)), "pos": int(pos),
+                  "has_gauss": int(has_gauss), "cached_gaussian": float(cached_gaussian)},
+        "python": random.getstate(),
+    }
+
+
+def restore_rng_states(states: Mapping[str, Any]) -> None:
+    """Inverse of :func:`collect_rng_states`; CUDA states are restored only on as many devices."""
+    torch.set_rng_state(states["torch"])
+    cuda = list(states.get("cuda") or [])
+    if cuda and torch.cuda.is_available():
+        if len(cuda) == torch.cuda.device_count():
+            torch.cuda.set_rng_state_all(cuda)
+        else:
+            log.warning("checkpoint RNG states are for %d CUDA devices, %d visible: CUDA RNG not restored",
+                        len(cuda), torch.cuda.device_count())
+    npy = states["numpy"]
+    np.random.set_state((npy["name"], npy["keys"].numpy().astype(np.uint32), npy["pos"], npy["has_gauss"],
+                         npy["cached_gaussian"]))
+    version, internal, gauss_next = states["python"]
+    random.setstate((version, tuple(internal), gauss_next))
 
 
 def check_state_dict(

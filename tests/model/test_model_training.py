@@ -130,7 +130,7 @@ def test_kill_and_resume_matches_uninterrupted_run(
     assert state["loops"]["fit_loop"]["state_dict"]["combined_loader"] == [loader_state]
     resumed = _fit(tmp_path / "b", max_steps=10, ckpt=ckpt)
     for (name, p_a), p_b in zip(straight.named_parameters(), resumed.parameters()):
-        torch.testing.assert_close(p_b, p_a, atol=1e-6, rtol=0, msg=name)
+        assert torch.equal(p_b, p_a), name  # bit-identical
     changed = max((p - q).abs().max().item() for p, q in zip(straight.parameters(), _untrained().parameters()))
     assert changed > 1e-4  # training did move the weights
 
