@@ -7,6 +7,11 @@ Examples::
     python train.py model=paper trainer=gpu
     python train.py trainer=ddp trainer.devices=2 trainer.accelerator=cpu
     python train.py ckpt_path=outputs/train/.../checkpoints/last.ckpt   # resume a killed run
+
+SIGTERM or SIGINT stops training after the current batch, writes ``checkpoints/last.ckpt``, marks
+``record.json`` ``interrupted`` and exits with 128 + the signal number; resuming from that file
+gives the parameters of an uninterrupted run of the same seed exactly (train order, loader position,
+optimiser, schedule and RNG states are all in the checkpoint).
 """
 
 from __future__ import annotations
@@ -17,10 +22,11 @@ import hydra
 import lightning as L
 import torch
 from hydra.utils import instantiate
+from lightning.pytorch.utilities.exceptions import SIGTERMException
 from omegaconf import DictConfig, OmegaConf
 
 from mind.model.lit_module import ScenePredictionModule, check_state_dict, load_checkpoint_file
-from mind.tasks.runner import run_task
+from mind.tasks.runner import RunInterrupted, run_task
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +55,13 @@ def train(cfg: DictConfig) -> dict[str, float]:
         log.info("resuming from %s (global step %s)", ckpt_path, ckpt.get("global_step"))
     try:
         trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path)
+    except (SIGTERMException, RunInterrupted, KeyboardInterrupt):
+        last = [cb.last_model_path for cb in trainer.checkpoint_callbacks if getattr(cb, "last_model_path", "")]
+        log.warning("training interrupted at global step %d%s", trainer.global_step,
+                    f"; resume with ckpt_path={last[0]}" if last else "")
+        for lg in trainer.loggers:
+            lg.finalize("finished")  # what Lightning's SLURM requeue handler does: keep the metrics logged so far
+        raise
     except BaseException:
         log.exception("training failed")
         for lg in trainer.loggers:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import signal
 import socket
 import subprocess
 import tempfile
@@ -100,7 +101,7 @@ class RunRecord:
     task: str
     config: dict[str, Any]
     seed: int | None = None
-    status: str = "running"  # running | complete | failed
+    status: str = "running"  # running | complete | failed | interrupted (SIGTERM / SIGINT; resumable)
     metrics: dict[str, Any] = field(default_factory=dict)
     error: str | None = None
     git_revision: str = field(default_factory=lambda: git_info().revision)
@@ -126,6 +127,13 @@ class RunRecord:
     def fail(self, out_dir: str | os.PathLike, error: BaseException) -> Path:
         self.status = "failed"
         self.error = f"{type(error).__name__}: {error}"
+        self.end_time = time.time()
+        return self.write(out_dir)
+
+    def interrupt(self, out_dir: str | os.PathLike, signum: int) -> Path:
+        """Mark the run stopped by signal ``signum`` (``error`` names it, e.g. ``interrupted by SIGTERM``)."""
+        self.status = "interrupted"
+        self.error = f"interrupted by {signal.Signals(signum).name}"
         self.end_time = time.time()
         return self.write(out_dir)
 

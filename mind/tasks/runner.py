@@ -4,6 +4,12 @@ Every run writes ``record.json`` (resolved config, git revision, versions, host,
 metrics) into its Hydra output dir, and ``metrics.json`` on success. In a multirun a job that
 raises is recorded as failed and the sweep goes on; a job whose record is already complete is
 skipped, so re-running a sweep resumes it.
+
+SIGTERM and SIGINT (:class:`InterruptWatch`) mark the record ``interrupted`` and exit with status
+``128 + signal number`` (143, 130), a sweep included. During ``Trainer.fit`` both stop training
+after the current batch, where ``last.ckpt`` is written (Lightning's SIGTERM convention; see
+:class:`mind.model.lit_module.RollingLastCheckpoint`); elsewhere they stop the task at once. A
+second SIGINT stops at once in any case.
 """
 
 from __future__ import annotations
@@ -11,8 +17,11 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import signal
+import threading
 from collections.abc import Callable
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from hydra.core.hydra_config import HydraConfig
@@ -36,6 +45,71 @@ def is_multirun() -> bool:
         return HydraConfig.get().mode == RunMode.MULTIRUN
     except ValueError:
         return False
+
+
+class RunInterrupted(SystemExit):
+    """A task stopped by a signal; the process exits with status ``128 + signum`` (shell convention)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(128 + int(signum))
+        self.signum = int(signum)
+
+    def __str__(self) -> str:
+        return f"interrupted by {signal.Signals(self.signum).name}"
+
+
+class InterruptWatch:
+    """Handlers for SIGTERM and SIGINT while a task runs (main thread only; elsewhere a no-op).
+
+    The first signal is kept in :attr:`signum`. A loop that stops cleanly on SIGTERM installs its
+    own handler on top of this one and chains to it, as Lightning's ``Trainer.fit`` does; then a
+    SIGTERM is left to that loop (it stops after the current batch), and a first SIGINT is handed
+    to the same handler so that Ctrl-C stops training the same way. With no such handler, or on a
+    second SIGINT, :class:`RunInterrupted` is raised at once. The previous handlers come back on exit.
+    """
+
+    _SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> InterruptWatch:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = {s: signal.getsignal(s) for s in self._SIGNALS}
+            signal.signal(signal.SIGTERM, self._on_sigterm)
+            signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
+        self._previous = {}
+
+    def _record(self, signum: int) -> bool:
+        """Keep the first signal; True if this is it."""
+        if self.signum is not None:
+            return False
+        self.signum = int(signum)
+        log.warning("received %s: stopping", signal.Signals(signum).name)
+        return True
+
+    def _sigterm_is_chained(self) -> bool:
+        return signal.getsignal(signal.SIGTERM) != self._on_sigterm
+
+    def _on_sigterm(self, signum: int, frame: FrameType | None) -> None:
+        self._record(signum)
+        if not self._sigterm_is_chained():
+            raise RunInterrupted(signum)
+        # called by the loop's own handler, which stops it at the next safe point
+
+    def _on_sigint(self, signum: int, frame: FrameType | None) -> None:
+        first = self._record(signum)
+        handler = signal.getsignal(signal.SIGTERM)
+        if first and self._sigterm_is_chained() and callable(handler):
+            handler(signum, frame)  # stop the loop as on SIGTERM
+            return
+        raise RunInterrupted(signum)
 
 
 class RunDirInUseError(RuntimeError):
@@ -93,14 +167,28 @@ def _run_task(cfg: DictConfig, fn: TaskFn, task_name: str, out_dir: Path) -> dic
         seed=cfg.get("seed"),
     )
     record.write(out_dir)
+    watch = InterruptWatch()
     try:
-        metrics = fn(cfg, out_dir)
-    except Exception as err:
+        with watch:
+            metrics = fn(cfg, out_dir)
+    except BaseException as err:
+        signum = watch.signum if watch.signum is not None else signal.SIGINT if isinstance(err, KeyboardInterrupt) else None
+        if signum is not None:  # whatever the interrupt raised on its way out
+            log.warning("%s interrupted by %s in %s", task_name, signal.Signals(signum).name, out_dir)
+            record.interrupt(out_dir, signum)
+            if isinstance(err, RunInterrupted) and err.signum == signum:
+                raise
+            raise RunInterrupted(signum) from err
+        if not isinstance(err, Exception):
+            raise
         log.exception("%s failed in %s", task_name, out_dir)
         record.fail(out_dir, err)
         if not multirun:
             raise
         return None
+    if watch.signum is not None:
+        log.warning("%s received %s but had finished its work: recorded complete", task_name,
+                    signal.Signals(watch.signum).name)
     atomic_write_json(out_dir / "metrics.json", metrics)
     record.finish(out_dir, metrics)
     return metrics
