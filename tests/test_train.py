@@ -49,6 +49,17 @@ class SignalAtStep(Callback):
             os.kill(os.getpid(), self.signum)
 
 
+class CrashAtStep(Callback):
+    """Stands in for SIGKILL: the run dies after global step ``step``, nothing is written at that point."""
+
+    def __init__(self, step: int) -> None:
+        self.step = step
+
+    def on_train_batch_end(self, trainer: L.Trainer, *args: Any) -> None:
+        if trainer.global_step == self.step:
+            raise OSError(f"killed after step {self.step}")
+
+
 def _train_fn():
     spec = importlib.util.spec_from_file_location("mind_train_entry", REPO / "train.py")
     module = importlib.util.module_from_spec(spec)
@@ -111,6 +122,18 @@ def test_interrupt_and_resume_equals_the_uninterrupted_run(
 
     _run(tmp_path, cache, [f"ckpt_path={tmp_path / 'checkpoints' / 'last.ckpt'}"])
     assert json.loads((tmp_path / "record.json").read_text())["status"] == "complete"
+    _assert_same_training_state(reference, _final(tmp_path))
+
+
+def test_resume_from_the_rolling_checkpoint_of_a_killed_run_is_exact(straight, tmp_path: Path) -> None:
+    reference, cache = straight
+    every = ["callbacks.last_checkpoint.every_n_train_steps=3"]  # last.ckpt at steps 3, 4 (epoch end), 6, 8, 9
+    with pytest.raises(OSError, match="killed after step 7"):
+        _run(tmp_path, cache, [*every, f"+callbacks.kill._target_={__name__}.CrashAtStep", "+callbacks.kill.step=7"])
+    saved = _final(tmp_path)
+    assert saved["global_step"] == 6 and saved["loops"]["fit_loop"]["state_dict"]["combined_loader"] == [
+        {"epoch": 1, "consumed": 2}]
+    _run(tmp_path, cache, [*every, f"ckpt_path={tmp_path / 'checkpoints' / 'last.ckpt'}"])
     _assert_same_training_state(reference, _final(tmp_path))
 
 
