@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import os
 import signal
 import threading
 from collections.abc import Callable
@@ -117,6 +118,13 @@ class RunDirInUseError(RuntimeError):
 
 
 RUN_LOCK = ".run.lock"
+#: Environment variables by which launchers (Lightning's DDP, torchrun, SLURM) number processes.
+RANK_VARIABLES = ("RANK", "LOCAL_RANK", "NODE_RANK", "SLURM_PROCID")
+
+
+def is_rank_zero() -> bool:
+    """Whether this process is the first of its run (no launcher numbered it otherwise)."""
+    return all(os.environ.get(k, "0") in ("", "0") for k in RANK_VARIABLES)
 
 
 def run_task(cfg: DictConfig, fn: TaskFn, task_name: str, out_dir: Path | None = None) -> dict[str, Any] | None:
@@ -125,12 +133,15 @@ def run_task(cfg: DictConfig, fn: TaskFn, task_name: str, out_dir: Path | None =
     The run holds an OS lock on ``<out_dir>/.run.lock`` (:func:`mind.utils.locks.hold_lock_file`)
     from before it reads ``record.json`` until it has written its last file; the kernel drops the
     lock when the process ends, however it ends, so a ``running`` record left by a killed run
-    never blocks the next one. A second run started into the dir of a live one is refused before
+    never blocks the next one. Only the first process of a run does this: the other processes of
+    a distributed run (:func:`is_rank_zero` false) just run ``fn``. A second run started into the dir of a live one is refused before
     it writes a file of its own there (Hydra has already added its ``.hydra/`` files and log):
     :class:`RunDirInUseError` names the dir and the holder's pid and host; in a multirun the job is
     logged as refused and returns ``None``, and the sweep goes on.
     """
     out_dir = Path(out_dir) if out_dir is not None else hydra_output_dir()
+    if not is_rank_zero():  # a DDP worker process: rank 0 holds the lock and writes the record
+        return fn(cfg, out_dir)
     with contextlib.ExitStack() as stack:
         try:
             stack.enter_context(hold_lock_file(out_dir / RUN_LOCK))
