@@ -1,0 +1,179 @@
+"""Realism of the training world: generated scenes against real Argoverse 2 scenes, quantity by quantity.
+
+``python -m benchmarks.realism [--real ROOT] [--out DIR] [--name NAME] [--scenes N]``
+
+* ``--real``: any AV2 root (``<root>/<split>/<id>/``) or flat folder of scenario folders
+  (default ``../shared/av2_samples``, the four samples: their statistics are the reference;
+  their tracks are never trained on).
+* the synthetic side: ``--scenes`` generated scenes (equal mix of kinds, seeds from ``--seed``),
+  as the training data module makes them.
+
+For every quantity of :mod:`mind.data.realism` (kinematics per object group, stops, tracks,
+agents around the ego, the map around the ego, the tracker's signature) and every channel of the
+network's inputs (:func:`mind.data.realism.input_channels`), the report gives one distance,
+Wasserstein-1 divided by the real sample's standard deviation (0 = same distribution), and the
+summaries of both samples. Writes ``<out>/<name>.md``, ``.json``
+(``{quantity: {"w1_norm": ..., "synthetic": summary, "real": summary}}``) and ``.png`` (overlaid
+histograms). When ``<out>/realism_before.json`` exists, the Markdown report shows its distances
+beside the new ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from mind.data.features import FeatureConfig, build_scene_inputs
+from mind.data.index import ScenarioIndex
+from mind.data.realism import Summary, collect, input_channels, normalised_w1
+from mind.data.scenario import Scenario
+from mind.data.synthetic import generate_scenario
+
+log = logging.getLogger("benchmarks.realism")
+REPO = Path(__file__).resolve().parents[1]
+RESULTS = REPO / "results" / "benchmarks"
+AV2_SAMPLES = Path(os.environ.get("MIND_AV2_SAMPLES", REPO.parent / "shared" / "av2_samples"))
+KINDS = ("highway", "street", "intersection")
+BEFORE = "realism_before"
+
+
+def synthetic_scenes(n: int, seed: int) -> list[Scenario]:
+    return [generate_scenario(KINDS[i % len(KINDS)], seed + i) for i in tqdm(range(n), desc="synthetic", leave=False)]
+
+
+def real_scenes(root: Path) -> list[Scenario]:
+    report = ScenarioIndex(root).load_all()
+    if report.skipped:
+        log.warning("%d real scenario(s) skipped as unreadable", len(report.skipped))
+    if not report.scenarios:
+        raise SystemExit(f"no readable AV2 scenario under {root}")
+    return list(report.scenarios)
+
+
+def samples(scenes: list[Scenario], features: FeatureConfig, batch: int = 16) -> dict[str, np.ndarray]:
+    out = collect(scenes)
+    pooled: dict[str, list[np.ndarray]] = {}
+    for k in range(0, len(scenes), batch):
+        for name, x in input_channels(build_scene_inputs(scenes[k:k + batch], features)).items():
+            pooled.setdefault(name, []).append(np.asarray(x, dtype=np.float64).reshape(-1))
+    out.update({k: np.concatenate(v) for k, v in pooled.items()})
+    return out
+
+
+def compare(syn: dict[str, np.ndarray], real: dict[str, np.ndarray]) -> dict[str, dict]:
+    report = {}
+    for name in sorted(set(syn) | set(real)):
+        s, r = syn.get(name, np.zeros(0)), real.get(name, np.zeros(0))
+        report[name] = {"w1_norm": normalised_w1(s, r), "synthetic": Summary.of(s).as_dict(),
+                        "real": Summary.of(r).as_dict()}
+    return report
+
+
+def _fmt(x: float) -> str:
+    return "–" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.3g}"
+
+
+def write_markdown(path: Path, report: dict[str, dict], before: dict[str, dict] | None, header: list[str]) -> None:
+    finite = [v["w1_norm"] for v in report.values() if math.isfinite(v["w1_norm"])]
+    lines = ["# Realism of the synthetic world (`benchmarks/realism.py`)", "", *header, ""]
+    lines.append(f"Median normalised W1 over {len(finite)} quantities: **{np.median(finite):.3f}**"
+                 + (f" (before: {np.median([v['w1_norm'] for v in before.values() if math.isfinite(v['w1_norm'])]):.3f})"
+                    if before else "") + ".")
+    lines += ["", "W1 / real std: 0 = the same distribution; quantities sorted by distance, largest first.", ""]
+    cols = "| quantity | W1 / std |" + (" before |" if before else "") + " synthetic n / median [p5, p95] | real n / median [p5, p95] |"
+    lines += [cols, "|" + "---|" * (cols.count("|") - 1)]
+    for name, v in sorted(report.items(), key=lambda kv: -kv[1]["w1_norm"] if math.isfinite(kv[1]["w1_norm"]) else 1e9):
+        s, r = v["synthetic"], v["real"]
+        row = f"| `{name}` | {_fmt(v['w1_norm'])} |"
+        if before:
+            row += f" {_fmt(before.get(name, {}).get('w1_norm', float('nan')))} |"
+        row += (f" {s['n']} / {_fmt(s['p50'])} [{_fmt(s['p5'])}, {_fmt(s['p95'])}] |"
+                f" {r['n']} / {_fmt(r['p50'])} [{_fmt(r['p5'])}, {_fmt(r['p95'])}] |")
+        lines.append(row)
+    path.write_text("\n".join(lines) + "\n")
+
+
+def write_figure(path: Path, syn: dict[str, np.ndarray], real: dict[str, np.ndarray], report: dict[str, dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = [n for n in sorted(report) if len(syn.get(n, [])) and len(real.get(n, []))]
+    cols = 6
+    rows = int(math.ceil(len(names) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(3.0 * cols, 2.2 * rows), squeeze=False)
+    for ax, name in zip(axes.flat, names):
+        s, r = syn[name], real[name]
+        lo, hi = np.quantile(np.concatenate([s, r]), [0.01, 0.99])
+        if hi <= lo:
+            lo, hi = lo - 0.5, hi + 0.5
+        bins = np.linspace(lo, hi, 31)
+        ax.hist(np.clip(s, lo, hi), bins=bins, density=True, alpha=0.5, label="synthetic", color="tab:blue")
+        ax.hist(np.clip(r, lo, hi), bins=bins, density=True, alpha=0.5, label="real (AV2)", color="tab:orange")
+        ax.set_title(f"{name}\nW1/std {report[name]['w1_norm']:.2f}", fontsize=7)
+        ax.tick_params(labelsize=6)
+    for ax in list(axes.flat)[len(names):]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=70)
+    plt.close(fig)
+
+
+def _revision() -> str:
+    try:
+        rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True,
+                             check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=REPO, capture_output=True,
+                               text=True, check=True).stdout.strip()
+        return rev + (" (uncommitted changes)" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--real", type=Path, default=AV2_SAMPLES, help="AV2 root or flat folder of scenarios")
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--name", default="realism", help="report file stem (realism_before for the first report)")
+    parser.add_argument("--scenes", type=int, default=300, help="generated scenes (equal mix of kinds)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    t0 = time.perf_counter()
+    features = FeatureConfig()
+    real = samples(real_scenes(args.real), features)
+    syn = samples(synthetic_scenes(args.scenes, args.seed), features)
+    report = compare(syn, real)
+    args.out.mkdir(parents=True, exist_ok=True)
+    before_path = args.out / f"{BEFORE}.json"
+    before = json.loads(before_path.read_text()) if before_path.is_file() and args.name != BEFORE else None
+    command = "python -m benchmarks.realism" + ("" if args.name == "realism" else f" --name {args.name}") + (
+        "" if args.scenes == 300 else f" --scenes {args.scenes}")
+    header = [f"Command: `{command}` (revision {_revision()})  ",
+              f"Real: {len(ScenarioIndex(args.real))} scenarios under `{args.real.name}/`; synthetic: {args.scenes} "
+              f"generated scenes ({', '.join(KINDS)} in turn, seeds {args.seed}..{args.seed + args.scenes - 1}).  ",
+              f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
+              f"{time.perf_counter() - t0:.0f} s."]
+    (args.out / f"{args.name}.json").write_text(json.dumps(report, indent=1, sort_keys=True) + "\n")
+    write_markdown(args.out / f"{args.name}.md", report, before, header)
+    write_figure(args.out / f"{args.name}.png", syn, real, report)
+    log.info("wrote %s.{md,json,png} (median W1/std %.3f)", args.out / args.name,
+             float(np.nanmedian([v["w1_norm"] for v in report.values()])))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
