@@ -43,6 +43,7 @@ from mind.data.cache import CACHE_FORMAT_VERSION, CacheEntry, FeatureCache, Skip
 from mind.data.features import FEATURE_CODE_VERSION, FeatureConfig, build_scene_inputs, collate_scene_inputs
 from mind.data.scenario import Scenario, ScenarioError
 from mind.types import ScenarioKind
+from mind.utils.validate import check_numeric_fields
 
 logger = logging.getLogger(__name__)
 
@@ -90,6 +91,7 @@ class SyntheticSource:
 
     def __post_init__(self) -> None:
         kinds = tuple(ScenarioKind.parse(k).value for k in _as_tuple(self.kinds, "SyntheticSource.kinds"))
+        check_numeric_fields(self, "SyntheticSource")
         mix = tuple(float(m) for m in _as_tuple(self.mix, "SyntheticSource.mix"))
         object.__setattr__(self, "kinds", kinds)
         object.__setattr__(self, "mix", mix)

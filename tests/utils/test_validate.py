@@ -10,15 +10,16 @@ import pytest
 from omegaconf import OmegaConf
 
 from mind.data.av2 import KindRule
+from mind.data.datamodule import SyntheticSource
 from mind.metrics.driving import ComfortBounds, DrivingMetricsConfig
 from mind.model.baselines import ConstantVelocityConfig
 from mind.model.lit_module import ScheduleConfig
 from mind.model.losses import LossConfig
 from mind.model.network import NetworkConfig
-from mind.tasks.aime_effectiveness import ModalityAgentRule
 from mind.sim.agents import IDMConfig
 from mind.sim.env import SimConfig
 from mind.sim.route import MatchConfig
+from mind.tasks.aime_effectiveness import ModalityAgentRule
 from mind.tree.config import TreeConfig
 from mind.utils.validate import check_number, check_numeric_fields, numeric_fields
 from mind.viz.conditioned import ConditionedStyle, RouteSettings
@@ -104,6 +105,7 @@ CONFIGS = [
     (SimConfig, "SimConfig"),
     (IDMConfig, "IDMConfig"),
     (MatchConfig, "MatchConfig"),
+    (SyntheticSource, "SyntheticSource"),
 ]
 CASES = [
     pytest.param(cls, owner, f.name, id=f"{cls.__name__}.{f.name}")
