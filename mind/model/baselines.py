@@ -74,4 +74,4 @@ class ConstantVelocityPredictor(nn.Module):
         covs = (sigma**2)[:, None, None] * eye  # [F, 2, 2]
         covs = covs.expand(b, k, a, f, 2, 2).clone()
         logits = torch.zeros(b, k, dtype=vel.dtype, device=vel.device)
-        return JointPrediction(means=means, covs=covs, logits=logits)
+        return JointPrediction(means=means, covs=covs, logits=logits).validate()

@@ -265,7 +265,7 @@ class ScenePredictor(nn.Module):
         means, covs = self._decode_trajectories(raw)
         valid = inputs.agent_mask[:, None].expand(b, k, a)
         logits = self.score_head(_masked_mean_max(feat, valid, dim=2)).squeeze(-1).float()  # [B, K]
-        return JointPrediction(means=means, covs=covs, logits=logits)
+        return JointPrediction(means=means, covs=covs, logits=logits).validate()
 
     def _decode_trajectories(self, raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Action Gaussians ``raw [..., F, 5]`` -> position means ``[..., F, 2]``, covs ``[..., F, 2, 2]``."""

@@ -22,6 +22,34 @@ class JointPrediction:
     covs: torch.Tensor
     logits: torch.Tensor
 
+    def validate(self) -> JointPrediction:
+        """Check the shapes and dtypes of the three fields; raise ``ValueError`` naming the field.
+
+        ``means`` gives ``B, K, A, F``; ``covs`` must be ``[B, K, A, F, 2, 2]`` and ``logits``
+        ``[B, K]``, all floating point. Only shapes and dtypes are read (no pass over the values),
+        so the predictors call it on every forward.
+
+        Returns:
+            ``self``.
+        Raises:
+            ValueError: ``JointPrediction.<field>: shape (...), expected [B, K, A, F, 2] ...``.
+        """
+        for name in ("means", "covs", "logits"):
+            value = getattr(self, name)
+            if not isinstance(value, torch.Tensor):
+                raise ValueError(f"JointPrediction.{name}: expected a torch.Tensor, got {type(value).__name__}")
+            if not value.dtype.is_floating_point:
+                raise ValueError(f"JointPrediction.{name}: dtype {value.dtype}, expected a floating dtype")
+        shape = tuple(self.means.shape)
+        if len(shape) != 5 or shape[-1] != 2:
+            raise ValueError(f"JointPrediction.means: shape {shape}, expected [B, K, A, F, 2]")
+        b, k, a, f = shape[:4]
+        for name, dims, want in (("covs", "B, K, A, F, 2, 2", (b, k, a, f, 2, 2)), ("logits", "B, K", (b, k))):
+            got = tuple(getattr(self, name).shape)
+            if got != want:
+                raise ValueError(f"JointPrediction.{name}: shape {got}, expected [{dims}] = {want}")
+        return self
+
     @property
     def probs(self) -> torch.Tensor:
         return torch.softmax(self.logits, dim=-1)

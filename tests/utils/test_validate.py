@@ -11,6 +11,7 @@ from omegaconf import OmegaConf
 
 from mind.data.av2 import KindRule
 from mind.data.datamodule import SyntheticSource
+from mind.data.features.command_routes import RouteSettings
 from mind.metrics.driving import ComfortBounds, DrivingMetricsConfig
 from mind.model.baselines import ConstantVelocityConfig
 from mind.model.lit_module import ScheduleConfig
@@ -22,7 +23,7 @@ from mind.sim.route import MatchConfig
 from mind.tasks.aime_effectiveness import ModalityAgentRule
 from mind.tree.config import TreeConfig
 from mind.utils.validate import check_number, check_numeric_fields, numeric_fields
-from mind.viz.conditioned import ConditionedStyle, RouteSettings
+from mind.viz.conditioned import ConditionedStyle
 from mind.viz.episode import EpisodeStyle
 from mind.viz.scene import SceneStyle
 from mind.viz.trees import TreeFigureStyle
