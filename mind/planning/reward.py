@@ -30,6 +30,7 @@ import torch
 
 from mind.core.state import S, U
 from mind.planning.ilqr import ILQRConfig, ILQRResult, TreeILQR, WarmStart
+from mind.planning.ilqr.reduce import tree_sum
 from mind.planning.trajectory_tree import TrajectoryTreeProblem
 
 log = logging.getLogger(__name__)
@@ -134,7 +135,7 @@ def tree_rewards(
     lam_p = targets.weight.clamp_min(0.0) ** reward.prob_exponent
     n = problem.num_trees
     parts = [
-        TreeILQR._tree_sum(lam_p * lam * f, problem.step_tree, n)
+        tree_sum(lam_p * lam * f, problem.step_tree, n)
         for lam, f in ((reward.lambda_safe, f_safe), (reward.lambda_eff, f_eff), (reward.lambda_comf, f_comf))
     ]
     parts = [torch.nan_to_num(p, nan=-math.inf) for p in parts]

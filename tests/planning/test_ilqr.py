@@ -402,12 +402,12 @@ def test_numpy_kernel_matches_torch_backend(config: ILQRConfig) -> None:
 
 def test_compiled_rollout_and_backward_pass_equal_the_layer_loops(config: ILQRConfig) -> None:
     from mind.planning.examples import forest_segments, split_leaves
-    from mind.planning.ilqr import _NumpyTreeKernel
+    from mind.planning.ilqr.numpy_kernel import NumpyTreeKernel
 
     problem = build_problem(forest_segments(split_leaves(12, 3)), ego_lateral_offset_m=0.5, ego_yaw_rad=0.03)
     dyn = config.dynamics
     args = (problem, dyn.dt_s, dyn.wheelbase_m, config.limits.steer_max_rad, config.limits.speed_min_mps)
-    layers, compiled = _NumpyTreeKernel(*args, compiled=False), _NumpyTreeKernel(*args, compiled=True)
+    layers, compiled = NumpyTreeKernel(*args, compiled=False), NumpyTreeKernel(*args, compiled=True)
     rng = np.random.default_rng(3)
     n, nb = problem.num_steps, problem.num_trees
     x0 = problem.x0.numpy()
