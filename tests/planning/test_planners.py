@@ -19,7 +19,8 @@ from mind.data.synthetic import generate_scenario
 from mind.model.baselines import ConstantVelocityConfig, ConstantVelocityPredictor
 from mind.model.network import NetworkConfig, ScenePredictor
 from mind.planning.model_based import ModelBasedConfig, ModelBasedPlanner, lane_paths, model_based_tree
-from mind.planning.planners import BridgeConfig, NetworkTreePlanner, tree_to_problem
+from mind.planning.planners import BridgeConfig, NetworkTreePlanner
+from mind.planning.planners.bridge import tree_to_problem
 from mind.planning.reward import load_planner_config
 from mind.sim.agents import AgentsConfig
 from mind.sim.env import SimConfig, SimEnv
@@ -171,7 +172,7 @@ def test_bridge_keeps_branches_and_conditions_on_the_policy(optim):
     scen = generate_scenario("intersection", 7)
     obs = first_observation(scen, SYNTH_SIM)
     cfg = ModelBasedConfig()
-    from mind.planning.planners import route_window
+    from mind.planning.planners.bridge import route_window
 
     route = route_window(obs.route, obs.ego_state[:2], 10.0, 120.0, 48)
     tree = model_based_tree(obs, route, lane_paths(scen.map.lanes, cfg), cfg, 50)
@@ -195,7 +196,7 @@ def test_model_based_hypotheses_follow_lanes_and_policies_order_speeds():
     obs = first_observation(scen, SYNTH_SIM)
     cfg = ModelBasedConfig()
     from mind.planning.model_based import agent_hypotheses, ego_policies
-    from mind.planning.planners import route_window
+    from mind.planning.planners.bridge import route_window
 
     paths = lane_paths(scen.map.lanes, cfg)
     hyp = agent_hypotheses(obs, paths, cfg, 50)
@@ -235,7 +236,7 @@ def test_bad_bridge_values_name_the_key():
     with pytest.raises(ValueError, match="model.profile_probs"):
         ModelBasedConfig(profile_probs=(0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="dt_s"):
-        from mind.planning.planners import plan_ratio
+        from mind.planning.planners.bridge import plan_ratio
 
         plan_ratio(0.15, 0.1)
 
