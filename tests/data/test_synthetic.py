@@ -270,9 +270,9 @@ def test_failed_draws_are_redrawn_then_reported(monkeypatch):
         calls.append(1)
         return "rejected for the test" if len(calls) == 1 else None
 
-    monkeypatch.setattr(generator, "_check", reject_first)
+    monkeypatch.setattr(generator, "check_rollout", reject_first)
     sc = generate_scene("street", 3)
     assert sc.attempt == 1 and len(calls) == 2
-    monkeypatch.setattr(generator, "_check", lambda *a: "always rejected")
+    monkeypatch.setattr(generator, "check_rollout", lambda *a: "always rejected")
     with pytest.raises(ScenarioError, match="synthetic-street-000003.*always rejected"):
         generate_scenario("street", 3, replace(SyntheticConfig(), max_attempts=2))
