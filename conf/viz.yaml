@@ -5,7 +5,7 @@ defaults:
 
 path: ???          # AV2-layout scenario folder (scenario_<id>.parquet + log_map_archive_<id>.json)
 out: scene.png     # PNG written here
-kind: null         # scenario kind; null derives it from the map (mind.data.av2.scenario_kind)
+kind: null         # scenario kind; null derives it from the map (mind.data.scenario_kind.scenario_kind)
 step: null         # time index drawn as "now"; null = last observed step
 
 style:
