@@ -31,15 +31,15 @@ bench: setup
 	$(PY) -m benchmarks.run_all
 
 # Regenerate every committed table, figure, rendered episode and benchmark report from the shipped
-# checkpoint (about 1.5 h on 2 cores): Table II on the paper's 50 synthetic sequences per kind
-# (TABLE2_ARGS=task.num_sequences=10 for a quicker look), Table III with its 100 suite episodes.
-TABLE2_ARGS ?=
-TABLE3_ARGS ?=
+# checkpoint (several hours on 2 cores). Each study is one experiment file, conf/experiment/<name>.yaml,
+# that holds its sweep and writes its table into results/ (the ablations into results/ablations/<name>/):
+# Table I, Table II on the paper's 50 synthetic sequences per kind, Table III with its 100 suite
+# episodes, and the Table III ablations. `make reproduce EXPERIMENTS="table2"` runs only those listed.
+EXPERIMENTS ?= table1 table2 table3 ablation_guard_off ablation_velocity_fit ablation_decision_weight_0.2 \
+  ablation_collision_margin_0
 reproduce: setup
-	$(PY) evaluate.py -m experiment=table1
+	@set -e; for name in $(EXPERIMENTS); do echo "== experiment=$$name"; $(PY) evaluate.py -m experiment=$$name; done
 	$(PY) -m mind.viz.conditioned ckpt_path=checkpoints/mind_cpu.ckpt out=results/figures/fig8_conditioned.png
-	$(PY) evaluate.py -m experiment=table2 planner=ss,aime,bf_srch data.kind=highway,street,intersection $(TABLE2_ARGS)
-	$(PY) evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime hydra/launcher=joblib $(TABLE3_ARGS)
 	$(MAKE) episodes
 	$(PY) -m benchmarks.run_all
 
@@ -61,18 +61,19 @@ episodes: setup
 	cp outputs/episodes/adversarial_24520ce8/speed_accel.png results/episodes/adversarial_24520ce8_speed_accel.png
 	cp outputs/episodes/adversarial_24520ce8/metrics.json results/episodes/adversarial_24520ce8_metrics.json
 
-# The same pipeline on a few sequences, in minutes, into $(QUICK_DIR) (committed results untouched).
+# The same pipeline on a few sequences, in minutes, into $(QUICK_DIR) (committed results untouched):
+# the experiments of Tables I-III with smaller sweeps and fewer sequences / episodes.
 QUICK_DIR ?= /tmp/mind-quick
 reproduce-quick: setup
 	$(PY) evaluate.py -m experiment=table1 hydra.sweeper.params.data=synthetic data.synthetic.num_test=16 \
 	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table1 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)
 	$(PY) evaluate.py -m experiment=table1 hydra.sweeper.params.data=av2_samples \
 	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table1 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)
-	$(PY) evaluate.py -m experiment=table2 planner=ss,aime,bf_srch data.kind=highway,street,intersection \
+	$(PY) evaluate.py -m experiment=table2 \
 	  task.num_sequences=1 planner.tree.max_depth=2 task.reference.max_depth=2 task.render_figure=false \
 	  task.reference_cache_dir=$(QUICK_DIR)/aime_reference \
 	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table2 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)
-	$(PY) evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime scenario=scen1,suite \
+	$(PY) evaluate.py -m experiment=table3 scenario=scen1,suite \
 	  task.num_episodes=1 sim.av2.config.episode_length_s=4.6 sim.synthetic.config.episode_length_s=5.4 \
 	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table3 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)
 	@ls -l $(QUICK_DIR)/table1.md $(QUICK_DIR)/table2.md $(QUICK_DIR)/table3.md

@@ -1,7 +1,9 @@
 # @package _global_
 # Table II of the paper: effectiveness of AIME against SS and BF-SRCH (50 sequences per kind,
 # horizon 60 steps, same network and delta for all three methods).
-#   python evaluate.py -m experiment=table2 planner=ss,aime,bf_srch data.kind=highway,street,intersection
+#   python evaluate.py -m experiment=table2
+# Jobs: planner x data.kind (hydra.sweeper.params below); one job alone, e.g.
+#   python evaluate.py -m experiment=table2 planner=aime data.kind=intersection
 # quick variant (minutes): task.num_sequences=3 planner.tree.max_depth=3 task.reference.max_depth=3
 # The sweep dir is fixed, so re-running the command resumes it (complete jobs are skipped); the
 # BF-SRCH reference of every sequence is cached (task.reference_cache_dir) and shared by the jobs.
@@ -18,7 +20,7 @@ planner:
     # AIME's uncertainty tolerance for this study: chosen on 15 validation intersections (task.split=val,
     # seeds apart from the test sequences) as the best coverage of beta in {2,3,4,5,7,9}; the upstream 9
     # (conf/planner/tree/aime.yaml, also the closed-loop planner's) branches later with this network.
-    # See results/table2_beta_val.md.
+    # See results/tuning/table2_beta_val.md.
     beta: 3.0
     # pseudo-observation velocities: the tree builders' causal degree-2 fit over 0.9 s (the closed-loop
     # planner=aime keeps one-step differences); chosen on validation re-prediction consistency,
@@ -26,7 +28,7 @@ planner:
     velocity_window_steps: 9
     velocity_fit_order: 2
     # each builder's own pruning floor (conf/planner/tree/{aime,ss,bf_srch}.yaml: 1e-3, 0, 0); the
-    # closed-loop planner=aime prunes at 0.05 (results/tune_prob_floor.md)
+    # closed-loop planner=aime prunes at 0.05 (results/tuning/tune_prob_floor.md)
     prob_floor: ${task.tree_prob_floor.${planner.tree.name}}
 
 task:
@@ -41,6 +43,10 @@ task:
         beta: ${planner.tree.beta}   # Fig. 9's AIME panel is the study's AIME
 
 hydra:
+  sweeper:
+    params:
+      planner: ss,aime,bf_srch
+      data.kind: highway,street,intersection
   sweep:
     dir: multirun/table2
     subdir: ${hydra.job.override_dirname}

@@ -1,14 +1,18 @@
 # @package _global_
 # Table III of the paper: closed-loop planning.
-#   python evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime
-#   python evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime task.num_episodes=5   # quick
-# Jobs: planner x scenario in {scen1, scen2, scen3} (AV2 samples of ../shared/av2_samples when
-# present, else synthetic stand-ins), `suite` (task.num_episodes synthetic intersections with
-# reactive agents) and `suite_slow` (as many whose ego is handed over at <= 5 m/s). At the end,
-# results/table3.{md,csv} are written beside the paper's numbers.
+#   python evaluate.py -m experiment=table3
+#   python evaluate.py -m experiment=table3 task.num_episodes=5            # quick
+#   python evaluate.py -m experiment=table3 planner=aime scenario=scen1    # one job
+# Jobs: planner x scenario (hydra.sweeper.params below), scenario in {scen1, scen2, scen3} (AV2
+# samples of ../shared/av2_samples when present, else synthetic stand-ins), `suite`
+# (task.num_episodes synthetic intersections with reactive agents) and `suite_slow` (as many whose
+# ego is handed over at <= 5 m/s); two jobs at a time (hydra/launcher=joblib, one torch thread
+# each). At the end, results/table3.{md,csv} are written beside the paper's numbers. The Table III
+# ablations (experiment=ablation_*) extend this file.
 defaults:
   - override /task: closed_loop
   - override /data: av2
+  - override /hydra/launcher: joblib
   - _self_
 
 task_name: table3
@@ -21,6 +25,7 @@ task:
 hydra:
   sweeper:
     params:
+      planner: mb_cp,nn_cp,aime
       scenario: scen1,scen2,scen3,suite,suite_slow
   sweep:
     dir: multirun/table3
