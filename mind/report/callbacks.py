@@ -42,7 +42,9 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from mind.report.records import REPO_ROOT
 
 if TYPE_CHECKING:
-    from mind.report.tables import JobStatus, TablePaths, TableSpec
+    from mind.report.sweep_records import JobStatus
+    from mind.report.table_files import TablePaths
+    from mind.report.table_spec import TableSpec
 
 log = logging.getLogger(__name__)
 
@@ -112,7 +114,7 @@ class AggregateTablesCallback(Callback):
         return sweep_dir, results_dir
 
     def _specs(self, config: DictConfig) -> list[TableSpec]:
-        from mind.report.tables import load_table_spec
+        from mind.report.table_spec import load_table_spec
 
         spec: Any = self.spec
         if spec is None:
@@ -140,7 +142,7 @@ class SweepStatusCallback(Callback):
     """Log a summary line of a multirun's failed jobs and exit with status 1 when any failed.
 
     The jobs are those this multirun set up under ``hydra.sweep.dir`` (see
-    :func:`mind.report.tables.sweep_job_statuses`); a job counts as failed unless its
+    :func:`mind.report.sweep_records.sweep_job_statuses`); a job counts as failed unless its
     ``record.json`` says ``complete`` (a job killed while running, or with an unreadable record,
     fails too).
 
@@ -163,7 +165,7 @@ class SweepStatusCallback(Callback):
         self.started = time.time()
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        from mind.report.tables import sweep_job_statuses
+        from mind.report.sweep_records import sweep_job_statuses
 
         sweep_dir = sweep_dir_of(config)
         since = None if self.started is None else self.started - self.mtime_slack_s

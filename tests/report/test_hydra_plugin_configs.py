@@ -11,7 +11,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf
 
 from mind.report.records import REPO_ROOT
-from mind.report.tables import TableSpec, load_table_spec
+from mind.report.table_spec import TableSpec, load_table_spec
 
 CONF_DIR = REPO_ROOT / "conf"
 RAY_MISSING = importlib.util.find_spec("hydra_plugins.hydra_ray_launcher") is None

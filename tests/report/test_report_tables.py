@@ -15,18 +15,10 @@ import pytest
 from omegaconf import OmegaConf
 
 from mind.report.callbacks import AggregateTablesCallback
-from mind.report.tables import (
-    TableFilesError,
-    TableSpec,
-    TableSpecError,
-    build_table,
-    check_table_files,
-    collect_records,
-    flatten_metrics,
-    load_table_spec,
-    write_table,
-    write_table_files,
-)
+from mind.report.sweep_records import collect_records, flatten_metrics
+from mind.report.table_files import TableFilesError, check_table_files, write_table_files
+from mind.report.table_spec import TableSpec, TableSpecError, load_table_spec
+from mind.report.tables import build_table, write_table
 from mind.tasks import runner
 
 SPEC = {
@@ -293,7 +285,7 @@ def test_table_pair_has_a_manifest_and_a_new_write_removes_stray_temps(sweep: Pa
 
 _KILL_BETWEEN_RENAMES = """
 import os, sys
-from mind.report.tables import write_table_files
+from mind.report.table_files import write_table_files
 real = os.replace
 calls = []
 def replace_then_die(src, dst):

@@ -17,7 +17,7 @@ from omegaconf import OmegaConf
 
 from mind.report.callbacks import SweepStatusCallback
 from mind.report.records import REPO_ROOT
-from mind.report.tables import sweep_job_statuses
+from mind.report.sweep_records import sweep_job_statuses
 
 
 @dataclass(frozen=True)
