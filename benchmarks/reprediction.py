@@ -1,7 +1,7 @@
 """Re-prediction from pseudo-observations: how the velocity fit changes what the network predicts next.
 
 AIME and BF-SRCH re-predict from pseudo-observations: the history shifted by the branch time with
-the predicted means appended (:func:`mind.tree.builder.pseudo_history`). The network also reads
+the predicted means appended (:func:`mind.tree.pseudo_history.pseudo_history`). The network also reads
 the velocities and headings of those appended steps, which the builder derives from the means.
 This script compares derivations (``window:order`` of the causal least-squares velocity fit; ``1:1``
 is the one-step backward difference) on the first ``--sequences`` sequences of a kind of the
@@ -42,7 +42,7 @@ from mind.data.synthetic import generate_scenario
 from mind.report.records import atomic_write_json, atomic_write_text, git_info
 from mind.tasks.aime_effectiveness import root_prediction
 from mind.tree import root_observation_from_scenario
-from mind.tree.builder import pseudo_history
+from mind.tree.pseudo_history import pseudo_history
 
 log = logging.getLogger(__name__)
 REPO = Path(__file__).resolve().parents[1]

@@ -1,6 +1,8 @@
 """One scenario-tree builder for AIME, single shot and brute-force search (paper Alg. 1).
 
-The loop runs over depths only; everything inside is batched over nodes:
+The loop runs over depths only; everything inside is batched over nodes (one named step each:
+:func:`_predict_frontier`, :func:`~mind.tree.pruning.prune_candidates`, :func:`_merge`,
+:func:`_branching`, :func:`_next_frontier`, :func:`_finish`):
 
 1. **Predict** every branch node of the current depth (the frontier) with the network, in one
    call (or ``ceil(M / chunk_size)`` calls for large frontiers). The root uses the root input;
@@ -37,7 +39,6 @@ from typing import Protocol
 
 import numpy as np
 import torch
-from scipy.signal import savgol_coeffs
 
 from mind.core.geometry import to_frame
 from mind.data.batch import SceneInputs
@@ -45,8 +46,11 @@ from mind.model.outputs import JointPrediction
 from mind.tree.branching import fixed_branch_times, max_sigma, no_branch_times, uncertainty_branch_times
 from mind.tree.config import BranchRule, TreeConfig
 from mind.tree.modality import angle_change_series, homotopy_classes, merge_by_modality
-from mind.tree.observation import AgentHistory, RootObservation
-from mind.tree.scenario_tree import ScenarioTree, renormalize_probabilities
+from mind.tree.node_store import NodeStore, assemble_tree
+from mind.tree.observation import RootObservation
+from mind.tree.pruning import extend_polyline, prune_candidates
+from mind.tree.pseudo_history import pseudo_history
+from mind.tree.scenario_tree import ScenarioTree
 from mind.utils.torch_utils import module_device
 
 logger = logging.getLogger(__name__)
@@ -147,9 +151,36 @@ class _Candidates:
     means: np.ndarray  # float64 [C, A, S, 2]
     covs: np.ndarray  # float64 [C, A, S, 2, 2]
 
+def _empty_frontier(num_agents: int, horizon: int) -> _Frontier:
+    """A frontier with no node (the tree is complete)."""
+    return _Frontier(
+        node=np.zeros(0, dtype=np.int64), t0=np.zeros(0, dtype=np.int64), weight=np.zeros(0),
+        current_xy=np.zeros((0, num_agents, 2)), path=np.zeros((0, num_agents, horizon, 2)),
+        cov0=np.zeros((0, num_agents, 2, 2)), angle0=np.zeros((0, num_agents)),
+    )
+
+
+def _seed(store: NodeStore, root_pose: np.ndarray, horizon: int) -> _Frontier:
+    """Store the root node and return the first frontier (the root, predicted from the root input);
+    ``root_pose [A, 3]`` in the root frame."""
+    num_agents = root_pose.shape[0]
+    store.add(
+        parent=np.array([-1]), depth=0, t_start=np.array([0]), t_end=np.array([0]),
+        weight=np.array([1.0]), mode=np.array([-1]), means=np.zeros((1, num_agents, 0, 2)),
+        covs=np.zeros((1, num_agents, 0, 2, 2)),
+    )
+    return _Frontier(
+        node=np.array([0]), t0=np.array([0]), weight=np.array([1.0]),
+        current_xy=root_pose[None, :, :2].copy(), path=np.zeros((1, num_agents, horizon, 2)),
+        cov0=np.zeros((1, num_agents, 2, 2)), angle0=np.zeros((1, num_agents)),
+    )
+
 
 def build_tree(predictor: Predictor, root: RootObservation, cfg: TreeConfig) -> TreeResult:
     """Grow a scenario tree from ``root`` with ``predictor`` under the rules of ``cfg``.
+
+    One depth per iteration (module docstring): :func:`_predict_frontier`, then :func:`_grow`
+    (pruning, merging, branching decision, next frontier); :func:`_finish` assembles the tree.
 
     Args:
         predictor: network (or baseline) with the :class:`Predictor` contract; it is called under
@@ -171,21 +202,11 @@ def build_tree(predictor: Predictor, root: RootObservation, cfg: TreeConfig) -> 
         raise ValueError("root observation: column 0 (the ego) must be a real, currently observed agent")
     route_root = None
     if cfg.route_deviation_m is not None and root.route_xy is not None:
-        route_root = _extend_polyline(to_frame(root.route_xy, origin0), _ROUTE_EXTENSION_M)
+        route_root = extend_polyline(to_frame(root.route_xy, origin0), _ROUTE_EXTENSION_M)
     device = module_device(predictor)
 
-    # node storage, one entry per depth (parents-first order by construction)
-    store = _NodeStore()
-    store.add(
-        parent=np.array([-1]), depth=0, t_start=np.array([0]), t_end=np.array([0]),
-        weight=np.array([1.0]), mode=np.array([-1]), means=np.zeros((1, num_agents, 0, 2)),
-        covs=np.zeros((1, num_agents, 0, 2, 2)),
-    )
-    frontier = _Frontier(
-        node=np.array([0]), t0=np.array([0]), weight=np.array([1.0]),
-        current_xy=root_pose[None, :, :2].copy(), path=np.zeros((1, num_agents, horizon, 2)),
-        cov0=np.zeros((1, num_agents, 2, 2)), angle0=np.zeros((1, num_agents)),
-    )
+    store = NodeStore()  # one entry per depth (parents-first order by construction)
+    frontier = _seed(store, root_pose, horizon)
     counts = dict(candidates=0, pruned_prob=0, pruned_route=0, fallbacks=0, merged=0, abandoned=0, capped=0)
     calls: list[int] = []
     predicted: list[int] = []
@@ -201,119 +222,14 @@ def build_tree(predictor: Predictor, root: RootObservation, cfg: TreeConfig) -> 
         calls.append(n_calls)
         predicted.append(frontier.size)
         net_time.append(t_net)
-        counts["candidates"] += len(cand.weight)
-        t_start_c = frontier.t0[cand.parent]  # [C]
-        steps_left = horizon - t_start_c  # [C] >= 1
-
-        # ---- pruning
-        low = np.zeros(len(cand.weight), dtype=bool)
-        off_route = np.zeros(len(cand.weight), dtype=bool)
-        if cfg.prob_floor > 0:
-            low = cand.weight < cfg.prob_floor
-        if route_root is not None:
-            last = steps_left - 1
-            ego_xy = cand.means[np.arange(len(last)), 0, last]  # [C, 2]
-            ego_sigma = max_sigma(cand.covs[np.arange(len(last)), 0, last])  # [C]
-            off_route = _point_polyline_distance(ego_xy, route_root) - ego_sigma > cfg.route_deviation_m
-        keep, n_fallback = _keep_best_if_all_pruned(~(low | off_route), cand.parent, cand.weight, frontier.size)
-        counts["fallbacks"] += n_fallback
-        counts["pruned_prob"] += int((low & ~keep).sum())
-        counts["pruned_route"] += int((off_route & ~low & ~keep).sum())
-        sel = np.flatnonzero(keep)
-
-        # ---- interaction modality over the whole path (prefix + this span up to the horizon)
-        start_xy = frontier.current_xy[cand.parent[sel]]  # [C', A, 2]
-        seq = np.concatenate([start_xy[:, :, None, :], cand.means[sel]], axis=2)  # [C', A, 1+S, 2]
-        series = angle_change_series(seq, ego_index=0)  # [C', A, S]
-        full_change = frontier.angle0[cand.parent[sel]] + series[np.arange(len(sel)), :, steps_left[sel] - 1]
-        weight = cand.weight[sel]
-        if cfg.merge:
-            modality = np.where(agent_mask[None, :], homotopy_classes(full_change, cfg.delta_rad), 0)
-            merged = merge_by_modality(modality, weight, group=cand.parent[sel])
-            counts["merged"] += len(sel) - len(merged.keep)
-            sel, weight, series = sel[merged.keep], merged.prob, series[merged.keep]
-
-        # ---- branching decision
-        t_s = t_start_c[sel]
-        if cfg.branching is BranchRule.UNCERTAINTY:
-            t_b = uncertainty_branch_times(
-                max_sigma(cand.covs[sel]), agent_mask, t_s, horizon, cfg.beta, cfg.check_stride_steps
-            )
-        elif cfg.branching is BranchRule.FIXED:
-            t_b = fixed_branch_times(t_s, horizon, cfg.branch_interval_steps)
-        else:
-            t_b = no_branch_times(t_s, horizon)
-        wants_branch = t_b < horizon
-        at_bound = depth + 1 >= cfg.max_depth
-        branch = wants_branch & ~at_bound
-        if cfg.max_branch_nodes is not None and int(branch.sum()) > cfg.max_branch_nodes:
-            cand_b = np.flatnonzero(branch)  # compute budget: only the most probable branch
-            order = cand_b[np.argsort(-weight[cand_b], kind="stable")]
-            branch[order[cfg.max_branch_nodes :]] = False
-            counts["capped"] += len(order) - cfg.max_branch_nodes
-        drop = wants_branch & at_bound & cfg.abandon_at_max_depth
-        t_end = np.where(branch, t_b, horizon)
-        if drop.any():
-            counts["abandoned"] += int(drop.sum())
-            abandoned_pool.append((frontier.node[cand.parent[sel[drop]]], t_s[drop], weight[drop],
-                                   cand.mode[sel[drop]], cand.means[sel[drop]], cand.covs[sel[drop]]))
-        live = ~drop
-        span = int((t_end - t_s)[live].max()) if live.any() else 0
-        new_index = store.add(
-            parent=frontier.node[cand.parent[sel[live]]], depth=depth + 1, t_start=t_s[live], t_end=t_end[live],
-            weight=weight[live], mode=cand.mode[sel[live]],
-            means=cand.means[sel[live], :, :span], covs=cand.covs[sel[live], :, :span],
-        )
-
-        # ---- next frontier
-        nb = np.flatnonzero(branch)
-        if nb.size:
-            src = sel[nb]
-            par = cand.parent[src]
-            rel_tb = t_b[nb] - t_s[nb]  # steps of the branch node's span
-            path = frontier.path[par].copy()
-            steps = np.arange(cand.means.shape[2])
-            tgt = t_s[nb][:, None] + steps[None, :]  # absolute step - 1
-            write = steps[None, :] < rel_tb[:, None]
-            m_i, s_i = np.nonzero(write)
-            path[m_i, :, tgt[m_i, s_i]] = cand.means[src[m_i], :, s_i]
-            frontier = _Frontier(
-                node=new_index[(np.cumsum(live) - 1)[nb]],
-                t0=t_b[nb],
-                weight=weight[nb],
-                current_xy=cand.means[src, :, rel_tb - 1],
-                path=path,
-                cov0=cand.covs[src, :, rel_tb - 1],
-                angle0=frontier.angle0[par] + series[nb, :, rel_tb - 1],
-            )
-        else:
-            frontier = _Frontier(
-                node=np.zeros(0, dtype=np.int64), t0=np.zeros(0, dtype=np.int64), weight=np.zeros(0),
-                current_xy=np.zeros((0, num_agents, 2)), path=np.zeros((0, num_agents, horizon, 2)),
-                cov0=np.zeros((0, num_agents, 2, 2)), angle0=np.zeros((0, num_agents)),
-            )
+        frontier, n_children = _grow(store, frontier, cand, depth, route_root, agent_mask, cfg, counts, abandoned_pool)
         wall.append(time.perf_counter() - t_depth)
         logger.debug(
             "%s depth %d: %d nodes predicted in %d call(s), %d children (%d branch)",
-            cfg.name, depth, predicted[-1], n_calls, int(live.sum()), nb.size,
+            cfg.name, depth, predicted[-1], n_calls, n_children, frontier.size,
         )
 
-    tree_arrays = store.finish(horizon)
-    is_end = (tree_arrays["t_end"] == horizon) & (np.arange(len(tree_arrays["t_end"])) > 0)
-    if not is_end.any() and abandoned_pool:
-        logger.warning(
-            "%s: every scenario reached max_depth=%d still branching; keeping %d abandoned nodes as end "
-            "nodes truncated to the horizon", cfg.name, cfg.max_depth, sum(len(p[0]) for p in abandoned_pool),
-        )
-        for parent, t_s, w, mode, means, covs in abandoned_pool:
-            store.add(parent=parent, depth=cfg.max_depth, t_start=t_s, t_end=np.full(len(t_s), horizon),
-                      weight=w, mode=mode, means=means[:, :, : horizon - int(t_s.min())],
-                      covs=covs[:, :, : horizon - int(t_s.min())])
-        counts["abandoned"] = 0
-        tree_arrays = store.finish(horizon)
-        is_end = (tree_arrays["t_end"] == horizon) & (np.arange(len(tree_arrays["t_end"])) > 0)
-
-    tree = _assemble(tree_arrays, is_end, root_pose, agent_mask, track_index, origin0, cfg)
+    tree = _finish(store, abandoned_pool, root_pose, agent_mask, track_index, origin0, cfg, counts)
     stats = TreeStats(
         method=cfg.name,
         network_calls=tuple(calls),
@@ -334,98 +250,135 @@ def build_tree(predictor: Predictor, root: RootObservation, cfg: TreeConfig) -> 
     return TreeResult(tree=tree, stats=stats)
 
 
-class _NodeStore:
-    """Accumulates nodes depth by depth; global indices follow insertion order (parents first)."""
-
-    def __init__(self) -> None:
-        self._parts: list[dict[str, np.ndarray]] = []
-        self._count = 0
-
-    def add(
-        self,
-        parent: np.ndarray,
-        depth: int,
-        t_start: np.ndarray,
-        t_end: np.ndarray,
-        weight: np.ndarray,
-        mode: np.ndarray,
-        means: np.ndarray,
-        covs: np.ndarray,
-    ) -> np.ndarray:
-        n = int(len(parent))
-        self._parts.append(
-            dict(
-                parent=np.asarray(parent, dtype=np.int64),
-                depth=np.full(n, depth, dtype=np.int64),
-                t_start=np.asarray(t_start, dtype=np.int64),
-                t_end=np.asarray(t_end, dtype=np.int64),
-                weight=np.asarray(weight, dtype=np.float64),
-                mode=np.asarray(mode, dtype=np.int64),
-                means=np.asarray(means, dtype=np.float32),
-                covs=np.asarray(covs, dtype=np.float32),
-            )
-        )
-        index = np.arange(self._count, self._count + n, dtype=np.int64)
-        self._count += n
-        return index
-
-    def finish(self, horizon: int) -> dict[str, np.ndarray]:
-        parts = [p for p in self._parts if len(p["parent"])]
-        span = max(p["means"].shape[2] for p in parts)
-        span = max(span, 1)
-        out = {k: np.concatenate([p[k] for p in parts]) for k in ("parent", "depth", "t_start", "t_end", "weight", "mode")}
-        out["means"] = np.concatenate([_pad_time(p["means"], span) for p in parts])
-        out["covs"] = np.concatenate([_pad_time(p["covs"], span) for p in parts])
-        return out
-
-
-def _pad_time(x: np.ndarray, span: int) -> np.ndarray:
-    pad = span - x.shape[2]
-    if pad == 0:
-        return x
-    widths = [(0, 0)] * x.ndim
-    widths[2] = (0, pad)
-    return np.pad(x, widths)
-
-
-def _assemble(
-    arrays: dict[str, np.ndarray],
-    is_end: np.ndarray,
-    root_pose: np.ndarray,
-    agent_mask: np.ndarray,
-    track_index: np.ndarray,
-    origin: np.ndarray,
-    cfg: TreeConfig,
-) -> ScenarioTree:
-    """Keep the nodes on a path to an end node, re-index, renormalise probabilities."""
-    parent, depth = arrays["parent"], arrays["depth"]
-    alive = is_end.copy()
-    alive[0] = True
-    for d in range(int(depth.max()), 0, -1):  # propagate "has an end node below" upwards, per depth
-        at = np.flatnonzero((depth == d) & alive)
-        alive[parent[at]] = True
-    idx = np.flatnonzero(alive)
-    new_index = np.cumsum(alive) - 1
-    new_parent = np.where(parent[idx] >= 0, new_index[np.maximum(parent[idx], 0)], -1)
-    prob = renormalize_probabilities(new_parent, arrays["weight"][idx], depth[idx])
-    t_start, t_end = arrays["t_start"][idx], arrays["t_end"][idx]
-    span = max(int((t_end - t_start).max()), 1)
-    tree = ScenarioTree(
-        parent=new_parent.astype(np.int64),
-        depth=depth[idx],
-        t_start=t_start,
-        t_end=t_end,
-        prob=prob,
-        means=np.ascontiguousarray(arrays["means"][idx, :, :span]),
-        covs=np.ascontiguousarray(arrays["covs"][idx, :, :span]),
-        mode=arrays["mode"][idx],
-        root_pose=root_pose,
-        agent_mask=agent_mask,
-        agent_track_index=track_index,
-        origin=origin,
-        dt_s=cfg.dt_s,
+def _grow(store: NodeStore, frontier: _Frontier, cand: _Candidates, depth: int, route_root: np.ndarray | None,
+          agent_mask: np.ndarray, cfg: TreeConfig, counts: dict[str, int],
+          abandoned_pool: list[tuple[np.ndarray, ...]]) -> tuple[_Frontier, int]:
+    """One depth after prediction: prune, merge, decide branching, store the survivors (steps 3-5 of
+    the module docstring). Updates ``counts`` and ``abandoned_pool``; returns the next frontier and
+    the number of children stored."""
+    horizon = cfg.horizon_steps
+    counts["candidates"] += len(cand.weight)
+    t_start_c = frontier.t0[cand.parent]  # [C]
+    steps_left = horizon - t_start_c  # [C] >= 1
+    keep, n_fallback, n_low, n_route = prune_candidates(cand.weight, cand.parent, cand.means, cand.covs, steps_left,
+                                                        route_root, frontier.size, cfg)
+    counts["fallbacks"] += n_fallback
+    counts["pruned_prob"] += n_low
+    counts["pruned_route"] += n_route
+    sel, weight, series = _merge(frontier, cand, np.flatnonzero(keep), steps_left, agent_mask, cfg, counts)
+    t_s = t_start_c[sel]
+    t_b, branch, drop = _branching(cand, sel, weight, t_s, depth, agent_mask, cfg, counts)
+    t_end = np.where(branch, t_b, horizon)
+    if drop.any():
+        counts["abandoned"] += int(drop.sum())
+        abandoned_pool.append((frontier.node[cand.parent[sel[drop]]], t_s[drop], weight[drop],
+                               cand.mode[sel[drop]], cand.means[sel[drop]], cand.covs[sel[drop]]))
+    live = ~drop
+    span = int((t_end - t_s)[live].max()) if live.any() else 0
+    new_index = store.add(
+        parent=frontier.node[cand.parent[sel[live]]], depth=depth + 1, t_start=t_s[live], t_end=t_end[live],
+        weight=weight[live], mode=cand.mode[sel[live]],
+        means=cand.means[sel[live], :, :span], covs=cand.covs[sel[live], :, :span],
     )
-    return tree
+    nb = np.flatnonzero(branch)
+    if not nb.size:
+        return _empty_frontier(frontier.path.shape[1], horizon), int(live.sum())
+    node = new_index[(np.cumsum(live) - 1)[nb]]
+    return _next_frontier(frontier, cand, sel, weight, series, t_s, t_b, nb, node), int(live.sum())
+
+
+def _merge(frontier: _Frontier, cand: _Candidates, sel: np.ndarray, steps_left: np.ndarray, agent_mask: np.ndarray,
+           cfg: TreeConfig, counts: dict[str, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Interaction modality over the whole path (prefix + this span up to the horizon) of the kept
+    candidates ``sel [C']``; with ``cfg.merge`` siblings of one modality become the most probable one
+    with the summed probability. Returns the surviving candidates, their weights and their angle-change
+    series ``[C'', A, S]``."""
+    start_xy = frontier.current_xy[cand.parent[sel]]  # [C', A, 2]
+    seq = np.concatenate([start_xy[:, :, None, :], cand.means[sel]], axis=2)  # [C', A, 1+S, 2]
+    series = angle_change_series(seq, ego_index=0)  # [C', A, S]
+    full_change = frontier.angle0[cand.parent[sel]] + series[np.arange(len(sel)), :, steps_left[sel] - 1]
+    weight = cand.weight[sel]
+    if cfg.merge:
+        modality = np.where(agent_mask[None, :], homotopy_classes(full_change, cfg.delta_rad), 0)
+        merged = merge_by_modality(modality, weight, group=cand.parent[sel])
+        counts["merged"] += len(sel) - len(merged.keep)
+        sel, weight, series = sel[merged.keep], merged.prob, series[merged.keep]
+    return sel, weight, series
+
+
+def _branching(cand: _Candidates, sel: np.ndarray, weight: np.ndarray, t_s: np.ndarray, depth: int,
+               agent_mask: np.ndarray, cfg: TreeConfig, counts: dict[str, int]
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Branching decision of the survivors ``sel`` (starting at ``t_s``) by the configured rule: branch
+    times ``[C'']``, which branch (``t_b < T``, not at ``max_depth``, within ``max_branch_nodes``, most
+    probable first) and which are abandoned (at ``max_depth`` and still branching)."""
+    horizon = cfg.horizon_steps
+    if cfg.branching is BranchRule.UNCERTAINTY:
+        t_b = uncertainty_branch_times(
+            max_sigma(cand.covs[sel]), agent_mask, t_s, horizon, cfg.beta, cfg.check_stride_steps
+        )
+    elif cfg.branching is BranchRule.FIXED:
+        t_b = fixed_branch_times(t_s, horizon, cfg.branch_interval_steps)
+    else:
+        t_b = no_branch_times(t_s, horizon)
+    wants_branch = t_b < horizon
+    at_bound = depth + 1 >= cfg.max_depth
+    branch = wants_branch & ~at_bound
+    if cfg.max_branch_nodes is not None and int(branch.sum()) > cfg.max_branch_nodes:
+        cand_b = np.flatnonzero(branch)  # compute budget: only the most probable branch
+        order = cand_b[np.argsort(-weight[cand_b], kind="stable")]
+        branch[order[cfg.max_branch_nodes :]] = False
+        counts["capped"] += len(order) - cfg.max_branch_nodes
+    drop = wants_branch & at_bound & cfg.abandon_at_max_depth
+    return t_b, branch, drop
+
+
+def _next_frontier(frontier: _Frontier, cand: _Candidates, sel: np.ndarray, weight: np.ndarray, series: np.ndarray,
+                   t_s: np.ndarray, t_b: np.ndarray, nb: np.ndarray, node: np.ndarray) -> _Frontier:
+    """The branch nodes ``nb`` (indices into the survivors ``sel``, stored as ``node``) as the next frontier:
+    their path means written up to the branch time, the state at it and the angle change so far."""
+    src = sel[nb]
+    par = cand.parent[src]
+    rel_tb = t_b[nb] - t_s[nb]  # steps of the branch node's span
+    path = frontier.path[par].copy()
+    steps = np.arange(cand.means.shape[2])
+    tgt = t_s[nb][:, None] + steps[None, :]  # absolute step - 1
+    write = steps[None, :] < rel_tb[:, None]
+    m_i, s_i = np.nonzero(write)
+    path[m_i, :, tgt[m_i, s_i]] = cand.means[src[m_i], :, s_i]
+    return _Frontier(
+        node=node,
+        t0=t_b[nb],
+        weight=weight[nb],
+        current_xy=cand.means[src, :, rel_tb - 1],
+        path=path,
+        cov0=cand.covs[src, :, rel_tb - 1],
+        angle0=frontier.angle0[par] + series[nb, :, rel_tb - 1],
+    )
+
+
+def _finish(store: NodeStore, abandoned_pool: list[tuple[np.ndarray, ...]], root_pose: np.ndarray,
+            agent_mask: np.ndarray, track_index: np.ndarray, origin0: np.ndarray, cfg: TreeConfig,
+            counts: dict[str, int]) -> ScenarioTree:
+    """The tree of the stored nodes on a path to an end node (step 6 of the module docstring). When no
+    scenario ended (all reached ``max_depth`` still branching) the abandoned nodes are kept as end nodes
+    truncated to the horizon, with a warning."""
+    horizon = cfg.horizon_steps
+    tree_arrays = store.finish(horizon)
+    is_end = (tree_arrays["t_end"] == horizon) & (np.arange(len(tree_arrays["t_end"])) > 0)
+    if not is_end.any() and abandoned_pool:
+        logger.warning(
+            "%s: every scenario reached max_depth=%d still branching; keeping %d abandoned nodes as end "
+            "nodes truncated to the horizon", cfg.name, cfg.max_depth, sum(len(p[0]) for p in abandoned_pool),
+        )
+        for parent, t_s, w, mode, means, covs in abandoned_pool:
+            store.add(parent=parent, depth=cfg.max_depth, t_start=t_s, t_end=np.full(len(t_s), horizon),
+                      weight=w, mode=mode, means=means[:, :, : horizon - int(t_s.min())],
+                      covs=covs[:, :, : horizon - int(t_s.min())])
+        counts["abandoned"] = 0
+        tree_arrays = store.finish(horizon)
+        is_end = (tree_arrays["t_end"] == horizon) & (np.arange(len(tree_arrays["t_end"])) > 0)
+    return assemble_tree(tree_arrays, is_end, root_pose, agent_mask, track_index, origin0, cfg)
 
 
 def _predict_frontier(
@@ -496,84 +449,6 @@ def _predict_frontier(
     return cand, calls, t_net
 
 
-def pseudo_history(
-    root_history: AgentHistory,
-    origin0: np.ndarray,
-    t0: np.ndarray,
-    path: np.ndarray,
-    cfg: TreeConfig,
-) -> AgentHistory:
-    """UpdateObser: the root history shifted by ``t0`` steps with the path means appended.
-
-    Vectorised over the ``M`` pseudo-observations. Predicted steps get velocities from a causal
-    least-squares polynomial fit over the last ``velocity_window_steps`` positions (one-step
-    differences where that window reaches an unobserved step) and headings from the velocity
-    direction (the previous heading is kept below ``min_heading_speed_mps``); an agent's predicted
-    steps are valid iff it is observed at the root's current step.
-
-    Args:
-        root_history: ``M = 1`` history, map frame, ``H`` steps.
-        origin0: float64 ``[3]`` root scene frame in the map frame.
-        t0: int ``[M]`` current step of each pseudo-observation (``1 <= t0 <= T``).
-        path: float64 ``[M, A, T', 2]`` path means over steps ``1 .. T'`` in the root frame.
-        cfg: for ``dt_s``, ``velocity_window_steps``, ``velocity_fit_order`` and ``min_heading_speed_mps``.
-    Returns:
-        :class:`AgentHistory` with ``M`` scenes and ``H`` steps, map frame.
-    """
-    m, a, t_max, _ = path.shape
-    h = root_history.num_steps
-    c, s = np.cos(origin0[2]), np.sin(origin0[2])
-    rot0 = np.array([[c, -s], [s, c]])
-    path_map = path @ rot0.T + origin0[:2]  # [M, A, T', 2]
-    pos = np.concatenate([np.broadcast_to(root_history.positions, (m, a, h, 2)), path_map], axis=2)  # [M, A, H+T', 2]
-    vel_pred = _fitted_velocities(pos, np.broadcast_to(root_history.valid, (m, a, h)), cfg)  # [M, A, T', 2]
-    moving = np.linalg.norm(vel_pred, axis=-1) >= cfg.min_heading_speed_mps  # [M, A, T']
-    head_pred = np.arctan2(vel_pred[..., 1], vel_pred[..., 0])
-    heading = np.concatenate([np.broadcast_to(root_history.headings, (m, a, h)), head_pred], axis=2)
-    defined = np.concatenate([np.ones((m, a, h), dtype=bool), moving], axis=2)
-    fill = np.where(defined, np.arange(h + t_max)[None, None, :], 0)
-    fill = np.maximum.accumulate(fill, axis=2)  # index of the latest defined heading
-    heading = np.take_along_axis(heading, fill, axis=2)
-    vel = np.concatenate([np.broadcast_to(root_history.velocities, (m, a, h, 2)), vel_pred], axis=2)
-    now_valid = root_history.valid[:, :, -1:]  # [1, A, 1]
-    valid = np.concatenate(
-        [np.broadcast_to(root_history.valid, (m, a, h)), np.broadcast_to(now_valid, (m, a, t_max))], axis=2
-    )
-    window = np.asarray(t0, dtype=np.int64)[:, None] + np.arange(h)[None, :]  # [M, H] indices into H+T'
-    w3 = window[:, None, :]
-    return AgentHistory(
-        positions=np.take_along_axis(pos, w3[..., None], axis=2),
-        headings=np.take_along_axis(heading, w3, axis=2),
-        velocities=np.take_along_axis(vel, w3[..., None], axis=2),
-        valid=np.take_along_axis(valid, w3, axis=2),
-    )
-
-
-def _fitted_velocities(pos: np.ndarray, hist_valid: np.ndarray, cfg: TreeConfig) -> np.ndarray:
-    """Velocities ``[M, A, T', 2]`` at the predicted steps of ``pos [M, A, H+T', 2]`` (history then path).
-
-    Each is the derivative at that step of the degree-``velocity_fit_order`` least-squares
-    polynomial through the last ``velocity_window_steps`` positions (Savitzky-Golay end-point
-    weights, one dot product per step). Where the window starts before the history or covers an
-    unobserved history step (``hist_valid [M, A, H]`` false), the one-step backward difference is used.
-    """
-    h = hist_valid.shape[-1]
-    t_max = pos.shape[2] - h
-    one_step = (pos[:, :, h:] - pos[:, :, h - 1 : -1]) / cfg.dt_s
-    w = cfg.velocity_window_steps
-    if w <= 1:
-        return one_step
-    coef = savgol_coeffs(w, cfg.velocity_fit_order, deriv=1, delta=cfg.dt_s, pos=w - 1, use="dot")  # [w]
-    windows = np.lib.stride_tricks.sliding_window_view(pos[:, :, max(h - w + 1, 0) :], w, axis=2)
-    fitted = windows @ coef  # [M, A, n, 2]: the window ending at each step from max(h, w - 1) on
-    fitted = np.concatenate([np.full(one_step.shape[:2] + (t_max - fitted.shape[2], 2), np.nan), fitted], axis=2)
-    # unobserved history steps inside a predicted step's window (predicted steps are never unobserved)
-    missing = np.concatenate([np.zeros(hist_valid.shape[:2] + (1,), np.int64), np.cumsum(~hist_valid, axis=2)], axis=2)
-    first = np.arange(h, h + t_max) - w + 1  # first step of each window
-    ok = (first >= 0)[None, None, :] & (missing[:, :, -1:] - missing[:, :, np.clip(first, 0, h)] == 0)
-    return np.where(ok[..., None], fitted, one_step)
-
-
 def _agent_pose_in_root(agent_pose: np.ndarray, origins: np.ndarray, origin0: np.ndarray) -> np.ndarray:
     """Agent poses ``[B, A, 3]`` given in each scene frame ``origins [B, 3]`` -> the root frame ``origin0``.
 
@@ -606,48 +481,3 @@ def _rigid_transform(
     xy = cs * (a - d) + (cc - ss) * b
     out_covs = torch.stack([torch.stack([xx, xy], -1), torch.stack([xy, yy], -1)], -2)
     return out_means, out_covs
-
-
-def _extend_polyline(polyline: np.ndarray, length_m: float) -> np.ndarray:
-    """Append a point ``length_m`` past the end along the last non-degenerate segment."""
-    if len(polyline) < 2:
-        return polyline
-    seg = np.diff(polyline, axis=0)
-    seg_len = np.linalg.norm(seg, axis=-1)
-    good = np.flatnonzero(seg_len > 1e-9)
-    if good.size == 0:
-        return polyline
-    direction = seg[good[-1]] / seg_len[good[-1]]
-    return np.concatenate([polyline, polyline[-1:] + length_m * direction], axis=0)
-
-
-def _point_polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Euclidean distance from points ``[C, 2]`` to a polyline ``[R, 2]``, float64 ``[C]``."""
-    if len(polyline) == 1:
-        return np.linalg.norm(points - polyline[0], axis=-1)
-    a, b = polyline[:-1], polyline[1:]  # [R-1, 2]
-    ab = b - a
-    denom = np.maximum((ab**2).sum(-1), 1e-12)
-    u = np.clip(((points[:, None, :] - a[None]) * ab[None]).sum(-1) / denom[None], 0.0, 1.0)  # [C, R-1]
-    closest = a[None] + u[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - closest, axis=-1).min(axis=1)
-
-
-def _keep_best_if_all_pruned(
-    keep: np.ndarray, parent: np.ndarray, weight: np.ndarray, num_parents: int
-) -> tuple[np.ndarray, int]:
-    """Re-admit each parent's most probable candidate where pruning removed all of them."""
-    kept = np.bincount(parent[keep], minlength=num_parents)
-    empty = kept == 0
-    if not empty.any():
-        return keep, 0
-    order = np.lexsort((-weight, parent))
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = parent[order][1:] != parent[order][:-1]
-    best = np.full(num_parents, -1, dtype=np.int64)
-    best[parent[order][first]] = order[first]
-    readmit = best[empty & (best >= 0)]
-    keep = keep.copy()
-    keep[readmit] = True
-    return keep, int(len(readmit))
-

@@ -27,8 +27,8 @@ from mind.tree import (
     root_observation_from_scenario,
     ss_config,
 )
-from mind.tree.builder import pseudo_history
 from mind.tree.config import TreeConfig
+from mind.tree.pseudo_history import pseudo_history
 
 FEATURES = FeatureConfig(history_steps=20, max_lanes=8, lane_points=10, route_points=8)
 # (x, y, vx, vy) in the road frame: ego, oncoming on the left, slower on the right, behind

@@ -1,0 +1,89 @@
+"""Pseudo-observations of the scenario-tree builder (UpdateObser, paper Alg. 1): the root history
+shifted by a branch time with the predicted path means appended, velocities from a causal
+least-squares fit and headings from the velocity direction."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import savgol_coeffs
+
+from mind.tree.config import TreeConfig
+from mind.tree.observation import AgentHistory
+
+
+def pseudo_history(
+    root_history: AgentHistory,
+    origin0: np.ndarray,
+    t0: np.ndarray,
+    path: np.ndarray,
+    cfg: TreeConfig,
+) -> AgentHistory:
+    """UpdateObser: the root history shifted by ``t0`` steps with the path means appended.
+
+    Vectorised over the ``M`` pseudo-observations. Predicted steps get velocities from a causal
+    least-squares polynomial fit over the last ``velocity_window_steps`` positions (one-step
+    differences where that window reaches an unobserved step) and headings from the velocity
+    direction (the previous heading is kept below ``min_heading_speed_mps``); an agent's predicted
+    steps are valid iff it is observed at the root's current step.
+
+    Args:
+        root_history: ``M = 1`` history, map frame, ``H`` steps.
+        origin0: float64 ``[3]`` root scene frame in the map frame.
+        t0: int ``[M]`` current step of each pseudo-observation (``1 <= t0 <= T``).
+        path: float64 ``[M, A, T', 2]`` path means over steps ``1 .. T'`` in the root frame.
+        cfg: for ``dt_s``, ``velocity_window_steps``, ``velocity_fit_order`` and ``min_heading_speed_mps``.
+    Returns:
+        :class:`AgentHistory` with ``M`` scenes and ``H`` steps, map frame.
+    """
+    m, a, t_max, _ = path.shape
+    h = root_history.num_steps
+    c, s = np.cos(origin0[2]), np.sin(origin0[2])
+    rot0 = np.array([[c, -s], [s, c]])
+    path_map = path @ rot0.T + origin0[:2]  # [M, A, T', 2]
+    pos = np.concatenate([np.broadcast_to(root_history.positions, (m, a, h, 2)), path_map], axis=2)  # [M, A, H+T', 2]
+    vel_pred = _fitted_velocities(pos, np.broadcast_to(root_history.valid, (m, a, h)), cfg)  # [M, A, T', 2]
+    moving = np.linalg.norm(vel_pred, axis=-1) >= cfg.min_heading_speed_mps  # [M, A, T']
+    head_pred = np.arctan2(vel_pred[..., 1], vel_pred[..., 0])
+    heading = np.concatenate([np.broadcast_to(root_history.headings, (m, a, h)), head_pred], axis=2)
+    defined = np.concatenate([np.ones((m, a, h), dtype=bool), moving], axis=2)
+    fill = np.where(defined, np.arange(h + t_max)[None, None, :], 0)
+    fill = np.maximum.accumulate(fill, axis=2)  # index of the latest defined heading
+    heading = np.take_along_axis(heading, fill, axis=2)
+    vel = np.concatenate([np.broadcast_to(root_history.velocities, (m, a, h, 2)), vel_pred], axis=2)
+    now_valid = root_history.valid[:, :, -1:]  # [1, A, 1]
+    valid = np.concatenate(
+        [np.broadcast_to(root_history.valid, (m, a, h)), np.broadcast_to(now_valid, (m, a, t_max))], axis=2
+    )
+    window = np.asarray(t0, dtype=np.int64)[:, None] + np.arange(h)[None, :]  # [M, H] indices into H+T'
+    w3 = window[:, None, :]
+    return AgentHistory(
+        positions=np.take_along_axis(pos, w3[..., None], axis=2),
+        headings=np.take_along_axis(heading, w3, axis=2),
+        velocities=np.take_along_axis(vel, w3[..., None], axis=2),
+        valid=np.take_along_axis(valid, w3, axis=2),
+    )
+
+
+def _fitted_velocities(pos: np.ndarray, hist_valid: np.ndarray, cfg: TreeConfig) -> np.ndarray:
+    """Velocities ``[M, A, T', 2]`` at the predicted steps of ``pos [M, A, H+T', 2]`` (history then path).
+
+    Each is the derivative at that step of the degree-``velocity_fit_order`` least-squares
+    polynomial through the last ``velocity_window_steps`` positions (Savitzky-Golay end-point
+    weights, one dot product per step). Where the window starts before the history or covers an
+    unobserved history step (``hist_valid [M, A, H]`` false), the one-step backward difference is used.
+    """
+    h = hist_valid.shape[-1]
+    t_max = pos.shape[2] - h
+    one_step = (pos[:, :, h:] - pos[:, :, h - 1 : -1]) / cfg.dt_s
+    w = cfg.velocity_window_steps
+    if w <= 1:
+        return one_step
+    coef = savgol_coeffs(w, cfg.velocity_fit_order, deriv=1, delta=cfg.dt_s, pos=w - 1, use="dot")  # [w]
+    windows = np.lib.stride_tricks.sliding_window_view(pos[:, :, max(h - w + 1, 0) :], w, axis=2)
+    fitted = windows @ coef  # [M, A, n, 2]: the window ending at each step from max(h, w - 1) on
+    fitted = np.concatenate([np.full(one_step.shape[:2] + (t_max - fitted.shape[2], 2), np.nan), fitted], axis=2)
+    # unobserved history steps inside a predicted step's window (predicted steps are never unobserved)
+    missing = np.concatenate([np.zeros(hist_valid.shape[:2] + (1,), np.int64), np.cumsum(~hist_valid, axis=2)], axis=2)
+    first = np.arange(h, h + t_max) - w + 1  # first step of each window
+    ok = (first >= 0)[None, None, :] & (missing[:, :, -1:] - missing[:, :, np.clip(first, 0, h)] == 0)
+    return np.where(ok[..., None], fitted, one_step)
