@@ -19,7 +19,7 @@ nearest agents and map tokens) as in closed loop; the other methods from the ful
 (``--max-agents`` / ``--max-lanes``). Writes ``results/benchmarks/tree.{md,json}``. Without ``--ckpt``
 the network has random weights: timings and call counts are meaningful, coverage and tree sizes are not.
 The coverage column counts every agent of the scene in the modality tuple (Table II counts only the
-agents that interact with the ego, see ``mind/tasks/aime_effectiveness.py``), so it is near 0 here.
+agents that interact with the ego, see ``mind/tree/coverage.py``), so it is near 0 here.
 """
 
 from __future__ import annotations

@@ -40,8 +40,8 @@ from benchmarks.tree_drift import add_common_arguments, table2_setup
 from mind.core.geometry import from_frame, to_frame
 from mind.data.synthetic import generate_scenario
 from mind.report.records import atomic_write_json, atomic_write_text, git_info
-from mind.tasks.aime_effectiveness import root_prediction
 from mind.tree import root_observation_from_scenario
+from mind.tree.coverage import root_prediction
 from mind.tree.pseudo_history import pseudo_history
 
 log = logging.getLogger(__name__)

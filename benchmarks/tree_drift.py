@@ -36,8 +36,8 @@ from tqdm import tqdm
 from mind.core.geometry import to_frame
 from mind.data.synthetic import generate_scenario
 from mind.report.records import atomic_write_json, atomic_write_text, git_info
-from mind.tasks.aime_effectiveness import root_prediction
 from mind.tree import build_tree, root_observation_from_scenario
+from mind.tree.coverage import root_prediction
 
 log = logging.getLogger(__name__)
 REPO = Path(__file__).resolve().parents[1]

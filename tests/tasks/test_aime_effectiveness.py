@@ -15,14 +15,9 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
 from mind.report.records import REPO_ROOT
-from mind.tasks.aime_effectiveness import (
-    ModalityAgentRule,
-    ReferenceCache,
-    ReferenceEntry,
-    coverage_of,
-    predictor_fingerprint,
-    run,
-)
+from mind.tasks.aime_effectiveness import run
+from mind.tasks.reference_cache import ReferenceCache, ReferenceEntry, predictor_fingerprint
+from mind.tree.coverage import coverage_of
 from mind.tree.metrics import distinct_modalities, modality_coverage
 
 sys.path.insert(0, str(REPO_ROOT / "tests" / "model"))
@@ -48,41 +43,8 @@ def compose_task(*overrides: str):
 
 
 # ------------------------------------------------------------------------------------------------
-# coverage arithmetic
+# reference cache
 # ------------------------------------------------------------------------------------------------
-
-
-def test_coverage_by_hand() -> None:
-    reference = np.array([[0, 1, 0], [0, -1, 0], [0, 0, 2], [0, 1, 1]])
-    own = np.array([[0, 1, 0], [0, 1, 0], [0, 0, 2], [0, 5, 5]])  # 2 of the 4 reference rows, one duplicate
-    assert coverage_of(own, reference) == pytest.approx(0.5)
-    assert coverage_of(reference, reference) == 1.0
-    assert coverage_of(np.zeros((0, 3), dtype=np.int64), reference) == 0.0
-    assert coverage_of(np.array([[0, 9, 9]]), reference) == 0.0
-    with pytest.raises(ValueError, match="reference needs"):
-        coverage_of(own, np.zeros((0, 3)))
-    with pytest.raises(ValueError, match="do not match"):
-        coverage_of(own[:, :2], reference)
-
-
-def test_modality_agent_rule_keeps_near_moving_agents_nearest_first() -> None:
-    t = np.arange(1, 11, dtype=np.float64)[:, None] * np.array([1.0, 0.0])  # ego drives +x, 1 m per step
-    ego = t
-    near_moving = t + np.array([0.0, 4.0])  # parallel at 4 m
-    far_moving = t + np.array([0.0, 40.0])  # parallel at 40 m
-    near_static = np.zeros_like(t) + np.array([5.0, 3.0])  # parked beside the path
-    crossing = np.stack([np.full(10, 8.0), 20.0 - 2.0 * np.arange(1, 11)], -1)  # crosses the ego's path
-    padded = t + np.array([0.0, 1.0])
-    means = np.stack([ego, near_moving, far_moving, near_static, crossing, padded])[None]  # [1, 6, 10, 2]
-    current = np.array([[0, 0], [0, 4], [0, 40], [5, 3], [8, 20], [0, 1]], dtype=np.float64)
-    mask = np.array([True, True, True, True, True, False])
-    got = ModalityAgentRule(radius_m=10.0, max_agents=None, min_displacement_m=2.0).select(means, current, mask)
-    np.testing.assert_array_equal(got, [False, True, False, False, True, False])
-    # cap 1: the nearest (the crossing agent reaches 2 m of the ego at step 10; the parallel one stays at 4 m)
-    capped = ModalityAgentRule(radius_m=10.0, max_agents=1, min_displacement_m=2.0).select(means, current, mask)
-    np.testing.assert_array_equal(capped, [False, False, False, False, True, False])
-    with pytest.raises(ValueError, match="task.modality_agents.radius_m"):
-        ModalityAgentRule(radius_m=0.0)
 
 
 def test_reference_entry_round_trip_and_unreadable_file(tmp_path: Path) -> None:
@@ -178,18 +140,17 @@ def test_coverage_matches_the_tree_metric(tiny_ckpt: Path) -> None:
     from mind.data.synthetic import generate_scenario
     from mind.model.lit_module import load_predictor
     from mind.tree import (
-        bf_srch_config,
         build_bf_tree,
         build_ss_tree,
         root_observation_from_scenario,
-        ss_config,
+        tree_preset,
     )
 
     cfg = compose_task(*_task_overrides(tiny_ckpt, Path("unused"), "ss"))
     root = root_observation_from_scenario(generate_scenario("street", 2_000_000), instantiate(cfg.data.features))
     net = load_predictor(tiny_ckpt)
-    ss = build_ss_tree(net, root, ss_config(horizon_steps=30)).tree
-    bf = build_bf_tree(net, root, bf_srch_config(horizon_steps=30, max_depth=2)).tree
+    ss = build_ss_tree(net, root, tree_preset("ss", horizon_steps=30)).tree
+    bf = build_bf_tree(net, root, tree_preset("bf_srch", horizon_steps=30, max_depth=2)).tree
     agents = root.inputs.agent_mask[0].numpy().copy()
     agents[0] = False
     delta = np.pi / 6
@@ -207,7 +168,7 @@ def test_bad_settings_fail_naming_the_key(tiny_ckpt: Path, tmp_path: Path) -> No
 
 
 def test_split_selects_the_seeds_of_that_split() -> None:
-    from mind.tasks.aime_effectiveness import split_sequences
+    from mind.tasks.sequences import split_sequences
 
     cfg = compose_task("data=synthetic", "data.kind=intersection")
     plan = instantiate(cfg.data.synthetic)
@@ -223,7 +184,7 @@ def test_split_selects_the_seeds_of_that_split() -> None:
 def test_av2_sequences_count_the_unreadable_ones(tmp_path: Path, av2_samples_dir: Path) -> None:
     import shutil
 
-    from mind.tasks.aime_effectiveness import split_sequences
+    from mind.tasks.sequences import split_sequences
 
     bad, map_only, good = sorted(p.name for p in av2_samples_dir.iterdir() if p.is_dir())[:3]
     root = tmp_path / "av2"

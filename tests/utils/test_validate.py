@@ -20,8 +20,8 @@ from mind.model.network import NetworkConfig
 from mind.sim.agents import IDMConfig
 from mind.sim.env import SimConfig
 from mind.sim.route import MatchConfig
-from mind.tasks.aime_effectiveness import ModalityAgentRule
 from mind.tree.config import TreeConfig
+from mind.tree.coverage import ModalityAgentRule
 from mind.utils.validate import check_number, check_numeric_fields, numeric_fields
 from mind.viz.conditioned import ConditionedStyle
 from mind.viz.episode import EpisodeStyle
