@@ -191,17 +191,9 @@ def build_from_states(
         bad = np.flatnonzero(~valid[:, 0, -1]) if a else np.arange(m)
         raise ValueError(f"build_from_states: ego (agent 0) not observed at the last step in rows {bad[:8].tolist()}")
 
-    def per_agent(x: np.ndarray | None, default: np.ndarray, name: str, dtype) -> np.ndarray:
-        arr = default if x is None else np.asarray(x, dtype=dtype)
-        if arr.shape == (a,):
-            arr = np.broadcast_to(arr, (m, a))
-        if arr.shape != (m, a):
-            raise ValueError(f"build_from_states: {name} must be [A] or [M, A] = {(m, a)}, got {arr.shape}")
-        return arr
-
-    agent_types = per_agent(agent_types, np.zeros(a), "agent_types", np.int64)
-    track_index = per_agent(track_index, np.arange(a), "track_index", np.int64)
-    scored = per_agent(scored, np.zeros(a, dtype=bool), "scored", bool)
+    agent_types = _per_agent(agent_types, np.zeros(a), "agent_types", np.int64, m)
+    track_index = _per_agent(track_index, np.arange(a), "track_index", np.int64, m)
+    scored = _per_agent(scored, np.zeros(a, dtype=bool), "scored", bool, m)
 
     h = cfg.history_steps
     pos = window(positions, h, 2, 0.0)
@@ -215,23 +207,7 @@ def build_from_states(
             raise ValueError(f"build_from_states: velocities {velocities.shape} must match positions {positions.shape}")
         vel = window(velocities, h, 2, 0.0)
 
-    f = cfg.future_steps
-    if future_positions is None:
-        fut = np.zeros((m, a, f, 2))
-        fut_val = np.zeros((m, a, f), dtype=bool)
-    else:
-        fut_in = np.asarray(future_positions, dtype=np.float64)
-        fv_in = np.asarray(future_valid, dtype=bool) if future_valid is not None else None
-        if fut_in.ndim != 4 or fut_in.shape[:2] != (m, a) or fv_in is None or fv_in.shape != fut_in.shape[:3]:
-            raise ValueError(
-                f"build_from_states: future_positions must be [M, A, F, 2] with future_valid [M, A, F]; got "
-                f"{fut_in.shape} and {None if fv_in is None else fv_in.shape}"
-            )
-        n = min(f, fut_in.shape[2])
-        fut = np.zeros((m, a, f, 2))
-        fut_val = np.zeros((m, a, f), dtype=bool)
-        fut[:, :, :n] = fut_in[:, :, :n]
-        fut_val[:, :, :n] = fv_in[:, :, :n]
+    fut, fut_val = _future_window(future_positions, future_valid, m, a, cfg.future_steps)
 
     ego_pose = np.concatenate([pos[:, 0, -1], head[:, 0, -1:]], axis=-1)  # [M, 3]
     idx, lmask = select_map_tokens(tokens, ego_pose[:, :2], cfg)
@@ -247,3 +223,36 @@ def build_from_states(
         route_pts, route_ok,
         np.full(m, kind_index(kind)),
     )  # fmt: skip
+
+
+def _per_agent(x: np.ndarray | None, default: np.ndarray, name: str, dtype, m: int) -> np.ndarray:
+    """``x`` (or ``default``) given per agent ``[A]`` or per row and agent ``[M, A]``, as ``[M, A]``."""
+    a = len(default)
+    arr = default if x is None else np.asarray(x, dtype=dtype)
+    if arr.shape == (a,):
+        arr = np.broadcast_to(arr, (m, a))
+    if arr.shape != (m, a):
+        raise ValueError(f"build_from_states: {name} must be [A] or [M, A] = {(m, a)}, got {arr.shape}")
+    return arr
+
+
+def _future_window(
+    future_positions: np.ndarray | None, future_valid: np.ndarray | None, m: int, a: int, f: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ground-truth future ``[M, A, F', 2]`` cut or zero-padded to ``F`` steps, with its mask ``[M, A, F]``
+    (zeros and False without a future)."""
+    if future_positions is None:
+        return np.zeros((m, a, f, 2)), np.zeros((m, a, f), dtype=bool)
+    fut_in = np.asarray(future_positions, dtype=np.float64)
+    fv_in = np.asarray(future_valid, dtype=bool) if future_valid is not None else None
+    if fut_in.ndim != 4 or fut_in.shape[:2] != (m, a) or fv_in is None or fv_in.shape != fut_in.shape[:3]:
+        raise ValueError(
+            f"build_from_states: future_positions must be [M, A, F, 2] with future_valid [M, A, F]; got "
+            f"{fut_in.shape} and {None if fv_in is None else fv_in.shape}"
+        )
+    n = min(f, fut_in.shape[2])
+    fut = np.zeros((m, a, f, 2))
+    fut_val = np.zeros((m, a, f), dtype=bool)
+    fut[:, :, :n] = fut_in[:, :, :n]
+    fut_val[:, :, :n] = fv_in[:, :, :n]
+    return fut, fut_val

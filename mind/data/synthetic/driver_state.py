@@ -118,7 +118,7 @@ class DriverParams:
 
 @dataclass(frozen=True)
 class PairView:
-    """The layout's :class:`~mind.data.synthetic.layouts.PairTable` gathered for the agents' routes ``[A, A]``."""
+    """The layout's :class:`~mind.data.synthetic.route_tables.PairTable` gathered for the agents' routes ``[A, A]``."""
 
     relation: np.ndarray
     zone_start_m: np.ndarray
