@@ -1,6 +1,6 @@
 # Table I of the paper: joint (scene-level) prediction, K = 6 worlds of all scored agents.
-# Loaded by mind.report.tables.load_table_spec (TableSpec); used by
-#   python evaluate.py -m experiment=table1 predictor=...   (AggregateTablesCallback, spec: table1)
+# Loaded by mind.report.table_spec.load_table_spec (TableSpec); used by
+#   python evaluate.py -m experiment=table1   (AggregateTablesCallback, spec: table1)
 # rows[].source: an override key / Hydra group / config path of each job; labels give display
 # names and the row order. columns[].metric: flattened key of the job's metrics.json
 # (mind.tasks.prediction.summarise -> {"overall": {...}}). paper: "<row values joined by />" ->

@@ -1,6 +1,6 @@
 # Table II of the paper: effectiveness of AIME against single shot (SS) and brute-force search
 # (BF-SRCH), 50 sequences per scenario kind, same network and delta for all methods.
-#   python evaluate.py -m experiment=table2 planner=ss,aime,bf_srch data.kind=highway,street,intersection
+#   python evaluate.py -m experiment=table2
 # Jobs: mind.tasks.aime_effectiveness (conf/task/aime_effectiveness.yaml); each job's metrics.json
 # holds means over its sequences under the metric keys below.
 # Coverage: share of BF-SRCH's distinct interaction modalities the method's leaves contain
@@ -18,7 +18,7 @@ rows:
     labels: {highway: Highway, street: Street, intersection: Intersection}
   - name: method
     source: planner
-    labels: {ss: SS, aime: AIME, bf_srch: BF-SRCH}
+    labels: ${planner_labels:tree}   # each planner variant's tree-builder name (mind/report/labels.py)
 columns:
   - {key: coverage, metric: tree/coverage, header: Coverage (%), fmt: .1f, scale: 100}
   - {key: scen_num, metric: tree/num_leaves, header: Scen.Num, fmt: .1f}

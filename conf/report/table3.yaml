@@ -1,5 +1,5 @@
 # Table III of the paper: closed-loop planning (conf/experiment/table3.yaml).
-#   python evaluate.py -m experiment=table3 planner=mb_cp,nn_cp,aime
+#   python evaluate.py -m experiment=table3   (and the ablations, experiment=ablation_*)
 # Rows: Scen. I-III (AV2 samples, or their synthetic stand-ins when the samples are absent) and the
 # synthetic intersection suites (means over task.num_episodes episodes; ours only): all hand-overs,
 # and only those at <= 5 m/s.
@@ -15,7 +15,7 @@ rows:
     labels: {scen1: Scen. I, scen2: Scen. II, scen3: Scen. III, suite: Synthetic suite, suite_slow: Synthetic suite (slow hand-over)}
   - name: method
     source: planner
-    labels: {mb_cp: MB+CP, nn_cp: NN+CP, aime: MIND}
+    labels: ${planner_labels:planner}   # each planner variant's name (mind/report/labels.py)
 columns:
   - {key: avg_spd, metric: sim/avg_speed_mps, header: avgSpd (m/s), fmt: .2f}
   - {key: max_abs_acc, metric: sim/max_abs_acc_mps2, header: maxAbsAcc (m/s^2), fmt: .2f}

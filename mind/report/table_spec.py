@@ -15,6 +15,7 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from mind.report.labels import register_resolver
 from mind.report.records import REPO_ROOT
 from mind.report.sweep_records import RESERVED_COLUMNS, as_text, natural_key
 
@@ -201,6 +202,7 @@ def load_table_spec(
     if not path.is_file():
         available = sorted(p.stem for p in path.parent.glob("*.yaml")) if path.parent.is_dir() else []
         raise FileNotFoundError(f"table spec {path} not found (available in {path.parent}: {available})")
+    register_resolver()  # ${planner_labels:...} of conf/report/*.yaml: method labels of mind.report.labels
     try:
         data = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
     except Exception as err:

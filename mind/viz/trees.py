@@ -31,13 +31,12 @@ from matplotlib.collections import LineCollection, PolyCollection  # noqa: E402
 
 from mind.core.geometry import rotate_covs  # noqa: E402
 from mind.data.scenario import Scenario  # noqa: E402
+from mind.report.labels import tree_label  # noqa: E402
 from mind.tree.scenario_tree import ScenarioTree  # noqa: E402
 from mind.utils.validate import check_numeric_fields  # noqa: E402
 from mind.viz.scene import SceneStyle, plot_scenario  # noqa: E402
 
 logger = logging.getLogger(__name__)
-
-METHOD_LABELS: dict[str, str] = {"ss": "SS", "aime": "AIME", "bf_srch": "BF-SRCH"}
 
 
 @dataclass(frozen=True)
@@ -261,7 +260,8 @@ def render_fig9(
 
     Args:
         scenario: the sequence the trees were grown from (at its current step).
-        trees: method name (``ss``, ``aime``, ``bf_srch`` or any label) -> tree.
+        trees: method name -> tree; a registered planner variant's name (``ss``, ``aime``,
+            ``bf_srch``: :mod:`mind.report.labels`) is shown by its tree label, any other as it is.
         out_path: PNG path (parents created).
         coverage: method -> modality coverage in [0, 1], shown in the titles.
         agents: bool ``[A]`` counted agent columns (thicker lines).
@@ -286,7 +286,7 @@ def render_fig9(
             leaves = drawn_leaves(tree, limit)
             colours = scenario_colours(len(leaves), style.colormap)
             plot_tree_predictions(axes[0, col], scenario, tree, leaves, colours, style, agents)
-            label = METHOD_LABELS.get(name, name)
+            label = tree_label(name, default=name)
             shown = "" if len(leaves) == tree.num_leaves else f" ({len(leaves)} most probable shown)"
             cov = "" if coverage is None or name not in coverage else f"\nmodality coverage {100 * coverage[name]:.1f}%"
             axes[0, col].set_title(f"{label}: {tree.num_leaves} scenarios{shown}{cov}", fontsize=9)
