@@ -22,3 +22,6 @@ hydra:
       spec: table1
       results_dir: results
       strict: false
+      # true: write into the committed results/ folder from uncommitted code or configs, the table's
+      # header saying so (else refused before any job runs: mind/report/commit_guard.py)
+      allow_dirty: false

@@ -59,3 +59,6 @@ hydra:
       results_dir: results
       # true: a failed aggregation makes the command exit non-zero (the jobs' records stay)
       strict: false
+      # true: write into the committed results/ folder from uncommitted code or configs, the table's
+      # header saying so (else refused before any job runs: mind/report/commit_guard.py)
+      allow_dirty: false

@@ -37,3 +37,6 @@ hydra:
       # relative to the launch directory (callbacks are built before Hydra's runtime config)
       results_dir: results
       strict: false
+      # true: write into the committed results/ folder from uncommitted code or configs, the table's
+      # header saying so (else refused before any job runs: mind/report/commit_guard.py)
+      allow_dirty: false

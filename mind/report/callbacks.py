@@ -16,6 +16,12 @@ fail the sweep: the error and its traceback are logged, no table file is left ha
 the table can be rebuilt with ``python -m mind.report.tables <sweep_dir> --spec table2``. With
 ``strict: true`` the command ends with exit status 1 after logging the error.
 
+Into the committed ``results/`` folder a table is written only from a checkout whose code and
+configs are committed (:mod:`mind.report.commit_guard`): ``on_multirun_start`` checks it before any
+job runs and ends the command with the reason and exit status 1 otherwise, and the aggregation
+checks it again (an edit during the sweep: the table is refused, the records stay). ``allow_dirty:
+true`` writes the table anyway and its header says so; other folders are never checked.
+
 :class:`SweepStatusCallback` (``hydra.callbacks.job_status`` in ``conf/evaluate.yaml`` and
 ``conf/train.yaml``) ends every multirun with one summary line of its failed jobs and exit status 1
 when any failed (``fail_on_job_errors=false``: the summary only, exit status 0). A job that raises
@@ -59,6 +65,9 @@ class AggregateTablesCallback(Callback):
             command was started in (``hydra.runtime.cwd``).
         report_dir: folder of the spec YAML files (default ``conf/report`` of this checkout).
         strict: end the command with exit status 1 after logging an aggregation error.
+        allow_dirty: write into the committed ``results/`` folder even from uncommitted changes to
+            the code or configs (the table's header then says so); ``False`` refuses such a table
+            (:mod:`mind.report.commit_guard`), which counts as an aggregation error.
     """
 
     def __init__(
@@ -67,17 +76,39 @@ class AggregateTablesCallback(Callback):
         results_dir: str | os.PathLike = "results",
         report_dir: str | os.PathLike | None = None,
         strict: bool = False,
+        allow_dirty: bool = False,
     ) -> None:
+        if not isinstance(allow_dirty, bool):
+            raise ValueError(f"hydra.callbacks.aggregate.allow_dirty: must be true or false, got {allow_dirty!r}")
         if isinstance(spec, DictConfig | ListConfig):
             spec = OmegaConf.to_container(spec, resolve=True)  # type: ignore[assignment]
         self.spec = spec
         self.results_dir = Path(results_dir)
         self.report_dir = Path(report_dir) if report_dir is not None else REPO_ROOT / "conf" / "report"
         self.strict = bool(strict)
+        self.allow_dirty = allow_dirty
         self.written: list[TablePaths] = []
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        """Refuse the sweep before any job runs when its table could not go into ``results/``."""
+        from mind.report.commit_guard import UncommittedChangesError, check_committed_table
+
+        try:
+            _, results_dir = self._paths(config)
+            names = [spec.name for spec in self._specs(config)]
+        except Exception:  # noqa: BLE001 - reported by on_multirun_end, where the tables are built
+            return
+        for name in names:
+            try:
+                check_committed_table(name, results_dir, self.allow_dirty)
+            except UncommittedChangesError as err:
+                log.error("%s; no job was started", err)
+                # SystemExit, not an exception: Hydra would turn that into a warning and run the sweep
+                raise SystemExit(f"{err}; no job was started") from err
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         # imported here so that pandas is loaded only when a sweep ends, not at every Hydra start
+        from mind.report.commit_guard import UncommittedChangesError
         from mind.report.tables import write_table
 
         self.written = []
@@ -91,7 +122,13 @@ class AggregateTablesCallback(Callback):
             specs = []
         for spec in specs:
             try:
-                self.written.append(write_table(spec, sweep_dir, results_dir))
+                self.written.append(write_table(spec, sweep_dir, results_dir, allow_dirty=self.allow_dirty))
+            except UncommittedChangesError as err:
+                log.error(
+                    "%s; the jobs' records stay in %s: once committed, `python -m mind.report.tables %s --spec %s`",
+                    err, sweep_dir, sweep_dir, spec.name,
+                )
+                errors.append(err)
             except Exception as err:
                 log.exception(
                     "table %s: aggregation of %s failed, no table written (%s); rebuild it with "

@@ -36,6 +36,7 @@ from typing import Any
 
 import pandas as pd
 
+from mind.report.commit_guard import UncommittedChangesError, check_committed_table
 from mind.report.records import REPO_ROOT, git_info
 from mind.report.sweep_records import COMPLETE, FAILED, collect_records, read_json
 from mind.report.table_files import TablePaths, write_table_files
@@ -144,15 +145,18 @@ class TableProvenance:
     git_revision: str
     date: str
     sweep_dir: str
+    # why the table was written from uncommitted changes (mind.report.commit_guard); "" if not
+    note: str = ""
 
     @classmethod
-    def current(cls, sweep_dir: str | os.PathLike, command: str | None = None) -> TableProvenance:
+    def current(cls, sweep_dir: str | os.PathLike, command: str | None = None, note: str = "") -> TableProvenance:
         info = git_info()
         return cls(
             command=command if command is not None else current_command(),
             git_revision=info.revision + (" (uncommitted changes)" if info.dirty else ""),
             date=dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"),
             sweep_dir=str(sweep_dir),
+            note=note,
         )
 
 
@@ -173,6 +177,8 @@ def render_markdown(result: TableResult, provenance: TableProvenance) -> str:
         f"- sweep dir: `{provenance.sweep_dir}`",
         f"- jobs: {result.num_jobs} ({result.num_complete} complete, {result.num_jobs - result.num_complete} failed)",
     ]
+    if provenance.note:
+        lines.append(f"- note: {provenance.note}")
     if result.revisions:
         lines.append(f"- job revisions: {', '.join(f'`{r}`' for r in result.revisions)}")
     if spec.reference:
@@ -226,16 +232,23 @@ def write_table(
     sweep_dir: str | os.PathLike,
     results_dir: str | os.PathLike,
     command: str | None = None,
+    allow_dirty: bool = False,
 ) -> TablePaths:
     """Collect ``sweep_dir``, build ``spec`` and write ``<results_dir>/<name>.{csv,md}`` as a pair.
 
-    See :func:`write_table_files` for how the two files are replaced together.
+    See :func:`write_table_files` for how the two files are replaced together. Into the committed
+    ``results/`` folder the table is refused from uncommitted code or configs unless ``allow_dirty``
+    (:func:`mind.report.commit_guard.check_committed_table`; the header then says so).
+
+    Raises:
+        UncommittedChangesError: the refusal, before anything is read or written.
     """
+    note = check_committed_table(spec.name, results_dir, allow_dirty) or ""
     frame = collect_records(sweep_dir, keys=[r.source for r in spec.rows])
     result = build_table(spec, frame)
     revisions = _job_revisions(Path(sweep_dir), frame["job"].unique())
     result = replace(result, revisions=revisions)
-    provenance = TableProvenance.current(Path(sweep_dir).resolve(), command)
+    provenance = TableProvenance.current(Path(sweep_dir).resolve(), command, note=note)
     paths = write_table_files(
         results_dir, spec.name, csv=render_csv(result), markdown=render_markdown(result, provenance)
     )
@@ -273,11 +286,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--results-dir", type=Path, default=REPO_ROOT / "results")
     parser.add_argument("--report-dir", type=Path, default=DEFAULT_REPORT_DIR)
+    parser.add_argument(
+        "--allow-dirty", action="store_true", help="write into results/ from uncommitted changes (said in the header)"
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     command = "python -m mind.report.tables " + shlex.join(sys.argv[1:] if argv is None else list(argv))
     for name in args.spec:
-        write_table(load_table_spec(name, args.report_dir), args.sweep_dir, args.results_dir, command=command)
+        spec = load_table_spec(name, args.report_dir)
+        try:
+            write_table(spec, args.sweep_dir, args.results_dir, command=command, allow_dirty=args.allow_dirty)
+        except UncommittedChangesError as err:
+            log.error("%s", err)
+            return 1
     return 0
 
 
