@@ -1,4 +1,5 @@
-"""Ego footprint circles of the collision cost: placement, a front-bumper case, exact derivatives."""
+"""The MIND costs: the numpy backend equals the torch one; ego footprint circles of the collision cost
+(placement, a front-bumper case, exact derivatives)."""
 
 from __future__ import annotations
 
@@ -214,3 +215,33 @@ def test_collision_margin_moves_the_boundary_out_by_the_margin(known_heading: bo
         assert np.all(gap >= low - 4e-3) and np.all(gap <= margin + 4e-3), gap
     with pytest.raises(ValueError, match="collision_margin_m"):
         CostWeights(collision_margin_m=-0.1)
+
+
+@pytest.mark.parametrize("ego_offset_m", [0.0, AV2_OFFSET_M], ids=["centre", "av2-rear-axle"])
+@pytest.mark.parametrize("compiled", [False, True], ids=["numpy", "compiled"])
+def test_numpy_cost_equals_torch_cost(ego_offset_m: float, compiled: bool) -> None:
+    """Same formulas in both backends (value, batched value, gradient and Gauss-Newton Hessian), up to
+    the rounding of a different order of operations (1e-12), on a perturbed trajectory of a forest."""
+    from mind.planning.examples import forest_segments, split_leaves
+    from mind.planning.ilqr import TreeILQR
+    from mind.planning.reward import load_planner_config
+
+    config = load_planner_config().ilqr
+    problem = build_problem(forest_segments(split_leaves(9, 3)), ego_lateral_offset_m=0.5, ego_yaw_rad=0.03)
+    cost = MindCost(dataclasses.replace(config.costs, ego_offset_m=ego_offset_m), config.limits,
+                    config.dynamics.wheelbase_m)
+    rng = np.random.default_rng(0)
+    u = torch.as_tensor(rng.normal(0.0, 0.5, (problem.num_steps, 2)))
+    x = TreeILQR(config).rollout(problem, u)
+    t = cost.prepare(problem)
+    if ego_offset_m > 0:  # with the AV2 footprint (box centre 1.4 m ahead of the rear axle) the hinges are active
+        assert bool((cost._collision(t, cost.circle_centres(x))[2] > 0).any())
+    np_cost, np_t = NumpyMindCost(cost, compiled=compiled), NumpyCostTargets.from_targets(t)
+    np.testing.assert_allclose(np_cost.value(np_t, x.numpy(), u.numpy()), cost.value(t, x, u).numpy(),
+                               rtol=1e-12, atol=1e-12)
+    xb, ub = torch.stack((x, x + 0.3)), torch.stack((u, -u))  # a batch of line-search candidates [nA, S, ...]
+    np.testing.assert_allclose(np_cost.value(np_t, xb.numpy(), ub.numpy()), cost.value(t, xb, ub).numpy(),
+                               rtol=1e-12, atol=1e-12)
+    d_np, d_t = np_cost.derivatives(np_t, x.numpy(), u.numpy()), cost.derivatives(t, x, u)
+    for name in ("lx", "lxx", "lu", "luu"):
+        np.testing.assert_allclose(getattr(d_np, name), getattr(d_t, name).numpy(), rtol=1e-12, atol=1e-12)

@@ -355,35 +355,13 @@ def test_cuda_matches_cpu(config: ILQRConfig) -> None:
 
 
 def test_numpy_kernel_matches_torch_backend(config: ILQRConfig) -> None:
-    from mind.planning.costs import NumpyCostTargets, NumpyMindCost
     from mind.planning.examples import forest_segments, split_leaves
 
     problem = build_problem(forest_segments(split_leaves(9, 3)), ego_lateral_offset_m=0.5, ego_yaw_rad=0.03)
     fast = TreeILQR(config)
     slow = TreeILQR(dataclasses.replace(config, solver=dataclasses.replace(config.solver, backend="torch")))
     assert fast._numpy_backend(problem) and not slow._numpy_backend(problem)
-    # the numpy cost kernels equal the torch ones on a perturbed trajectory
-    rng = np.random.default_rng(0)
-    u = torch.as_tensor(rng.normal(0.0, 0.5, (problem.num_steps, 2)))
-    x = fast.rollout(problem, u)
-    targets = fast.cost.prepare(problem)
-    # with the AV2 footprint (box centre 1.4 m ahead of the rear axle) the collision hinges are active
-    av2 = MindCost(dataclasses.replace(config.costs, ego_offset_m=1.4), config.limits, config.dynamics.wheelbase_m)
-    t_av2 = av2.prepare(problem)
-    assert bool((av2._collision(t_av2, av2.circle_centres(x))[2] > 0).any())
-    for cost, t in ((fast.cost, targets), (av2, t_av2)):
-        for compiled in (False, True):  # numpy arrays, and the compiled route / collision loops
-            np_cost, np_targets = NumpyMindCost(cost, compiled=compiled), NumpyCostTargets.from_targets(t)
-            np.testing.assert_allclose(np_cost.value(np_targets, x.numpy(), u.numpy()),
-                                       cost.value(t, x, u).numpy(), rtol=1e-12, atol=1e-12)
-            # a batch of line-search candidates [nA, S, ...]
-            xb, ub = torch.stack((x, x + 0.3)), torch.stack((u, -u))
-            np.testing.assert_allclose(np_cost.value(np_targets, xb.numpy(), ub.numpy()),
-                                       cost.value(t, xb, ub).numpy(), rtol=1e-12, atol=1e-12)
-            d_np, d_t = np_cost.derivatives(np_targets, x.numpy(), u.numpy()), cost.derivatives(t, x, u)
-            for name in ("lx", "lxx", "lu", "luu"):
-                np.testing.assert_allclose(getattr(d_np, name), getattr(d_t, name).numpy(), rtol=1e-12, atol=1e-12)
-    # the whole solve: same iterates, same result
+    # (the numpy cost equals the torch cost: tests/planning/test_costs.py) the whole solve: same iterates, same result
     r_fast, r_slow = fast.solve(problem), slow.solve(problem)
     assert r_fast.iterations.tolist() == r_slow.iterations.tolist()
     assert r_fast.converged.tolist() == r_slow.converged.tolist()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -67,3 +69,56 @@ def test_bad_input_names_the_argument(kwargs: dict, message: str) -> None:
     base.update(kwargs)
     with pytest.raises(ValueError, match=message):
         TrajectoryTreeProblem.from_segments(**base)
+
+
+def _with_agents() -> TrajectoryTreeProblem:
+    rows = 2 + 3 + 1 + 4
+    return TrajectoryTreeProblem.from_segments(
+        x0=np.zeros((2, 6)), parent=[-1, 0, 0, -1], num_steps=[2, 3, 1, 4], prob=[1, 0.7, 0.3, 1],
+        ego_mean=np.zeros((rows, 2)), ego_cov=np.tile(np.eye(2), (rows, 1, 1)), route=[[0, 0], [1, 0]],
+        target_speed=5.0, agent_mean=np.ones((rows, 3, 2)), agent_cov=np.tile(np.eye(2), (rows, 3, 1, 1)),
+    )
+
+
+def _swap_parents(p: TrajectoryTreeProblem) -> dict:
+    parent = p.step_parent.clone()
+    late = int(torch.nonzero(p.step_time == 3)[0])
+    parent[late] = int(torch.nonzero(p.step_time == 1)[0])  # two layers back
+    return {"step_parent": parent}
+
+
+def _other_tree(p: TrajectoryTreeProblem) -> dict:
+    tree = p.step_tree.clone()
+    tree[-1] = 1 - tree[-1]
+    return {"step_tree": tree}
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda p: {"ego_mean": p.ego_mean[:-1]}, r"ego_mean: shape"),
+        (lambda p: {"agent_cov": p.agent_cov[:, :2]}, r"agent_cov: shape"),
+        (lambda p: {"agent_valid": p.agent_valid.double()}, r"agent_valid: dtype"),
+        (lambda p: {"step_parent": p.step_parent.double()}, r"step_parent: dtype"),
+        (lambda p: {"target_speed": p.target_speed.float()}, r"target_speed: dtype"),
+        (lambda p: {"route": p.route[:, :1]}, r"route: has 1 points"),
+        (lambda p: {"layer_offsets": p.layer_offsets[:-1]}, r"layer_offsets"),
+        (lambda p: {"step_time": p.step_time.flip(0)}, r"step_time: steps must be sorted"),
+        (_swap_parents, r"step_parent: a step's parent"),
+        (_other_tree, r"step_parent: a step's parent"),
+        (lambda p: {"step_segment": p.step_segment + 10}, r"step_segment: index outside"),
+        (lambda p: {"input_step": torch.zeros_like(p.input_step)}, r"input_step: must be a permutation"),
+        (lambda p: {"dt_s": 0.0}, r"dt_s: must be > 0"),
+        (lambda p: {"x0": p.x0[:, :4]}, r"x0: shape"),
+        (lambda p: {"agent_heading": p.agent_heading.numpy()}, r"agent_heading: expected a torch.Tensor"),
+    ],
+    ids=["ego_mean-rows", "agent_cov-agents", "mask-dtype", "index-dtype", "float-dtype", "route-points",
+         "layers", "time-order", "parent-two-layers-back", "parent-other-tree", "segment-range", "input-order",
+         "dt", "state-dim", "not-a-tensor"],
+)
+def test_validate_names_the_malformed_field(change, message: str) -> None:
+    good = _with_agents()
+    assert good.validate() is good and good.to(dtype=torch.float32).validate().dtype == torch.float32
+    bad = dataclasses.replace(good, **change(good))
+    with pytest.raises(ValueError, match=f"TrajectoryTreeProblem.{message}"):
+        bad.validate()
