@@ -44,7 +44,7 @@ class KinematicLimits:
 
 @dataclass(frozen=True)
 class CostWeights:
-    """Weights of the MIND costs (module docstring). Units make every term dimensionless."""
+    """Weights of the MIND costs (:mod:`mind.planning.costs`). Units make every term dimensionless."""
 
     route_lateral: float = 1.0  # 1/m²
     route_heading: float = 2.0  # 1/rad²

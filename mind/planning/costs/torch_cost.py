@@ -86,7 +86,7 @@ def _inv2(mat: torch.Tensor) -> torch.Tensor:
 
 
 class MindCost:
-    """The MIND step cost (module docstring) for a :class:`TrajectoryTreeProblem`."""
+    """The MIND step cost (:mod:`mind.planning.costs`) for a :class:`TrajectoryTreeProblem`."""
 
     def __init__(self, weights: CostWeights, limits: KinematicLimits, wheelbase_m: float) -> None:
         self.weights = weights
@@ -96,7 +96,7 @@ class MindCost:
         self.circle_offsets = np.asarray(weights.ego_circle_offsets_m, dtype=np.float64)  # [C] m
 
     def circle_centres(self, x: torch.Tensor) -> torch.Tensor:
-        """Ego footprint circle centres ``[..., S, C, 2]`` of states ``x [..., S, 6]`` (module docstring)."""
+        """Ego footprint circle centres ``[..., S, C, 2]`` of states ``x [..., S, 6]`` (:mod:`mind.planning.costs`)."""
         d = torch.as_tensor(self.circle_offsets, dtype=x.dtype, device=x.device)
         yaw = x[..., S.YAW]
         heading = torch.stack((torch.cos(yaw), torch.sin(yaw)), -1)  # [..., S, 2]
@@ -104,7 +104,7 @@ class MindCost:
 
     # ------------------------------------------------------------------ preparation
     def footprint_inflation(self, problem: TrajectoryTreeProblem) -> torch.Tensor:
-        """``[S, A, 2, 2]`` covariance added for the two footprints (module docstring): the oriented
+        """``[S, A, 2, 2]`` covariance added for the two footprints (:mod:`mind.planning.costs`): the oriented
         ellipse around the agent's box where its heading is known, the disc elsewhere."""
         r_ego = self.weights.ego_circle_radius_m + self.weights.collision_margin_m
         d2 = self.d_bnd * self.d_bnd
