@@ -112,7 +112,7 @@ CASES = [
     pytest.param(cls, owner, f.name, id=f"{cls.__name__}.{f.name}")
     for cls, owner in CONFIGS
     for f in dataclasses.fields(cls)
-    if isinstance(f.default, int | float | tuple) and not isinstance(f.default, bool)
+    if f.name in {nf.name for nf in numeric_fields(cls)}
 ]
 
 
