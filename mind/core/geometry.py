@@ -125,6 +125,23 @@ def dedupe_points(points: np.ndarray, min_spacing_m: float = 1e-3) -> np.ndarray
     return points[keep]
 
 
+def segment_feet(points: np.ndarray, seg_start: np.ndarray, seg_vec: np.ndarray,
+                 min_len2_m2: float = 1e-18) -> tuple[np.ndarray, np.ndarray]:
+    """Where points fall on segments: the one projection every polyline query here is built on.
+
+    Args:
+        points: ``[..., 2]``; seg_start / seg_vec: ``[..., 2]`` segment start and ``end - start``,
+            broadcast against the points (e.g. points ``[N, 1, 2]`` against segments ``[S, 2]``).
+        min_len2_m2: floor on the squared segment length (degenerate segments).
+    Returns:
+        ``(t, len2)``: the foot's parameter in ``[0, 1]`` (foot = ``seg_start + t * seg_vec``) and the
+        floored squared segment length, both of the broadcast shape without the last axis.
+    """
+    len2 = np.maximum(np.sum(seg_vec * seg_vec, -1), min_len2_m2)
+    t = np.clip(np.sum((points - seg_start) * seg_vec, -1) / len2, 0.0, 1.0)
+    return t, len2
+
+
 def project_to_polyline(
     points: np.ndarray, polyline: np.ndarray, arc_length: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -141,8 +158,7 @@ def project_to_polyline(
     p = np.asarray(points, dtype=np.float64)[..., None, :]  # [..., 1, 2]
     a, b = polyline[:-1], polyline[1:]  # [S, 2]
     ab = b - a
-    seg_len2 = np.maximum(np.sum(ab * ab, -1), 1e-18)
-    t = np.clip(np.sum((p - a) * ab, -1) / seg_len2, 0.0, 1.0)  # [..., S]
+    t, seg_len2 = segment_feet(p, a, ab)  # [..., S]
     foot = a + t[..., None] * ab
     d2 = np.sum((p - foot) ** 2, -1)
     k = np.argmin(d2, axis=-1)  # [...]

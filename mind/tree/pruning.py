@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mind.core.geometry import segment_feet
 from mind.tree.branching import max_sigma
 from mind.tree.config import TreeConfig
 
@@ -59,8 +60,7 @@ def point_polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndar
         return np.linalg.norm(points - polyline[0], axis=-1)
     a, b = polyline[:-1], polyline[1:]  # [R-1, 2]
     ab = b - a
-    denom = np.maximum((ab**2).sum(-1), 1e-12)
-    u = np.clip(((points[:, None, :] - a[None]) * ab[None]).sum(-1) / denom[None], 0.0, 1.0)  # [C, R-1]
+    u, _ = segment_feet(points[:, None, :], a[None], ab[None], min_len2_m2=1e-12)  # [C, R-1]
     closest = a[None] + u[..., None] * ab[None]
     return np.linalg.norm(points[:, None, :] - closest, axis=-1).min(axis=1)
 

@@ -20,7 +20,7 @@ from typing import Final
 
 import numpy as np
 
-from mind.core.geometry import to_frame
+from mind.core.geometry import segment_feet, to_frame
 from mind.data.features.config import FeatureConfig
 from mind.data.features.map_tokens import MapTokens
 from mind.data.scenario import Scenario
@@ -38,10 +38,9 @@ def _project_onto_lanes(
     """
     a = tokens.samples[lanes, :-1]  # [C, P-1, 2]
     seg = tokens.samples[lanes, 1:] - a
-    len2 = np.maximum((seg**2).sum(-1), 1e-12)  # [C, P-1]
-    seg_len = np.sqrt(len2)
+    t, len2 = segment_feet(pts[:, None, None, :], a[None], seg[None], min_len2_m2=1e-12)  # [S, C, P-1]
+    seg_len = np.sqrt(len2[0])  # [C, P-1]
     rel = pts[:, None, None, :] - a[None]  # [S, C, P-1, 2]
-    t = np.clip((rel * seg[None]).sum(-1) / len2[None], 0.0, 1.0)
     off = rel - t[..., None] * seg[None]
     dist = np.sqrt((off**2).sum(-1))  # [S, C, P-1]
     cos = (seg[None, :, :, 0] * np.cos(yaw)[:, None, None] + seg[None, :, :, 1] * np.sin(yaw)[:, None, None]) / seg_len[None]

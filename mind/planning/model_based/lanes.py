@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mind.core.geometry import segment_feet
 from mind.data.scenario import LaneGraph
 from mind.planning.model_based.config import ModelBasedConfig
 
@@ -94,8 +95,7 @@ def project_batch(points: np.ndarray, polylines: np.ndarray) -> np.ndarray:
     """Arc length of the projection of ``points [N, 2]`` onto ``polylines [N, M, 2]``, ``[N]``."""
     a, b = polylines[:, :-1], polylines[:, 1:]
     ab = b - a
-    len2 = np.maximum((ab * ab).sum(-1), 1e-12)
-    t = np.clip(((points[:, None] - a) * ab).sum(-1) / len2, 0.0, 1.0)
+    t, len2 = segment_feet(points[:, None], a, ab, min_len2_m2=1e-12)
     d2 = ((a + t[..., None] * ab - points[:, None]) ** 2).sum(-1)
     k = np.argmin(d2, axis=1)
     rows = np.arange(len(points))
