@@ -331,6 +331,20 @@ def _read_map(path: Path) -> ScenarioMap:
     )
 
 
+def load_map(map_json: Path | str) -> ScenarioMap:
+    """Read one AV2 ``log_map_archive_*.json`` into a :class:`ScenarioMap` (the map reader of
+    :func:`load_scenario`, for a map without its scenario, e.g. to populate it with synthetic traffic).
+
+    Raises:
+        FileNotFoundError: the file does not exist.
+        ScenarioError: the file is not a valid AV2 map.
+    """
+    path = Path(map_json)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: AV2 map JSON not found")
+    return _read_map(path)
+
+
 # ------------------------------------------------------------------------------------------------
 # entry point
 # ------------------------------------------------------------------------------------------------
