@@ -4,9 +4,10 @@ defaults:
   - override hydra/job_logging: stdout
   - _self_
 
-kind: intersection        # intersection | street | highway
+kind: intersection        # intersection | street | highway | av2_map (synthetic traffic on a real map)
+map: null                 # kind=av2_map: a log_map_archive_*.json or an AV2 scenario folder (only its map is read)
 num_scenes: 20
-seed: 0                   # scene i uses seed + i (scenario id synthetic-<kind>-<seed + i>)
+seed: 0                   # scene i uses seed + i (scenario id synthetic-<kind>-<seed + i>; av2_map: av2map-<map id>-<seed + i>)
 out_dir: data/synthetic/${kind}
 overwrite: true           # false: skip scenes whose folder already exists
 
@@ -30,6 +31,12 @@ synthetic:
   position_noise_m: 0.0
   max_attempts: 12
   frame_offset_m: 5000.0
+
+# kind=av2_map: scene settings and route tables at their dataclass defaults (override with +real_map.<key>=...)
+real_map:
+  _target_: mind.data.synthetic.real_map.RealMapConfig
+real_map_routes:
+  _target_: mind.data.synthetic.real_map_layout.RealMapRoutes
 
 hydra:
   run:

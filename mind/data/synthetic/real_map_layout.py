@@ -8,8 +8,9 @@ the reactive drivers read (:mod:`mind.data.synthetic.route_tables`), in the map'
   (and bus) lanes, and separately over bike lanes; the concatenated centerlines are resampled
   every metre and smoothed over ``smoothing_window_m`` (AV2 centerlines bend at their vertices);
 * **lane changes through neighbours**: a route that follows a path up to a lane with a
-  same-direction left or right neighbour, blends from the lane's centerline to the neighbour's
-  over the lane (smoothstep in arc fraction), and continues along the neighbour's successors;
+  same-direction left or right neighbour, blends from the path's centerline into the neighbour's
+  successor chain over ``lane_change_length_m`` (smoothstep in arc length, outside
+  intersections), and continues along that chain;
 * **crosswalk walks**: each crosswalk walked both ways along its mid line, keep-right by
   ``walk_lateral_m``, extended ``walk_extension_m`` beyond both edges;
 * the :class:`~mind.data.synthetic.route_tables.PairTable` of :func:`route_tables.pair_table`
@@ -69,7 +70,8 @@ class RealMapRoutes:
         min_route_length_m: shorter paths (sinks close to a source) are not routes.
         max_paths_per_source: successor paths enumerated from one source lane, at most.
         max_routes: lane-chain routes (lane changes included) kept per map, at most.
-        lane_change_min_length_m: a lane is long enough to change to its neighbour on.
+        lane_change_length_m: arc length of a lane change (the blend from a lane into its
+            neighbour chain, which may span several short lane segments).
         max_lane_changes_per_lane: lane-change routes leaving one lane towards a neighbour.
         smoothing_window_m: moving-average window over the 1 m route samples.
         turn_angle_rad: heading change over the intersection beyond which a route turns.
@@ -83,7 +85,7 @@ class RealMapRoutes:
     min_route_length_m: float = 25.0
     max_paths_per_source: int = 24
     max_routes: int = 240
-    lane_change_min_length_m: float = 18.0
+    lane_change_length_m: float = 25.0
     max_lane_changes_per_lane: int = 2
     smoothing_window_m: float = 5.0
     turn_angle_rad: float = 0.6
@@ -93,7 +95,7 @@ class RealMapRoutes:
 
     def __post_init__(self) -> None:
         check_numeric_fields(self, "RealMapRoutes")
-        for name in ("max_route_length_m", "min_route_length_m", "lane_change_min_length_m", "smoothing_window_m",
+        for name in ("max_route_length_m", "min_route_length_m", "lane_change_length_m", "smoothing_window_m",
                      "turn_angle_rad"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"RealMapRoutes.{name}: must be > 0, got {getattr(self, name)}")
@@ -215,16 +217,22 @@ def _smooth(points: np.ndarray, window_m: float) -> np.ndarray:
     return out
 
 
-def _blend(a: np.ndarray, b: np.ndarray, num: int = 40) -> np.ndarray:
-    """From polyline ``a`` to polyline ``b`` by a smoothstep in arc fraction: ``[num, 2]``."""
-    def at(p: np.ndarray, u: np.ndarray) -> np.ndarray:
-        seg = np.linalg.norm(np.diff(p, axis=0), axis=-1)
-        cum = np.concatenate([[0.0], np.cumsum(seg)]) / max(seg.sum(), 1e-9)
-        return np.stack([np.interp(u, cum, p[:, 0]), np.interp(u, cum, p[:, 1])], axis=-1)
-
-    u = np.linspace(0.0, 1.0, num)
+def _blend(a: np.ndarray, b: np.ndarray, length_m: float) -> np.ndarray | None:
+    """From polyline ``a`` into the side-by-side polyline ``b``: a smoothstep in arc length over
+    ``length_m``, then ``b``; 1 m samples ``[N, 2]``, or ``None`` when either is too short."""
+    ra, rb = resample(a, 1.0), resample(b, 1.0)
+    n = int(np.ceil(length_m))
+    if len(ra) <= n or len(rb) <= n + 1:
+        return None
+    u = np.arange(n + 1) / n
     w = (u * u * (3.0 - 2.0 * u))[:, None]
-    return (1.0 - w) * at(a, u) + w * at(b, u)
+    return np.concatenate([(1.0 - w) * ra[: n + 1] + w * rb[: n + 1], rb[n + 1 :]])
+
+
+def _clear_of_intersections(lanes: list[int], is_inter: np.ndarray, length: np.ndarray, dist_m: float) -> bool:
+    """No intersection lane among the first ``dist_m`` of the chain ``lanes``."""
+    start = np.concatenate([[0.0], np.cumsum(length[lanes])[:-1]])
+    return not bool(np.any(is_inter[lanes] & (start < dist_m)))
 
 
 def _direction(p: np.ndarray) -> np.ndarray:
@@ -257,29 +265,28 @@ def _lane_routes(m: ScenarioMap, cfg: RealMapRoutes) -> tuple[list[RouteSpec], l
             by_start.setdefault(path[0], []).append(path)
         for path in paths:
             chains.append((cls, path, points_of(path)))
-        # lane changes: along a path, from a long lane to its same-direction neighbour
+        # lane changes: along a path, from a lane into its same-direction neighbour's chain
         continuations = _successor_continuations(succ, members, length, cfg)
         made: dict[tuple[int, int], int] = {}
+        reach = cfg.lane_change_length_m + 1.0
         for path in paths:
             for k, lane in enumerate(path):
-                if ln.is_intersection[lane] or length[lane] < cfg.lane_change_min_length_m:
+                if not _clear_of_intersections(path[k:], ln.is_intersection, length, reach):
                     continue
                 for nb in (int(ln.left_neighbors[lane]), int(ln.right_neighbors[lane])):
-                    if nb < 0 or not members[nb] or ln.is_intersection[nb]:
+                    if nb < 0 or not members[nb] or made.get((lane, nb), 0) >= cfg.max_lane_changes_per_lane:
                         continue
                     if float(_direction(centers[lane]) @ _direction(centers[nb])) < 0.9:
                         continue  # oncoming neighbour
-                    if not 0.7 < length[nb] / max(length[lane], 1e-6) < 1.4:
+                    cont = continuations[nb]
+                    if not _clear_of_intersections(cont, ln.is_intersection, length, reach):
                         continue
-                    if made.get((lane, nb), 0) >= cfg.max_lane_changes_per_lane:
+                    mid = _blend(points_of(path[k:]), points_of(cont), cfg.lane_change_length_m)
+                    if mid is None:
                         continue
                     made[(lane, nb)] = made.get((lane, nb), 0) + 1
-                    cont = continuations[nb]
-                    head = points_of(path[:k]) if k else np.zeros((0, 2))
-                    mid = _blend(centers[lane], centers[nb])
-                    tail = [centers[i][1:] for i in cont[1:]]
-                    pts = np.concatenate([head, mid[1:] if k else mid, *tail])
-                    chains.append((cls, path[: k + 1] + cont, pts))
+                    head = [points_of(path[:k])[:-1]] if k else []
+                    chains.append((cls, path[: k + 1] + cont, np.concatenate([*head, mid])))
     specs, route_cls, inter_s = [], [], []
     for cls, lanes, pts in chains:
         smooth = _smooth(pts, cfg.smoothing_window_m)
