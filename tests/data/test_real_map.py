@@ -17,9 +17,9 @@ from av2.map.map_api import ArgoverseStaticMap
 from mind.data.synthetic import export_av2, finite_difference_accel, oriented_box_overlaps
 from mind.data.synthetic.real_map import RealMapConfig
 from mind.data.synthetic.real_map_layout import RealMapRoutes, RouteClass, real_map_layout, resolve_map_file
-from mind.data.synthetic.real_map_output import generate_real_map_scene, generate_real_map_scenario
+from mind.data.synthetic.real_map_output import generate_real_map_scenario, generate_real_map_scene
 from mind.data.synthetic.route_tables import Relation
-from mind.types import BOX_SIZE_M, DT_S, EGO_TRACK_ID, ObjectType, TrackCategory
+from mind.types import DT_S, EGO_TRACK_ID, ObjectType, TrackCategory
 
 SAMPLE_IDS = (
     "08a8b0c9-f93f-4ade-bcaa-e5348aeca381",
