@@ -3,7 +3,8 @@
 Two sources:
 
 * ``"synthetic"``: scenes from :func:`mind.data.synthetic.generate_scenario` (deterministic by
-  ``(kind, seed)``). Each split draws its scenes from its own seed range, ``[seed, seed + num)``
+  ``(kind, seed)``); the kind ``"av2_map"`` is synthetic traffic on the real maps listed in
+  ``real_maps`` (:mod:`mind.data.synthetic.real_map`; seed ``s`` on map ``s mod len(maps)``). Each split draws its scenes from its own seed range, ``[seed, seed + num)``
   per kind, and the ranges of train / val / test must not overlap, so test scenes are never
   trained on. ``num`` scenes of a split are shared between ``kinds`` in proportion to ``mix``.
 * ``"av2"``: AV2-layout folders under ``root`` (:class:`mind.data.index.ScenarioIndex`,
@@ -48,6 +49,8 @@ from mind.utils.validate import check_numeric_fields
 logger = logging.getLogger(__name__)
 
 SPLITS: Final[tuple[str, ...]] = ("train", "val", "test")
+#: ``mind.data.synthetic.real_map_layout.REAL_MAP_KIND`` (not imported: the generator loads on use)
+REAL_MAP_KIND: Final[str] = "av2_map"
 _STAGE_SPLITS: Final[dict[str | None, tuple[str, ...]]] = {
     "fit": ("train", "val"),
     "validate": ("val",),
@@ -76,7 +79,12 @@ class SyntheticSource:
         num_train, num_val, num_test: scenes per split (all kinds together).
         train_seed, val_seed, test_seed: first seed of each split; split ``s`` uses seeds
             ``[s_seed, s_seed + num_s)`` (per kind); the three ranges must be disjoint.
-        generator: settings passed to the generator (``None``: its defaults).
+        generator: settings passed to the generator (``None``: its defaults); its tracker
+            noise (``tracker_*``) applies to ``av2_map`` scenes too.
+        real_maps: kind ``av2_map``: AV2 maps to populate (map JSONs, scenario folders or roots of
+            them; :func:`mind.data.synthetic.real_map_layout.expand_map_sources`).
+        real_map: kind ``av2_map``: :class:`mind.data.synthetic.real_map.RealMapConfig`
+            (``None``: its defaults).
     """
 
     kinds: tuple[str, ...] = ("highway", "street", "intersection")
@@ -88,9 +96,15 @@ class SyntheticSource:
     val_seed: int = 1_000_000
     test_seed: int = 2_000_000
     generator: Any = None
+    real_maps: tuple[str, ...] = ()
+    real_map: Any = None
 
     def __post_init__(self) -> None:
-        kinds = tuple(ScenarioKind.parse(k).value for k in _as_tuple(self.kinds, "SyntheticSource.kinds"))
+        kinds = tuple(k if k == REAL_MAP_KIND else ScenarioKind.parse(k).value
+                      for k in _as_tuple(self.kinds, "SyntheticSource.kinds"))
+        object.__setattr__(self, "real_maps", tuple(str(m) for m in _as_tuple(self.real_maps, "SyntheticSource.real_maps")))
+        if REAL_MAP_KIND in kinds and not self.real_maps:
+            raise ValueError(f"SyntheticSource.real_maps: kind {REAL_MAP_KIND!r} needs a list of AV2 maps")
         check_numeric_fields(self, "SyntheticSource")
         mix = tuple(float(m) for m in _as_tuple(self.mix, "SyntheticSource.mix"))
         object.__setattr__(self, "kinds", kinds)
@@ -176,6 +190,16 @@ def generate_synthetic(kind: str, seed: int, generator_config: Any = None) -> Sc
     return synthetic.generate_scenario(kind, seed, generator_config)
 
 
+def generate_on_real_map(seed: int, real_maps: tuple[str, ...], real_map_config: Any = None,
+                         generator_config: Any = None) -> Scenario:
+    """One scene of kind ``av2_map``: on map ``real_maps[seed % len(real_maps)]`` (map files), with
+    the tracker noise of ``generator_config`` (imported only when used)."""
+    from mind.data.synthetic.real_map_output import generate_real_map_scenario, tracker_observation
+
+    return generate_real_map_scenario(real_maps[seed % len(real_maps)], seed, real_map_config,
+                                      observe=tracker_observation(generator_config))
+
+
 def _synthetic_version() -> Any:
     try:
         from mind.data import synthetic
@@ -195,6 +219,8 @@ class _Job:
     kind: str | None = None
     seed: int | None = None
     generator_config: Any = None
+    real_maps: tuple[str, ...] = ()
+    real_map_config: Any = None
     folder: str | None = None
     source: str = ""  # identity of the scene's files (AV2), "" for generated scenes
 
@@ -207,6 +233,8 @@ def _run_job(job: _Job) -> tuple[CacheEntry | None, str]:
             from mind.data.av2 import load_scenario
 
             scenario = load_scenario(job.folder)
+        elif job.kind == REAL_MAP_KIND:
+            scenario = generate_on_real_map(job.seed, job.real_maps, job.real_map_config, job.generator_config)
         else:
             scenario = generate_synthetic(job.kind, job.seed, job.generator_config)
         inputs = build_scene_inputs([scenario], job.features)
@@ -415,6 +443,9 @@ class SceneDataModule(L.LightningDataModule):
         if self.source == "synthetic":
             desc["generator"] = self.synthetic.generator
             desc["generator_version"] = _synthetic_version()
+            if REAL_MAP_KIND in self.synthetic.kinds:  # only then, so other caches keep their keys
+                desc["real_maps"] = self._real_map_files()
+                desc["real_map"] = self.synthetic.real_map
         else:
             desc["root"] = str(Path(self.av2.root).resolve())
         return desc
@@ -422,13 +453,24 @@ class SceneDataModule(L.LightningDataModule):
     def _cache_key(self) -> str:
         return f"{self.source}-{config_hash(self._cache_description())}"
 
+    def _real_map_files(self) -> tuple[str, ...]:
+        """The map files of ``synthetic.real_maps`` (resolved paths; none without kind ``av2_map``)."""
+        if REAL_MAP_KIND not in self.synthetic.kinds:
+            return ()
+        from mind.data.synthetic.real_map_layout import expand_map_sources
+
+        return tuple(str(Path(m).resolve()) for m in expand_map_sources(self.synthetic.real_maps))
+
     def _split_plan(self, split: str) -> tuple[str, list[_Job]]:
         """Manifest name and the jobs that fill ``split``."""
         common = {"features": self.features, "cache_root": str(self.cache.root), "cache_key": self.cache.key}
         if self.source == "synthetic":
             plan = self.synthetic.plan(split, self.kind)
+            maps = self._real_map_files()
             jobs = [
-                _Job(scene_key=f"synthetic-{k}-{s}", kind=k, seed=s, generator_config=self.synthetic.generator, **common)
+                _Job(scene_key=f"synthetic-{k}-{s}", kind=k, seed=s, generator_config=self.synthetic.generator,
+                     **({"real_maps": maps, "real_map_config": self.synthetic.real_map} if k == REAL_MAP_KIND else {}),
+                     **common)
                 for k, s in plan
             ]
             name = f"{split}-{config_hash(plan, 12)}"

@@ -6,7 +6,8 @@
 agents on that real map (:mod:`mind.data.synthetic.real_map`; only the map of a scenario folder
 is read) and writes ``DIR/av2map-<map id>-<seed + i>/``; ``real_map.*`` and ``real_map_routes.*``
 set :class:`~mind.data.synthetic.real_map.RealMapConfig` and
-:class:`~mind.data.synthetic.real_map_layout.RealMapRoutes`. A scene that cannot be generated or
+:class:`~mind.data.synthetic.real_map_layout.RealMapRoutes`, and the tracker noise of
+``synthetic.tracker_*`` (when on) applies to the observed histories as on procedural scenes. A scene that cannot be generated or
 written is counted and skipped with a warning; the run ends with a summary line and exits
 non-zero only when no scene was written.
 """
@@ -47,14 +48,19 @@ def _scene_source(cfg: DictConfig) -> tuple[str, Callable[[int], str], Callable[
     kind = str(cfg.kind)
     if kind == REAL_MAP_KIND:
         from mind.data.synthetic.real_map_layout import real_map_layout
-        from mind.data.synthetic.real_map_output import generate_real_map_scenario, scene_id
+        from mind.data.synthetic.real_map_output import (
+            generate_real_map_scenario,
+            scene_id,
+            tracker_observation,
+        )
 
         if cfg.get("map") is None:
             raise ValueError(f"map: kind={REAL_MAP_KIND} needs map=<log_map_archive_*.json or an AV2 scenario folder>")
         scene_cfg = _settings(cfg, "real_map")
+        observe = tracker_observation(_settings(cfg, "synthetic"))  # the synthetic.tracker_* noise, if on
         layout = real_map_layout(str(cfg.map), _settings(cfg, "real_map_routes"))
         return (f"{REAL_MAP_KIND} {layout.map_id[:8]}", lambda seed: scene_id(layout.map_id, seed),
-                lambda seed: generate_real_map_scenario(layout, seed, scene_cfg))
+                lambda seed: generate_real_map_scenario(layout, seed, scene_cfg, observe=observe))
     try:
         family = ScenarioKind.parse(kind)
     except ValueError as err:

@@ -163,3 +163,28 @@ def test_cli_writes_real_map_scenes(av2_samples_dir, tmp_path):
     av = load_argoverse_scenario_parquet(tmp_path / "out" / names[0] / f"scenario_{names[0]}.parquet")
     assert [tr.track_id for tr in av.tracks] == list(ref.tracks.track_ids)
     assert not (tmp_path / "none").exists()
+
+
+def test_training_data_mixes_procedural_and_real_map_scenes(av2_samples_dir, tmp_path):
+    from mind.data.datamodule import REAL_MAP_KIND as DM_KIND
+    from mind.data.datamodule import SceneDataModule, SyntheticSource
+    from mind.data.features import FeatureConfig
+    from mind.data.synthetic.real_map_layout import REAL_MAP_KIND
+
+    assert DM_KIND == REAL_MAP_KIND
+    with pytest.raises(ValueError, match="SyntheticSource.real_maps"):
+        SyntheticSource(kinds=("intersection", REAL_MAP_KIND), mix=(1.0, 1.0))
+    src = SyntheticSource(kinds=("intersection", REAL_MAP_KIND), mix=(1.0, 3.0), real_maps=(str(av2_samples_dir),),
+                          num_train=4, num_val=1, num_test=0)
+    assert [k for k, _ in src.plan("train")].count(REAL_MAP_KIND) == 3
+    feats = FeatureConfig(max_agents=8, max_lanes=24, lane_points=7, route_points=6)
+    mod = SceneDataModule(source="synthetic", features=feats, synthetic=src, cache_dir=tmp_path, batch_size=2)
+    mod.prepare_data()
+    mod.setup("fit")
+    keys = mod.datasets["train"].scene_keys
+    assert len(keys) == 4 and sum(k.startswith(f"synthetic-{REAL_MAP_KIND}-") for k in keys) == 3
+    batch = next(iter(mod.train_dataloader()))
+    assert batch.batch_size == 2 and bool(batch.agent_mask[:, 0].all())
+    # the default source plans no real-map scene and its cache key does not see the new options
+    default = SceneDataModule(source="synthetic", cache_dir=tmp_path)
+    assert "real_maps" not in default._cache_description() and mod.cache.key != default.cache.key

@@ -28,8 +28,10 @@ from __future__ import annotations
 
 import functools
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Final
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -51,6 +53,9 @@ from mind.types import LaneType, ScenarioKind
 from mind.utils.validate import check_numeric_fields
 
 logger = logging.getLogger(__name__)
+
+#: The scene kind name of synthetic traffic on real maps (CLI ``kind=``, ``SyntheticSource.kinds``).
+REAL_MAP_KIND: Final[str] = "av2_map"
 
 
 class RouteClass:
@@ -152,6 +157,26 @@ def resolve_map_file(source: Path | str) -> Path:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no AV2 map file or scenario folder")
     return path
+
+
+def expand_map_sources(sources: Sequence[Path | str]) -> tuple[str, ...]:
+    """Map files of ``sources``: each a ``log_map_archive_*.json``, an AV2 scenario folder, or a
+    root whose scenario folders (at any depth) hold one each; sorted within a root.
+
+    Raises:
+        FileNotFoundError: naming an entry that holds no map.
+    """
+    out: list[str] = []
+    for src in sources:
+        path = Path(src)
+        if path.is_file() or (path.is_dir() and len(list(path.glob("log_map_archive_*.json"))) == 1):
+            out.append(str(resolve_map_file(path)))
+            continue
+        found = sorted(path.rglob("log_map_archive_*.json")) if path.is_dir() else []
+        if not found:
+            raise FileNotFoundError(f"{path}: no AV2 map (log_map_archive_*.json) file, folder or root")
+        out.extend(str(f) for f in found)
+    return tuple(out)
 
 
 def _lane_lengths(m: ScenarioMap) -> np.ndarray:

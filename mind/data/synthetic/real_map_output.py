@@ -13,7 +13,9 @@ the ego path (:func:`mind.data.scenario_kind.scenario_kind`).
 
 Observation noise: ``observe`` (a callable ``(Scenario, numpy.random.Generator) -> Scenario``,
 e.g. a tracker-noise model applied to the observed history) is applied last when given, with the
-generator ``default_rng([REAL_MAP_CODE, crc32(map id), seed, attempt, 7])``.
+generator ``default_rng([REAL_MAP_CODE, crc32(map id), seed, attempt, 7])``;
+:func:`tracker_observation` gives the procedural generator's tracker model
+(:mod:`mind.data.synthetic.tracker`, settings ``SyntheticConfig.tracker_*``) as one.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -70,6 +73,19 @@ class RealMapScene:
     route: np.ndarray
     style: np.ndarray
     footprint_m: np.ndarray
+
+
+def tracker_observation(settings: Any) -> Observe | None:
+    """The tracker-noise model of the procedural generator with ``settings`` (a
+    :class:`~mind.data.synthetic.SyntheticConfig`) as an ``observe`` callable, or ``None`` when its
+    noise is off (or this version of the generator has no tracker model)."""
+    try:
+        from mind.data.synthetic import tracker
+    except ImportError:
+        return None
+    if settings is None or not tracker.tracker_noise_enabled(settings):
+        return None
+    return lambda scenario, rng: tracker.apply_tracker_noise(scenario, settings, rng)
 
 
 def scene_id(map_id: str, seed: int) -> str:
