@@ -1,12 +1,18 @@
 """Realism of the training world: generated scenes against real Argoverse 2 scenes, quantity by quantity.
 
-``python -m benchmarks.realism [--real ROOT] [--out DIR] [--name NAME] [--scenes N]``
+``python -m benchmarks.realism [--real ROOT] [--out DIR] [--name NAME] [--scenes N] [--preset NAME]``
 
 * ``--real``: any AV2 root (``<root>/<split>/<id>/``) or flat folder of scenario folders
   (default ``../shared/av2_samples``, the four samples: their statistics are the reference;
   their tracks are never trained on).
 * the synthetic side: ``--scenes`` generated scenes (equal mix of kinds, seeds from ``--seed``),
-  as the training data module makes them.
+  as the training data module makes them; ``--preset NAME`` generates them with the synthetic
+  world ``conf/data/synthetic_world/<NAME>.yaml`` instead (its generator settings and its mix of
+  kinds, interleaved by share).
+* ``--tracker-steps observed`` measures the tracker's signature (``jitter_slow_m``,
+  ``heading_step_slow_rad``, ``velocity_fd_gap_mps``) on the observed steps (the first
+  ``num_observed_steps``) of both sides, where the generator's tracker noise is (the future is
+  the clean ground truth); the default ``all`` measures every step, as ``realism_before`` did.
 
 For every quantity of :mod:`mind.data.realism` (kinematics per object group, stops, tracks,
 agents around the ego, the map around the ego, the tracker's signature) and every channel of the
@@ -29,6 +35,7 @@ import platform
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -36,9 +43,9 @@ from tqdm.auto import tqdm
 
 from mind.data.features import FeatureConfig, build_scene_inputs
 from mind.data.index import ScenarioIndex
-from mind.data.realism import Summary, collect, input_channels, normalised_w1
+from mind.data.realism import Summary, collect, input_channels, normalised_w1, scenario_quantities
 from mind.data.scenario import Scenario
-from mind.data.synthetic import generate_scenario
+from mind.data.synthetic import SyntheticConfig, generate_scenario
 
 log = logging.getLogger("benchmarks.realism")
 REPO = Path(__file__).resolve().parents[1]
@@ -46,10 +53,63 @@ RESULTS = REPO / "results" / "benchmarks"
 AV2_SAMPLES = Path(os.environ.get("MIND_AV2_SAMPLES", REPO.parent / "shared" / "av2_samples"))
 KINDS = ("highway", "street", "intersection")
 BEFORE = "realism_before"
+WORLDS = REPO / "conf" / "data" / "synthetic_world"
+TRACKER_QUANTITIES = ("jitter_slow_m/", "heading_step_slow_rad/", "velocity_fd_gap_mps/")
 
 
-def synthetic_scenes(n: int, seed: int) -> list[Scenario]:
-    return [generate_scenario(KINDS[i % len(KINDS)], seed + i) for i in tqdm(range(n), desc="synthetic", leave=False)]
+def load_preset(name: str) -> tuple[SyntheticConfig, tuple[str, ...], tuple[float, ...]]:
+    """Generator settings, kinds and their mix of the synthetic world ``conf/data/synthetic_world/<name>.yaml``."""
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    from mind.utils.config_schema import compose_file
+
+    path = WORLDS / f"{name}.yaml"
+    if not path.is_file():
+        known = sorted(p.stem for p in WORLDS.glob("*.yaml"))
+        raise SystemExit(f"--preset {name}: no {path} (known: {known})")
+    cfg = compose_file(path)
+    node = OmegaConf.select(cfg, "data.synthetic", default=cfg)
+    settings = instantiate(node.generator)
+    if not isinstance(settings, SyntheticConfig):
+        raise SystemExit(f"{path}: generator is a {type(settings).__name__}, expected SyntheticConfig")
+    kinds = tuple(node.get("kinds", KINDS))
+    mix = tuple(float(m) for m in node.get("mix", [1.0] * len(kinds)))
+    if len(mix) != len(kinds) or min(mix) < 0 or sum(mix) <= 0:
+        raise SystemExit(f"{path}: mix {list(mix)} does not weigh the kinds {list(kinds)}")
+    return settings, kinds, mix
+
+
+def kind_sequence(n: int, kinds: tuple[str, ...], mix: tuple[float, ...]) -> list[str]:
+    """``n`` kinds interleaved by share (smooth weighted round robin; equal mix: in turn)."""
+    w = np.asarray(mix, dtype=np.float64) / float(np.sum(mix))
+    credit, out = np.zeros(len(kinds)), []
+    for _ in range(n):
+        credit += w
+        k = int(np.argmax(np.round(credit, 9)))  # ties (float error) to the first kind
+        credit[k] -= 1.0
+        out.append(kinds[k])
+    return out
+
+
+def synthetic_scenes(n: int, seed: int, cfg: SyntheticConfig | None = None,
+                     kinds: tuple[str, ...] = KINDS, mix: tuple[float, ...] | None = None) -> list[Scenario]:
+    seq = kind_sequence(n, kinds, mix or (1.0,) * len(kinds))
+    return [generate_scenario(seq[i], seed + i, cfg) for i in tqdm(range(n), desc="synthetic", leave=False)]
+
+
+def observed_part(sc: Scenario) -> Scenario:
+    """The scenario cut to its observed steps."""
+    n = sc.num_observed_steps
+    return replace(sc, tracks=sc.tracks.slice_time(0, n), timestamps_ns=sc.timestamps_ns[:n])
+
+
+def observed_tracker_quantities(sc: Scenario) -> dict[str, np.ndarray]:
+    """:func:`mind.data.realism.scenario_quantities`, the tracker's signature on the observed steps."""
+    out = scenario_quantities(sc)
+    observed = scenario_quantities(observed_part(sc))
+    out.update({k: v for k, v in observed.items() if k.startswith(TRACKER_QUANTITIES)})
+    return out
 
 
 def real_scenes(root: Path) -> list[Scenario]:
@@ -61,8 +121,9 @@ def real_scenes(root: Path) -> list[Scenario]:
     return list(report.scenarios)
 
 
-def samples(scenes: list[Scenario], features: FeatureConfig, batch: int = 16) -> dict[str, np.ndarray]:
-    out = collect(scenes)
+def samples(scenes: list[Scenario], features: FeatureConfig, batch: int = 16,
+            tracker_observed: bool = False) -> dict[str, np.ndarray]:
+    out = collect(scenes, observed_tracker_quantities if tracker_observed else scenario_quantities)
     pooled: dict[str, list[np.ndarray]] = {}
     for k in range(0, len(scenes), batch):
         for name, x in input_channels(build_scene_inputs(scenes[k:k + batch], features)).items():
@@ -150,21 +211,32 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--name", default="realism", help="report file stem (realism_before for the first report)")
     parser.add_argument("--scenes", type=int, default=300, help="generated scenes (equal mix of kinds)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--preset", default=None,
+                        help="synthetic world conf/data/synthetic_world/<NAME>.yaml (default: the generator's defaults)")
+    parser.add_argument("--tracker-steps", choices=("all", "observed"), default="all",
+                        help="steps on which the tracker's signature is measured (both sides)")
     args = parser.parse_args(argv)
+    observed = args.tracker_steps == "observed"
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     t0 = time.perf_counter()
     features = FeatureConfig()
-    real = samples(real_scenes(args.real), features)
-    syn = samples(synthetic_scenes(args.scenes, args.seed), features)
+    real = samples(real_scenes(args.real), features, tracker_observed=observed)
+    settings, kinds, mix = load_preset(args.preset) if args.preset else (None, KINDS, (1.0,) * len(KINDS))
+    syn = samples(synthetic_scenes(args.scenes, args.seed, settings, kinds, mix), features, tracker_observed=observed)
     report = compare(syn, real)
     args.out.mkdir(parents=True, exist_ok=True)
     before_path = args.out / f"{BEFORE}.json"
     before = json.loads(before_path.read_text()) if before_path.is_file() and args.name != BEFORE else None
     command = "python -m benchmarks.realism" + ("" if args.name == "realism" else f" --name {args.name}") + (
-        "" if args.scenes == 300 else f" --scenes {args.scenes}")
+        "" if args.scenes == 300 else f" --scenes {args.scenes}") + (f" --preset {args.preset}" if args.preset else "") + (
+        " --tracker-steps observed" if observed else "")
+    share = ", ".join(f"{k} {m / sum(mix):.0%}" for k, m in zip(kinds, mix))
     header = [f"Command: `{command}` (revision {_revision()})  ",
               f"Real: {len(ScenarioIndex(args.real))} scenarios under `{args.real.name}/`; synthetic: {args.scenes} "
-              f"generated scenes ({', '.join(KINDS)} in turn, seeds {args.seed}..{args.seed + args.scenes - 1}).  ",
+              f"generated scenes ({share}, interleaved; seeds {args.seed}..{args.seed + args.scenes - 1})"
+              + (f" with the synthetic world `conf/data/synthetic_world/{args.preset}.yaml`" if args.preset else "") + ".  ",
+              "The tracker's signature (`jitter_slow_m`, `heading_step_slow_rad`, `velocity_fd_gap_mps`) is measured on "
+              + ("the observed steps of both sides.  " if observed else "all steps of both sides.  "),
               f"Machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
               f"{time.perf_counter() - t0:.0f} s."]
     (args.out / f"{args.name}.json").write_text(json.dumps(report, indent=1, sort_keys=True) + "\n")

@@ -1,8 +1,15 @@
-"""Numeric settings of the synthetic traffic generator."""
+"""Numeric settings of the synthetic traffic generator.
+
+Every setting added after the first release defaults to the generator's original behaviour, so
+``SyntheticConfig()`` gives exactly the scenes it always gave; the AV2-like world is the preset
+``conf/data/synthetic_world/av2_like.yaml`` (see ``benchmarks/realism.py --preset``).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
+
+from mind.utils.validate import check_numeric_fields
 
 
 @dataclass(frozen=True)
@@ -11,6 +18,32 @@ class SyntheticConfig:
 
     Scene sizes follow AV2 (agents per scene, ego excluded, static objects included).
     ``style_probs_*`` are the prior of the latent driving style (timid / normal / aggressive).
+
+    Traffic: ``*_desired_speed_mps`` is the desired speed of a normal-style driver of the family
+    (timid / aggressive scale it by 0.85 / 1.12), ``cyclist_desired_speed_mps`` that of a normal
+    cyclist (x 0.8 / 1.2), ``street_max_pedestrians`` the most walking pedestrians on a street.
+
+    Scenery (:mod:`mind.data.synthetic.scenery`, placed after the simulation beside the lanes,
+    never overlapping any agent): ``parked_vehicles_per_100m`` and ``static_objects_per_100m`` of
+    curb, ``standing_pedestrians_per_100m`` of sidewalk, within ``scenery_radius_m`` of the ego's
+    path, ``curb_gap_m`` between the outer lane edge and a parked box; a scenery object is
+    observed while within ``view_range_m`` of the ego.
+
+    Partial tracks: each track but the ego's and the focal one is, with ``partial_track_prob``,
+    observed only in one window of at least ``partial_track_min_s`` (objects entering or leaving
+    the view, as AV2's track fragments).
+
+    Tracker signature on the observed steps only (:mod:`mind.data.synthetic.tracker`; the
+    future stays the clean ground truth; never on the ego): white position jitter
+    ``tracker_position_jitter_m``, a smooth position drift whose speed has per-axis std
+    ``tracker_drift_speed_mps`` and correlation time ``tracker_drift_time_s``, reported-velocity
+    noise ``tracker_velocity_noise_mps`` (correlation time ``tracker_velocity_noise_time_s``) and
+    a heading drift ``tracker_heading_drift_rad``, both at speeds above
+    ``tracker_velocity_noise_full_mps`` (scaled down linearly below it; each track's
+    amplitudes scaled by a log-uniform factor in ``[1 / tracker_track_spread,
+    tracker_track_spread]``) and, per slow object (< 1 m/s), the chance
+    ``tracker_heading_flip_prob`` that a run of its headings is reversed.
+    ``lane_width_offset_m`` is added to every drawn lane width (intersection, street, highway).
     """
 
     intersection_min_vehicles: int = 4
@@ -31,14 +64,44 @@ class SyntheticConfig:
     position_noise_m: float = 0.0
     max_attempts: int = 12
     frame_offset_m: float = 5000.0
+    # traffic
+    intersection_desired_speed_mps: float = 11.0
+    street_desired_speed_mps: float = 10.0
+    highway_desired_speed_mps: float = 27.0
+    cyclist_desired_speed_mps: float = 5.0
+    street_max_pedestrians: int = 3
+    lane_width_offset_m: float = 0.0
+    # scenery
+    parked_vehicles_per_100m: float = 0.0
+    static_objects_per_100m: float = 0.0
+    standing_pedestrians_per_100m: float = 0.0
+    scenery_radius_m: float = 80.0
+    curb_gap_m: float = 0.3
+    view_range_m: float = 100.0
+    # partial tracks
+    partial_track_prob: float = 0.0
+    partial_track_min_s: float = 1.0
+    # tracker signature (observed steps)
+    tracker_position_jitter_m: float = 0.0
+    tracker_drift_speed_mps: float = 0.0
+    tracker_drift_time_s: float = 1.0
+    tracker_track_spread: float = 1.0
+    tracker_velocity_noise_mps: float = 0.0
+    tracker_velocity_noise_full_mps: float = 3.0
+    tracker_velocity_noise_time_s: float = 0.5
+    tracker_heading_drift_rad: float = 0.0
+    tracker_heading_flip_prob: float = 0.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise ValueError(f"SyntheticConfig.{f.name}: expected a number, got {value!r}")
+        check_numeric_fields(self, "SyntheticConfig")
+        if not -1.0 <= self.lane_width_offset_m <= 1.0:
+            raise ValueError(f"SyntheticConfig.lane_width_offset_m: within [-1, 1] m, got {self.lane_width_offset_m}")
+        for name in self.__dataclass_fields__:
+            if name == "lane_width_offset_m":
+                continue
+            value = getattr(self, name)
             if value < 0:
-                raise ValueError(f"SyntheticConfig.{f.name}: must be >= 0, got {value}")
+                raise ValueError(f"SyntheticConfig.{name}: must be >= 0, got {value}")
         for lo, hi in (
             ("intersection_min_vehicles", "intersection_max_vehicles"),
             ("street_min_agents", "street_max_agents"),
@@ -57,7 +120,8 @@ class SyntheticConfig:
             raise ValueError("SyntheticConfig.highway_max_vehicles: at most 40 fit the road")
         if self.street_max_agents > 20:
             raise ValueError("SyntheticConfig.street_max_agents: at most 20 fit the street")
-        for name in ("cyclist_prob", "ramp_prob", "lane_change_intent_prob"):
+        for name in ("cyclist_prob", "ramp_prob", "lane_change_intent_prob", "partial_track_prob",
+                     "tracker_heading_flip_prob"):
             if getattr(self, name) > 1:
                 raise ValueError(f"SyntheticConfig.{name}: a probability, got {getattr(self, name)}")
         total = self.style_prob_timid + self.style_prob_normal + self.style_prob_aggressive
@@ -67,6 +131,20 @@ class SyntheticConfig:
             raise ValueError("SyntheticConfig.max_abs_accel_mps2: drivers brake at up to 5 m/s^2; use >= 5")
         if self.max_attempts < 1:
             raise ValueError("SyntheticConfig.max_attempts: must be >= 1")
+        for name in ("intersection_desired_speed_mps", "street_desired_speed_mps", "highway_desired_speed_mps",
+                     "cyclist_desired_speed_mps", "tracker_drift_time_s", "tracker_velocity_noise_full_mps",
+                     "tracker_velocity_noise_time_s",
+                     "scenery_radius_m", "view_range_m"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"SyntheticConfig.{name}: must be > 0, got {getattr(self, name)}")
+        if self.tracker_track_spread < 1:
+            raise ValueError(f"SyntheticConfig.tracker_track_spread: a factor >= 1, got {self.tracker_track_spread}")
+        # one curb slot (SLOT_M in scenery) holds at most one parked vehicle or static object
+        if self.parked_vehicles_per_100m + self.static_objects_per_100m > 15.0:
+            raise ValueError("SyntheticConfig.parked_vehicles_per_100m + static_objects_per_100m: at most 15 "
+                             "per 100 m of curb fit (6.5 m per parked box)")
+        if self.standing_pedestrians_per_100m > 30.0:
+            raise ValueError("SyntheticConfig.standing_pedestrians_per_100m: at most 30 per 100 m of sidewalk fit")
 
     @property
     def style_probs(self) -> tuple[float, float, float]:

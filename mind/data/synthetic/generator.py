@@ -23,6 +23,14 @@ is ``FOCAL_TRACK``; other fully observed moving agents within ``scored_radius_m`
 the current step are ``SCORED_TRACK``; partially observed tracks are ``TRACK_FRAGMENT``.
 Parked cars are ``ObjectType.STATIC`` (their true footprint, 4.6 x 1.9 m, is in
 :attr:`SyntheticScene.footprint_m`).
+
+Optional realism settings (all off by default, :class:`SyntheticConfig`): scenery beside the
+lanes after the simulation (parked vehicles, static objects, standing pedestrians;
+:mod:`mind.data.synthetic.scenery`, rows after the simulated agents, before the ego), partial
+tracks (each track but the ego's and the focal one observed in one window only, with
+``partial_track_prob``), and the tracker's signature on the observed steps
+(:func:`mind.data.synthetic.tracker.apply_tracker_noise`). Each draws from its own random
+stream, so the simulated agents are the same with or without them.
 """
 
 from __future__ import annotations
@@ -40,7 +48,10 @@ from mind.data.synthetic.driver_state import DriverParams, SimState, World
 from mind.data.synthetic.layouts import Layout
 from mind.data.synthetic.rollout import Rollout, local_tracks, rollout
 from mind.data.synthetic.sampling import SceneSetup, redraw_intents, sample_setup
+from mind.data.synthetic.scenery import Scenery, place_scenery
+from mind.data.synthetic.tracker import apply_tracker_noise
 from mind.types import (
+    DT_S,
     EGO_TRACK_ID,
     NUM_OBSERVED_STEPS,
     NUM_TOTAL_STEPS,
@@ -73,8 +84,8 @@ class SyntheticScene:
             (``p_map = p_local @ rotation.T + translation``).
         world, params: the simulation setup (agent order of the simulation, see ``sim_index``).
         state_at_current: :class:`SimState` at the current step (49), in simulation order.
-        sim_index: int64 ``[A]`` simulation index of each track.
-        route: int64 ``[A, T]`` route followed at each step.
+        sim_index: int64 ``[A]`` simulation index of each track (-1: a scenery object).
+        route: int64 ``[A, T]`` route followed at each step (-1: scenery).
         maneuvering: bool ``[A, T]`` changing lanes or passing at that step.
         style: int64 ``[A]`` latent style (0 timid, 1 normal, 2 aggressive) in the future.
         footprint_m: float64 ``[A, 2]`` true (length, width).
@@ -109,6 +120,37 @@ def _transform_map(m: ScenarioMap, rot: np.ndarray, trans: np.ndarray) -> Scenar
     return ScenarioMap(lanes=lanes, crosswalks=crosswalks, drivable_areas=m.drivable_areas.transform(rot, trans))
 
 
+def _with_scenery(xy, heading, valid, speed, otype, sizes, scenery: Scenery):
+    """Insert the scenery rows before the last row (the ego)."""
+    t = valid.shape[1]
+
+    def ins(x, rows):
+        return np.concatenate([x[:-1], rows, x[-1:]])
+
+    return (ins(xy, np.repeat(scenery.xy[:, None], t, axis=1)), ins(heading, np.repeat(scenery.heading[:, None], t, axis=1)),
+            ins(valid, scenery.valid), ins(speed, np.zeros((scenery.num_objects, t))), ins(otype, scenery.object_types),
+            ins(sizes, scenery.size_m))
+
+
+def _partial_windows(valid: np.ndarray, exempt: np.ndarray, cfg: SyntheticConfig, rng: np.random.Generator) -> np.ndarray:
+    """``valid [A, T]`` with, per non-exempt track and with ``partial_track_prob``, only one window of
+    its valid span kept, log-uniform between ``max(MIN_VALID_STEPS, partial_track_min_s / DT_S)``
+    steps and the whole span."""
+    a, n = valid.shape
+    first = np.argmax(valid, axis=1)
+    last = n - 1 - np.argmax(valid[:, ::-1], axis=1)
+    span = last - first + 1
+    min_steps = max(MIN_VALID_STEPS, int(round(cfg.partial_track_min_s / DT_S)))
+    cut = ~exempt & valid.any(axis=1) & (span > min_steps) & (rng.random(a) < cfg.partial_track_prob)
+    # log-uniform window lengths: short fragments are the most common, as in AV2
+    length = np.floor(min_steps * (np.maximum(span, min_steps) / min_steps) ** rng.random(a)).astype(np.int64)
+    length = np.clip(length, min_steps, np.maximum(span, min_steps))
+    start = first + np.floor(rng.random(a) * (span - length + 1)).astype(np.int64)
+    steps = np.arange(n)[None]
+    window = (steps >= start[:, None]) & (steps < (start + length)[:, None])
+    return np.where(cut[:, None], valid & window, valid)
+
+
 def _to_scene(kind: ScenarioKind, seed: int, setup: SceneSetup, ro: Rollout, cfg: SyntheticConfig,
               attempt: int, rng_noise: np.random.Generator) -> SyntheticScene:
     xy, heading, valid = local_tracks(setup, ro)
@@ -116,31 +158,52 @@ def _to_scene(kind: ScenarioKind, seed: int, setup: SceneSetup, ro: Rollout, cfg
     # sort as strings the way AV2's groupby orders them
     seen = np.flatnonzero(valid[1:].sum(axis=1) >= MIN_VALID_STEPS) + 1
     perm = np.concatenate([seen, [0]])
-    a = len(perm)
     xy, heading, valid = xy[perm], heading[perm], valid[perm]
+    speed = ro.v.T[perm]
+    otype = setup.object_types[perm].astype(np.int64)
+    sizes = np.stack([setup.params.length_m, setup.params.width_m], -1)[perm]
+    key = [KIND_CODE[kind], seed, attempt]
+    scenery = place_scenery(setup.layout.map.lanes, xy, heading, valid, sizes, len(perm) - 1, cfg,
+                            np.random.default_rng([*key, 8]))
+    if scenery.num_objects:
+        xy, heading, valid, speed, otype, sizes = _with_scenery(xy, heading, valid, speed, otype, sizes, scenery)
+    n_sim = len(perm) - 1  # simulated agents before the scenery rows
+    a = len(otype)
     rot, trans = setup.rotation, setup.translation
     theta = float(np.arctan2(rot[1, 0], rot[0, 0]))
     pos = xy @ rot.T + trans
     hdg = wrap_angle(heading + theta)
-    speed = ro.v.T[perm]
     vel = speed[..., None] * np.stack([np.cos(hdg), np.sin(hdg)], -1)
     if cfg.position_noise_m > 0:
         noise = rng_noise.normal(0.0, cfg.position_noise_m, pos.shape)
         noise[-1] = 0.0
         pos = pos + noise
-    pos = np.where(valid[..., None], pos, 0.0)
-    hdg = np.where(valid, hdg, 0.0)
-    vel = np.where(valid[..., None], vel, 0.0)
-    otype = setup.object_types[perm].astype(np.int64)
     static = otype == ObjectType.STATIC
+    still = static.copy()
+    still[n_sim:-1] = True  # scenery never moves
     ego = a - 1
     cur = NUM_OBSERVED_STEPS - 1
-    full = valid.all(axis=1)
-    moving = full & ~static
+    moving = valid.all(axis=1) & ~still
     moving[ego] = False
     dist_future = np.linalg.norm(pos[:, cur:] - pos[ego, cur:][None], axis=-1).min(axis=1)
     score = np.where(moving, dist_future - 50.0 * (otype == ObjectType.VEHICLE), np.inf)
     focal = int(np.argmin(score))
+    if cfg.partial_track_prob > 0:
+        exempt = np.zeros(a, bool)
+        exempt[[focal, ego]] = True
+        valid = _partial_windows(valid, exempt, cfg, np.random.default_rng([*key, 9]))
+        rows = np.flatnonzero((valid.sum(axis=1) >= MIN_VALID_STEPS) | exempt)
+        focal, ego = int(np.searchsorted(rows, focal)), len(rows) - 1
+        n_sim = int((rows < n_sim).sum())
+        pos, hdg, vel, valid, otype, sizes, still = (x[rows] for x in (pos, hdg, vel, valid, otype, sizes, still))
+        perm = np.concatenate([perm[rows[:n_sim]], perm[-1:]])
+        a = len(rows)
+    pos = np.where(valid[..., None], pos, 0.0)
+    hdg = np.where(valid, hdg, 0.0)
+    vel = np.where(valid[..., None], vel, 0.0)
+    full = valid.all(axis=1)
+    moving = full & ~still
+    moving[ego] = False
     near = np.linalg.norm(pos[:, cur] - pos[ego, cur], axis=-1) < cfg.scored_radius_m
     cat = np.full(a, int(TrackCategory.TRACK_FRAGMENT), np.int64)
     cat[full] = int(TrackCategory.UNSCORED_TRACK)
@@ -148,7 +211,8 @@ def _to_scene(kind: ScenarioKind, seed: int, setup: SceneSetup, ro: Rollout, cfg
     cat[focal] = int(TrackCategory.FOCAL_TRACK)
     cat[ego] = int(TrackCategory.UNSCORED_TRACK)
     # ids name the simulated agent (stable across intent re-draws); equal widths sort like numbers
-    ids = np.array([f"{10000 + int(k)}" for k in perm[:-1]] + [EGO_TRACK_ID])
+    ids = np.array([f"{10000 + int(k)}" for k in perm[:-1]] + [f"{20000 + j}" for j in range(a - n_sim - 1)]
+                   + [EGO_TRACK_ID])
     tracks = Tracks(track_ids=ids, object_types=otype, categories=cat, positions=pos, headings=hdg,
                     velocities=vel, valid=valid)
     scenario = Scenario(
@@ -162,6 +226,13 @@ def _to_scene(kind: ScenarioKind, seed: int, setup: SceneSetup, ro: Rollout, cfg
         focal_index=focal,
         num_observed_steps=NUM_OBSERVED_STEPS,
     ).validate()
+    scenario = apply_tracker_noise(scenario, cfg, np.random.default_rng([*key, 10]))
+    n_scenery = a - n_sim - 1
+    sim_index = np.concatenate([perm[:-1], np.full(n_scenery, -1), perm[-1:]]).astype(np.int64)
+
+    def per_track(x: np.ndarray, fill) -> np.ndarray:  # simulation rows, ``fill`` for the scenery rows
+        return np.concatenate([x[perm[:-1]], np.full((n_scenery, *x.shape[1:]), fill, x.dtype), x[perm[-1:]]])
+
     return SyntheticScene(
         scenario=scenario,
         layout=setup.layout,
@@ -170,11 +241,11 @@ def _to_scene(kind: ScenarioKind, seed: int, setup: SceneSetup, ro: Rollout, cfg
         world=setup.world,
         params=ro.params,
         state_at_current=ro.state_at_current,
-        sim_index=perm,
-        route=ro.route.T[perm],
-        maneuvering=ro.maneuvering.T[perm],
-        style=ro.params.style[perm],
-        footprint_m=np.stack([setup.params.length_m, setup.params.width_m], -1)[perm],
+        sim_index=sim_index,
+        route=per_track(ro.route.T, -1),
+        maneuvering=per_track(ro.maneuvering.T, False),
+        style=per_track(ro.params.style, 1),
+        footprint_m=sizes,
         attempt=attempt,
     )
 

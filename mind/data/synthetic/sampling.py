@@ -31,8 +31,8 @@ _STYLE_GAP_S = np.array([4.0, 2.8, 1.6])
 _STYLE_POLITENESS = np.array([0.5, 0.25, 0.05])
 _PED_SPEED = np.array([1.1, 1.35, 1.6])
 _PED_GAP_S = np.array([5.0, 3.5, 2.0])
-_CYCLIST_SPEED = np.array([4.0, 5.0, 6.0])
-_BASE_SPEED = {ScenarioKind.INTERSECTION: 11.0, ScenarioKind.STREET: 10.0, ScenarioKind.HIGHWAY: 27.0}
+_CYCLIST_SPEED = np.array([4.0, 5.0, 6.0])  # at the default cyclist_desired_speed_mps (5 m/s)
+_CYCLIST_SPEED_REF_MPS: Final[float] = 5.0
 _PARKED_LATERAL_M: Final[float] = -0.7
 
 
@@ -51,13 +51,21 @@ class SceneSetup:
     translation: np.ndarray
 
 
-def _style_params(rng: np.random.Generator, style: np.ndarray, otype: np.ndarray, base_speed: float):
-    """Driver parameter arrays for styles ``[A]`` and object types ``[A]``."""
+def _base_speed_mps(kind: ScenarioKind, cfg: SyntheticConfig) -> float:
+    """Desired speed (m/s) of a normal-style driver of the family."""
+    return {ScenarioKind.INTERSECTION: cfg.intersection_desired_speed_mps, ScenarioKind.STREET: cfg.street_desired_speed_mps,
+            ScenarioKind.HIGHWAY: cfg.highway_desired_speed_mps}[kind]
+
+
+def _style_params(rng: np.random.Generator, style: np.ndarray, otype: np.ndarray, base_speed: float,
+                  cyclist_speed_mps: float = _CYCLIST_SPEED_REF_MPS):
+    """Driver parameter arrays for styles ``[A]`` and object types ``[A]`` (speeds in m/s)."""
     n = len(style)
     jitter = rng.uniform(0.92, 1.08, size=(3, n))
     ped = otype == ObjectType.PEDESTRIAN
     cyc = otype == ObjectType.CYCLIST
-    v0 = np.where(ped, _PED_SPEED[style], np.where(cyc, _CYCLIST_SPEED[style], base_speed * _STYLE_SPEED_FACTOR[style]))
+    cyc_speed = _CYCLIST_SPEED * (cyclist_speed_mps / _CYCLIST_SPEED_REF_MPS)
+    v0 = np.where(ped, _PED_SPEED[style], np.where(cyc, cyc_speed[style], base_speed * _STYLE_SPEED_FACTOR[style]))
     return dict(
         desired_speed=v0 * jitter[0],
         headway_s=np.where(ped, 1.0, _STYLE_HEADWAY_S[style] * jitter[1]),
@@ -116,7 +124,7 @@ def _group_members(layout: Layout) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _sample_intersection(rng, cfg: SyntheticConfig):
-    layout = intersection_layout(int(rng.integers(1, 3)), int(rng.integers(1, 3)), float(rng.choice([3.4, 3.7])))
+    layout = intersection_layout(int(rng.integers(1, 3)), int(rng.integers(1, 3)), float(rng.choice([3.4, 3.7])) + cfg.lane_width_offset_m)
     rt = layout.routes
     members, counts = _group_members(layout)
     n_veh = int(rng.integers(cfg.intersection_min_vehicles, cfg.intersection_max_vehicles + 1)) + 1
@@ -144,10 +152,10 @@ def _sample_intersection(rng, cfg: SyntheticConfig):
 
 
 def _sample_street(rng, cfg: SyntheticConfig):
-    layout = street_layout(float(rng.choice([3.3, 3.6])))
+    layout = street_layout(float(rng.choice([3.3, 3.6])) + cfg.lane_width_offset_m)
     n_total = int(rng.integers(cfg.street_min_agents, cfg.street_max_agents + 1))
     n_park = int(rng.integers(1, 4))
-    n_ped = int(rng.integers(0, min(3, n_total - n_park - 1) + 1))
+    n_ped = int(rng.integers(0, min(cfg.street_max_pedestrians, n_total - n_park - 1) + 1))
     n_veh = max(n_total - n_park - n_ped, 1) + 1
     otype = _types(rng, n_veh, n_ped, n_park, cfg.cyclist_prob)
     otype[0] = int(ObjectType.VEHICLE)
@@ -186,7 +194,7 @@ def _sample_street(rng, cfg: SyntheticConfig):
 def _sample_highway(rng, cfg: SyntheticConfig):
     ramp = bool(rng.random() < cfg.ramp_prob)
     n_lanes = int(rng.integers(3, 5))
-    layout = highway_layout(n_lanes, float(rng.choice([3.5, 3.7])), ramp)
+    layout = highway_layout(n_lanes, float(rng.choice([3.5, 3.7])) + cfg.lane_width_offset_m, ramp)
     w = layout.lane_width_m
     n_veh = int(rng.integers(cfg.highway_min_vehicles, cfg.highway_max_vehicles + 1)) + 1
     otype = _types(rng, n_veh, 0, 0, 0.0)
@@ -246,7 +254,7 @@ def sample_setup(kind: ScenarioKind, rng: np.random.Generator, cfg: SyntheticCon
     keep = ~(present & ~kept & ~movable) & (enter < 90)
     keep[0] = True
     style = rng.choice(3, size=a, p=np.asarray(cfg.style_probs))
-    pkw = _style_params(rng, style, otype, _BASE_SPEED[kind])
+    pkw = _style_params(rng, style, otype, _base_speed_mps(kind, cfg), cfg.cyclist_desired_speed_mps)
     v = np.minimum(v, pkw["desired_speed"])
     params = DriverParams(
         **pkw,
@@ -275,7 +283,7 @@ def redraw_intents(setup: SceneSetup, state: SimState, params: DriverParams, rng
     layout = setup.layout
     a = len(state.s)
     style = rng.choice(3, size=a, p=np.asarray(cfg.style_probs))
-    pkw = _style_params(rng, style, setup.object_types, _BASE_SPEED[layout.kind])
+    pkw = _style_params(rng, style, setup.object_types, _base_speed_mps(layout.kind, cfg), cfg.cyclist_desired_speed_mps)
     desired = params.desired_lane
     if layout.kind == ScenarioKind.HIGHWAY:
         want = rng.random(a) < cfg.lane_change_intent_prob

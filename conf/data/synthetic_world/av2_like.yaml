@@ -1,0 +1,38 @@
+# @package data.synthetic
+# The AV2-like synthetic world (issue #19): the generator's settings moved towards the real
+# Argoverse 2 statistics of benchmarks/realism.py (results/benchmarks/realism.md); every other
+# setting at its mind.data.synthetic.SyntheticConfig default (the original world).
+#   python train.py data=synthetic +data/synthetic_world=av2_like
+#   python -m benchmarks.realism --preset av2_like
+# AV2 is urban traffic: mostly intersections, few highways; slow, dense, half the vehicles parked.
+defaults:
+  - /schema@generator: mind.data.synthetic.SyntheticConfig
+  - _self_
+
+mix: [0.3, 1.5, 8.2]  # highway, street, intersection (data.synthetic.kinds)
+generator:
+  intersection_min_vehicles: 8
+  intersection_max_vehicles: 16
+  intersection_max_pedestrians: 8
+  street_max_pedestrians: 5
+  cyclist_prob: 0.8
+  lane_width_offset_m: -0.4
+  # urban speeds (m/s)
+  intersection_desired_speed_mps: 6.5
+  street_desired_speed_mps: 6.5
+  highway_desired_speed_mps: 20.0
+  cyclist_desired_speed_mps: 3.5
+  # scenery beside the lanes
+  parked_vehicles_per_100m: 4.5
+  static_objects_per_100m: 1.5
+  # track fragments
+  partial_track_prob: 0.7
+  # tracker signature on the observed steps
+  tracker_position_jitter_m: 0.0005
+  tracker_drift_speed_mps: 0.066
+  tracker_drift_time_s: 3.0
+  tracker_track_spread: 6.0
+  tracker_velocity_noise_mps: 0.3
+  tracker_velocity_noise_time_s: 2.0
+  tracker_heading_drift_rad: 0.03
+  tracker_heading_flip_prob: 0.01

@@ -1,0 +1,167 @@
+"""Scenery beside the lanes: parked vehicles, static objects and standing pedestrians.
+
+AV2 scenes are full of objects that never move: about half of their vehicles are parked at the
+curb, and static objects and waiting pedestrians stand beside the road. :func:`place_scenery`
+adds them to a simulated scene after the rollout, outside every lane, so the drivers never
+react to them: curb slots of :data:`SLOT_M` along the outer edge of every lane without a right
+neighbour (outside intersections) hold, at random, a parked vehicle or a static object (with
+``(parked_vehicles_per_100m + static_objects_per_100m) * SLOT_M / 100`` per slot); a sidewalk
+row :data:`SIDEWALK_M` further out holds standing pedestrians (:data:`PED_SLOT_M` apart). A
+candidate is kept when it lies within ``scenery_radius_m`` of the ego's path, clear of every
+lane (its box does not reach any lane's half width) and its box never overlaps an agent's
+box at any step, nor an earlier kept object's; it is observed at the steps where the ego is
+within ``view_range_m``. Everything is in the layout's local frame.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+
+from mind.data.scenario import LaneGraph
+from mind.data.synthetic.checks import oriented_box_overlaps
+from mind.data.synthetic.config import SyntheticConfig
+from mind.types import BOX_SIZE_M, ObjectType
+
+logger = logging.getLogger(__name__)
+
+#: Curb slot length per parked box (m): a 4.6 m car and its gaps.
+SLOT_M: Final[float] = 6.5
+#: Slot length per standing pedestrian on the sidewalk (m).
+PED_SLOT_M: Final[float] = 3.0
+#: Lateral distance of the sidewalk row beyond the curb row's outer side (m).
+SIDEWALK_M: Final[float] = 1.5
+#: Clearance kept between a scenery box and any lane's half width (m).
+LANE_CLEARANCE_M: Final[float] = 0.1
+_POINTS_PER_LANE: Final[int] = 64
+
+
+@dataclass(frozen=True)
+class Scenery:
+    """Objects that never move: ``P`` rows in the layout's local frame.
+
+    Attributes:
+        xy: float64 ``[P, 2]`` box centres (m).
+        heading: float64 ``[P]`` (rad).
+        object_types: int64 ``[P]`` :class:`~mind.types.ObjectType` (VEHICLE parked, STATIC, PEDESTRIAN).
+        size_m: float64 ``[P, 2]`` (length, width).
+        valid: bool ``[P, T]`` observed steps (the ego within ``view_range_m``).
+    """
+
+    xy: np.ndarray
+    heading: np.ndarray
+    object_types: np.ndarray
+    size_m: np.ndarray
+    valid: np.ndarray
+
+    @staticmethod
+    def empty(num_steps: int) -> Scenery:
+        return Scenery(np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 2)),
+                       np.zeros((0, num_steps), bool))
+
+    @property
+    def num_objects(self) -> int:
+        return int(len(self.heading))
+
+
+def scenery_enabled(cfg: SyntheticConfig) -> bool:
+    """Whether ``cfg`` asks for any scenery object."""
+    return cfg.parked_vehicles_per_100m + cfg.static_objects_per_100m + cfg.standing_pedestrians_per_100m > 0
+
+
+def _edge_slots(lanes: LaneGraph, spacing_m: float, offset_m: np.ndarray | float,
+                rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Slot centres ``[S, 2]`` and headings ``[S]`` every ``spacing_m`` along the right edge of the
+    outer non-intersection lanes, pushed ``offset_m`` outwards (to the right of the lane)."""
+    outer = np.flatnonzero(~np.asarray(lanes.is_intersection, bool) & (np.asarray(lanes.right_neighbors) < 0))
+    if len(outer) == 0:
+        return np.zeros((0, 2)), np.zeros(0)
+    edge = lanes.right_boundaries.resample(_POINTS_PER_LANE)[outer]  # [L, K, 2]
+    seg = np.diff(edge, axis=1)
+    cum = np.concatenate([np.zeros((len(outer), 1)), np.cumsum(np.linalg.norm(seg, axis=-1), axis=1)], axis=1)
+    n_slots = int(np.ceil(cum[:, -1].max() / spacing_m)) + 1
+    s = rng.uniform(0.0, spacing_m, (len(outer), 1)) + spacing_m * np.arange(n_slots)[None]  # [L, J]
+    ok = s < cum[:, -1:] - 0.5 * spacing_m
+    k = np.clip((cum[:, None, :] <= s[..., None]).sum(-1) - 1, 0, _POINTS_PER_LANE - 2)  # [L, J] segment index
+    rows = np.arange(len(outer))[:, None]
+    u = (s - cum[rows, k]) / np.maximum(cum[rows, k + 1] - cum[rows, k], 1e-9)
+    p = edge[rows, k] + u[..., None] * seg[rows, k]
+    tangent = seg[rows, k] / np.maximum(np.linalg.norm(seg[rows, k], axis=-1, keepdims=True), 1e-9)
+    normal = np.stack([tangent[..., 1], -tangent[..., 0]], -1)  # to the right of the driving direction
+    centre = p + np.asarray(offset_m) * normal
+    return centre[ok], np.arctan2(tangent[..., 1], tangent[..., 0])[ok]
+
+
+def _clear_of_lanes(lanes: LaneGraph, xy: np.ndarray, half_width_m: np.ndarray) -> np.ndarray:
+    """bool ``[S]``: a box of half width ``half_width_m`` at ``xy`` stays outside every lane."""
+    if len(xy) == 0:
+        return np.zeros(0, bool)
+    centre = lanes.centerlines.resample(_POINTS_PER_LANE)  # [L, K, 2]
+    lane_half = 0.5 * np.linalg.norm(lanes.left_boundaries.resample(_POINTS_PER_LANE)
+                                     - lanes.right_boundaries.resample(_POINTS_PER_LANE), axis=-1)  # [L, K]
+    d = np.linalg.norm(xy[:, None, None] - centre[None], axis=-1)  # [S, L, K]
+    return (d - lane_half[None] - half_width_m[:, None, None] - LANE_CLEARANCE_M).min(axis=(1, 2)) > 0
+
+
+def place_scenery(lanes: LaneGraph, xy: np.ndarray, heading: np.ndarray, valid: np.ndarray, sizes: np.ndarray,
+                  ego: int, cfg: SyntheticConfig, rng: np.random.Generator) -> Scenery:
+    """Parked vehicles, static objects and standing pedestrians beside the lanes (module docstring).
+
+    Args:
+        lanes: the layout's lane graph (local frame).
+        xy: float ``[A, T, 2]`` agent box centres (m); heading ``[A, T]`` (rad); valid bool ``[A, T]``.
+        sizes: float ``[A, 2]`` agent (length, width) (m).
+        ego: row of the ego in the arrays.
+        cfg: densities and distances (:class:`SyntheticConfig`).
+        rng: the scenery's own random stream.
+    Returns:
+        :class:`Scenery` with ``P >= 0`` objects, none overlapping an agent or each other.
+    """
+    num_steps = valid.shape[1]
+    if not scenery_enabled(cfg):
+        return Scenery.empty(num_steps)
+    car_l, car_w = BOX_SIZE_M[ObjectType.VEHICLE]
+    ped_l, ped_w = BOX_SIZE_M[ObjectType.PEDESTRIAN]
+    curb_xy, curb_h = _edge_slots(lanes, SLOT_M, cfg.curb_gap_m + 0.5 * car_w, rng)
+    side_xy, side_h = _edge_slots(lanes, PED_SLOT_M, cfg.curb_gap_m + car_w + SIDEWALK_M + 0.5 * ped_w, rng)
+    fill = (cfg.parked_vehicles_per_100m + cfg.static_objects_per_100m) * SLOT_M / 100.0
+    static_share = cfg.static_objects_per_100m / max(cfg.parked_vehicles_per_100m + cfg.static_objects_per_100m, 1e-9)
+    curb_on = rng.random(len(curb_xy)) < fill
+    curb_type = np.where(rng.random(len(curb_xy)) < static_share, int(ObjectType.STATIC), int(ObjectType.VEHICLE))
+    side_on = rng.random(len(side_xy)) < cfg.standing_pedestrians_per_100m * PED_SLOT_M / 100.0
+    cand_xy = np.concatenate([curb_xy[curb_on], side_xy[side_on]])
+    cand_h = np.concatenate([curb_h[curb_on], side_h[side_on]])
+    # a parked car may face either way; a pedestrian any way
+    n_curb = int(curb_on.sum())
+    cand_h = cand_h + np.concatenate([np.pi * (rng.random(n_curb) < 0.2), rng.uniform(-np.pi, np.pi, int(side_on.sum()))])
+    cand_type = np.concatenate([curb_type[curb_on], np.full(int(side_on.sum()), int(ObjectType.PEDESTRIAN))]).astype(np.int64)
+    size = np.where((cand_type == ObjectType.PEDESTRIAN)[:, None], [ped_l, ped_w], [car_l, car_w]).astype(np.float64)
+    ego_xy = xy[ego][valid[ego]]  # [T', 2]
+    near = np.linalg.norm(cand_xy[:, None] - ego_xy[None], axis=-1).min(axis=1, initial=np.inf) <= cfg.scenery_radius_m
+    half = np.where(cand_type == ObjectType.PEDESTRIAN, 0.5 * np.hypot(size[:, 0], size[:, 1]), 0.5 * size[:, 1])
+    keep = near & _clear_of_lanes(lanes, cand_xy, half)
+    cand_xy, cand_h, cand_type, size = cand_xy[keep], cand_h[keep], cand_type[keep], size[keep]
+    p = len(cand_h)
+    if p == 0:
+        return Scenery.empty(num_steps)
+    a = xy.shape[0]
+    # overlaps with the agents at any step, then among the scenery (the later one of a pair goes)
+    pos = np.concatenate([xy, np.repeat(cand_xy[:, None], num_steps, axis=1)])
+    hdg = np.concatenate([heading, np.repeat(cand_h[:, None], num_steps, axis=1)])
+    ok = np.concatenate([valid, np.ones((p, num_steps), bool)])
+    hits = oriented_box_overlaps(pos, hdg, ok, np.concatenate([sizes, size]))
+    kept = np.ones(p, bool)
+    agent_hit = hits[(hits[:, 0] < a) & (hits[:, 1] >= a)]
+    kept[agent_hit[:, 1] - a] = False
+    pairs = np.unique(hits[hits[:, 0] >= a][:, :2] - a, axis=0)
+    for i, j in pairs:  # few pairs (slots at lane corners), in order
+        if kept[i] and kept[j]:
+            kept[j] = False
+    cand_xy, cand_h, cand_type, size = cand_xy[kept], cand_h[kept], cand_type[kept], size[kept]
+    seen = np.linalg.norm(cand_xy[:, None] - xy[ego][None], axis=-1) <= cfg.view_range_m  # [P, T]
+    seen &= valid[ego][None]
+    logger.debug("scenery: %d of %d candidates kept", len(cand_h), p)
+    return Scenery(cand_xy, cand_h, cand_type, size, seen)

@@ -1,0 +1,101 @@
+"""A tracker's signature on the observed history of a scenario.
+
+AV2 tracks come from a perception tracker at 10 Hz: positions jitter by centimetres and drift
+slowly, the reported velocity is the tracker's own estimate and disagrees with the finite
+difference of the positions, and the heading of a parked or slow object sometimes flips by
+pi. :func:`apply_tracker_noise` puts this signature on the **observed** steps of every track
+but the ego's (the ego's pose comes from localisation); the future after the current step stays
+the clean ground truth, so the prediction targets are unchanged. It works on any
+:class:`~mind.data.scenario.Scenario` (procedural or on a real map); the settings are the
+``tracker_*`` values of :class:`~mind.data.synthetic.config.SyntheticConfig`:
+
+* position: white jitter (``tracker_position_jitter_m``) plus a smooth drift, the integral of
+  an AR(1) drift velocity (per-axis std ``tracker_drift_speed_mps``, correlation time
+  ``tracker_drift_time_s``) taken backwards from the current step, so the current position is
+  the true one and the history wanders off (AV2's parked cars report velocity 0 while their
+  positions creep by millimetres per step: small second differences, finite differences of a
+  few cm/s);
+* velocity: AR(1) noise (correlation time ``tracker_velocity_noise_time_s``) of std
+  ``tracker_velocity_noise_mps`` times ``min(1, speed / tracker_velocity_noise_full_mps)`` (a
+  stopped object reports 0);
+* heading: AR(1) drift (correlation time ``tracker_drift_time_s``) of std
+  ``tracker_heading_drift_rad`` times the same speed ramp; a track slower than
+  :data:`SLOW_MPS` over its observed steps has, with ``tracker_heading_flip_prob``, one run of
+  its observed headings reversed (+pi);
+* the position and heading amplitudes of a track are scaled by one log-uniform factor in
+  ``[1 / s, s]``, ``s = tracker_track_spread`` (a few tracks are much worse than most).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Final
+
+import numpy as np
+from scipy.signal import lfilter
+
+from mind.data.scenario import Scenario
+from mind.data.synthetic.config import SyntheticConfig
+from mind.types import DT_S, wrap_angle
+
+#: Tracks whose observed speed stays below this (m/s) may have their heading flipped.
+SLOW_MPS: Final[float] = 1.0
+
+
+def tracker_noise_enabled(cfg: SyntheticConfig) -> bool:
+    """Whether ``cfg`` asks for any tracker noise."""
+    return (cfg.tracker_position_jitter_m + cfg.tracker_drift_speed_mps + cfg.tracker_velocity_noise_mps
+            + cfg.tracker_heading_drift_rad + cfg.tracker_heading_flip_prob) > 0
+
+
+def _ar1(rng: np.random.Generator, shape: tuple[int, ...], rho: float) -> np.ndarray:
+    """Unit-variance stationary AR(1) noise along axis 1 of ``shape`` ``[A, T, ...]``."""
+    eps = rng.standard_normal(shape)
+    eps[:, 1:] *= np.sqrt(1.0 - rho**2)
+    return lfilter([1.0], [1.0, -rho], eps, axis=1)
+
+
+def apply_tracker_noise(scenario: Scenario, cfg: SyntheticConfig, rng: np.random.Generator) -> Scenario:
+    """``scenario`` with the tracker's signature on the observed steps of every non-ego track.
+
+    Args:
+        scenario: any scenario (map frame); its ground truth is not modified in place.
+        cfg: the ``tracker_*`` settings (module docstring); all zero returns ``scenario`` itself.
+        rng: the noise's own random stream (same stream, same noise).
+    Returns:
+        A new :class:`Scenario`: positions ``[A, T, 2]`` (m), velocities ``[A, T, 2]`` (m/s) and
+        headings ``[A, T]`` (rad) changed at valid steps ``t < num_observed_steps`` of non-ego
+        tracks; steps after the current one, invalid steps and the ego untouched.
+    """
+    if not tracker_noise_enabled(cfg):
+        return scenario
+    t = scenario.tracks
+    a, n = t.positions.shape[:2]
+    obs = np.zeros((a, n), bool)
+    obs[:, : scenario.num_observed_steps] = True
+    obs &= t.valid
+    obs[scenario.ego_index] = False
+    h = min(scenario.num_observed_steps, n)
+    rho = float(np.exp(-DT_S / cfg.tracker_drift_time_s))
+    spread = np.log(cfg.tracker_track_spread)
+    scale = np.exp(rng.uniform(-spread, spread, (a, 1, 1)))  # per-track amplitude factor
+    drift_v = cfg.tracker_drift_speed_mps * _ar1(rng, (a, h, 2), rho)  # [A, h, 2] m/s
+    # e(t) = -sum_{k > t} u_k dt: zero at the current step (h - 1), wandering off backwards
+    drift = -np.concatenate([np.cumsum(drift_v[:, :0:-1], axis=1)[:, ::-1], np.zeros((a, 1, 2))], axis=1) * DT_S
+    dpos = scale * (cfg.tracker_position_jitter_m * rng.standard_normal((a, h, 2)) + drift)
+    speed = np.linalg.norm(t.velocities[:, :h], axis=-1, keepdims=True)
+    ramp = np.minimum(1.0, speed / cfg.tracker_velocity_noise_full_mps)  # [A, h, 1]: 0 when stopped
+    rho_v = float(np.exp(-DT_S / cfg.tracker_velocity_noise_time_s))
+    dvel = cfg.tracker_velocity_noise_mps * ramp * _ar1(rng, (a, h, 2), rho_v)
+    dhead = cfg.tracker_heading_drift_rad * scale[..., 0] * ramp[..., 0] * _ar1(rng, (a, h), rho)
+    slow = np.where(obs[:, :h], speed[..., 0], 0.0).max(axis=1) < SLOW_MPS
+    flip = slow & (rng.random(a) < cfg.tracker_heading_flip_prob)
+    start, stop = np.sort(rng.integers(0, h + 1, (2, a)), axis=0)
+    steps = np.arange(h)[None]
+    dhead = dhead + np.pi * (flip[:, None] & (steps >= start[:, None]) & (steps < stop[:, None]))
+    m = obs[:, :h]
+    pos, vel, head = t.positions.copy(), t.velocities.copy(), t.headings.copy()
+    pos[:, :h] = np.where(m[..., None], pos[:, :h] + dpos, pos[:, :h])
+    vel[:, :h] = np.where(m[..., None], vel[:, :h] + dvel, vel[:, :h])
+    head[:, :h] = np.where(m, wrap_angle(head[:, :h] + dhead), head[:, :h])
+    return replace(scenario, tracks=replace(t, positions=pos, velocities=vel, headings=head))

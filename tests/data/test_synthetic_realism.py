@@ -1,0 +1,106 @@
+"""The AV2-like synthetic world: defaults unchanged, preset scenes plausible, tracker noise on the history only."""
+
+from __future__ import annotations
+
+from dataclasses import fields, replace
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from benchmarks.realism import kind_sequence, load_preset
+from mind.data.synthetic import SyntheticConfig, generate_scenario, generate_scene, oriented_box_overlaps
+from mind.data.synthetic.checks import MIN_VALID_STEPS
+from mind.data.synthetic.tracker import apply_tracker_noise
+from mind.types import NUM_OBSERVED_STEPS, ObjectType, TrackCategory, box_sizes
+
+KINDS = ("intersection", "street", "highway")
+
+
+@pytest.fixture(scope="module")
+def preset() -> SyntheticConfig:
+    return load_preset("av2_like")[0]
+
+
+def _clean(cfg: SyntheticConfig) -> SyntheticConfig:
+    """``cfg`` without its tracker noise (the ground truth)."""
+    return replace(cfg, **{f.name: 0.0 for f in fields(cfg) if f.name.startswith("tracker_") and f.name.endswith(
+        ("_m", "_mps", "_rad", "_prob")) and f.name != "tracker_velocity_noise_full_mps"})
+
+
+def test_new_settings_default_to_the_original_world():
+    cfg = SyntheticConfig()
+    for kind in KINDS:
+        a, b = generate_scenario(kind, 5), generate_scenario(kind, 5, cfg)
+        np.testing.assert_array_equal(a.tracks.positions, b.tracks.positions)
+        assert (a.tracks.categories == b.tracks.categories).all()
+    with pytest.raises(ValueError, match="partial_track_prob"):
+        SyntheticConfig(partial_track_prob=1.5)
+    with pytest.raises(ValueError, match="lane_width_offset_m"):
+        SyntheticConfig(lane_width_offset_m=-2.0)
+
+
+def test_kind_sequence_interleaves_by_share():
+    assert kind_sequence(6, ("a", "b", "c"), (1.0, 1.0, 1.0)) == ["a", "b", "c"] * 2
+    seq = kind_sequence(100, ("a", "b"), (1.0, 3.0))
+    assert seq.count("a") == 25 and seq[:4].count("b") == 3
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_preset_ground_truth_passes_the_checks(preset, kind):
+    cfg = _clean(preset)
+    for seed in (0, 1):
+        sc = generate_scene(kind, seed, cfg)
+        t, s = sc.scenario.tracks, sc.scenario
+        # collision-free with the AV2 boxes and the true footprints
+        for sizes in (box_sizes(t.object_types), sc.footprint_m):
+            assert len(oriented_box_overlaps(t.positions, t.headings, t.valid, sizes)) == 0
+        # plausible speeds; scenery (sim_index -1) never moves
+        speed = np.linalg.norm(t.velocities, axis=-1)
+        assert speed[t.valid].max() < 1.15 * max(preset.highway_desired_speed_mps, preset.intersection_desired_speed_mps,
+                                                 preset.street_desired_speed_mps) * 1.12 * 1.08
+        scenery = sc.sim_index < 0
+        assert speed[scenery].max(initial=0.0) == 0.0
+        # moving vehicles on a lane, scenery beside the lanes
+        centre = s.map.lanes.centerlines.resample(200).reshape(-1, 2)
+        dist = cKDTree(centre).query(t.positions[t.valid])[0]
+        rows = np.broadcast_to(np.arange(t.num_agents)[:, None], t.valid.shape)[t.valid]
+        veh = (np.asarray(t.object_types)[rows] == ObjectType.VEHICLE) & ~scenery[rows]
+        assert dist[veh].max() < 2.5, f"{kind} {seed}: a driving vehicle {dist[veh].max():.2f} m off its lane"
+        assert (dist[scenery[rows]] > 1.5).all()
+        # the ego and the focal track fully observed; every track at least MIN_VALID_STEPS
+        assert t.valid[s.ego_index].all() and t.valid[s.focal_index].all()
+        assert (t.valid.sum(axis=1) >= MIN_VALID_STEPS).all()
+        frag = t.categories == int(TrackCategory.TRACK_FRAGMENT)
+        assert (~t.valid[frag].all(axis=1)).all()
+
+
+def test_preset_has_parked_vehicles_and_fragments(preset):
+    sc = generate_scene("street", 3, preset)
+    t = sc.scenario.tracks
+    parked = (sc.sim_index < 0) & (np.asarray(t.object_types) == ObjectType.VEHICLE)
+    assert parked.sum() >= 2
+    assert (t.categories == int(TrackCategory.TRACK_FRAGMENT)).sum() >= 2
+
+
+def test_tracker_noise_only_on_the_observed_history(preset):
+    clean = generate_scenario("intersection", 2, _clean(preset))
+    noisy = apply_tracker_noise(clean, preset, np.random.default_rng(0))
+    a, b = clean.tracks, noisy.tracks
+    h = NUM_OBSERVED_STEPS
+    for x, y in ((a.positions, b.positions), (a.velocities, b.velocities), (a.headings, b.headings)):
+        np.testing.assert_array_equal(x[:, h:], y[:, h:])  # the future is the ground truth
+        np.testing.assert_array_equal(x[clean.ego_index], y[clean.ego_index])  # the ego is not tracked
+        np.testing.assert_array_equal(x[~a.valid], y[~b.valid])  # invalid steps stay zero
+    others = np.ones(a.num_agents, bool)
+    others[clean.ego_index] = False
+    obs = a.valid[:, :h] & others[:, None]
+    moved = np.linalg.norm(a.positions[:, :h] - b.positions[:, :h], axis=-1)[obs]
+    assert 0 < np.median(moved) < 1.0
+    # a stopped object keeps reporting velocity 0
+    stopped = obs & (np.linalg.norm(a.velocities[:, :h], axis=-1) == 0)
+    assert np.abs(b.velocities[:, :h][stopped]).max(initial=0.0) == 0.0
+    # the same stream gives the same noise; all-zero settings give the scenario itself
+    again = apply_tracker_noise(clean, preset, np.random.default_rng(0))
+    np.testing.assert_array_equal(again.tracks.positions, b.positions)
+    assert apply_tracker_noise(clean, SyntheticConfig(), np.random.default_rng(0)) is clean
