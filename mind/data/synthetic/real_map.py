@@ -276,7 +276,9 @@ def sample_real_setup(rl: RealMapLayout, rng: np.random.Generator, cfg: RealMapC
     keep[0] = True
     pkw = _driver_params(rng, otype, cfg)
     pkw["desired_speed"][0] = float(np.clip(pkw["desired_speed"][0], 1.0, max(ego_cap, 1.0)))
-    v = np.minimum(v, pkw["desired_speed"])
+    rt = rl.layout.routes
+    v_curve = rt.speed_limit[route, np.minimum((s / rt.ds_m).astype(np.int64), rt.speed_limit.shape[1] - 1)]
+    v = np.minimum(np.minimum(v, pkw["desired_speed"]), v_curve)  # no spawn above the curve's speed limit
     params = DriverParams(
         **pkw,
         length_m=size[:, 0],
