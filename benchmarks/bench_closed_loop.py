@@ -27,7 +27,6 @@ from pathlib import Path
 import numpy as np
 import torch
 from hydra.utils import instantiate
-from omegaconf import OmegaConf
 
 from mind.data.index import ScenarioIndex
 from mind.data.synthetic import generate_scenario
@@ -35,6 +34,7 @@ from mind.planning.planners import STAGES
 from mind.planning.safety import STAGE_GUARD, EmergencyBrakeGuard
 from mind.report.records import atomic_write_json, atomic_write_text
 from mind.tasks.closed_loop import EpisodeSpec, compose_closed_loop, simulate, split_planner_guard
+from mind.utils.config_schema import compose_file
 
 log = logging.getLogger("benchmarks.bench_closed_loop")
 REPO = Path(__file__).resolve().parents[1]
@@ -48,7 +48,7 @@ def _predictor(ckpt: Path | None):
 
         return load_predictor(ckpt).eval(), f"checkpoint {ckpt}"
     torch.manual_seed(0)
-    net = instantiate(OmegaConf.load(REPO / "conf" / "model" / "cpu.yaml").net).eval()
+    net = instantiate(compose_file(REPO / "conf" / "model" / "cpu.yaml").net).eval()
     return net, "CPU-default network (conf/model/cpu.yaml), random weights"
 
 

@@ -48,7 +48,9 @@ from mind.tree import (
     distinct_modalities,
     root_observation_from_scenario,
     tree_metrics,
+    tree_preset,
 )
+from mind.utils.config_schema import compose_file
 
 log = logging.getLogger(__name__)
 REPO = Path(__file__).resolve().parents[1]
@@ -68,28 +70,27 @@ def load_network(ckpt: str | None, device: str) -> tuple[torch.nn.Module, str]:
 
         return load_predictor(ckpt, map_location=device), f"checkpoint {ckpt}"
     torch.manual_seed(0)
-    net_cfg = OmegaConf.load(REPO / "conf" / "model" / "cpu.yaml").net
+    net_cfg = compose_file(REPO / "conf" / "model" / "cpu.yaml").net
     return instantiate(net_cfg).to(device).eval(), "conf/model/cpu.yaml, random weights (seed 0)"
 
 
 def feature_config(args: argparse.Namespace) -> FeatureConfig:
-    cfg: FeatureConfig = instantiate(OmegaConf.load(REPO / "conf" / "data" / "av2.yaml").features)
+    cfg: FeatureConfig = instantiate(compose_file(REPO / "conf" / "data" / "av2.yaml").features)
     return replace(cfg, max_agents=args.max_agents, max_lanes=args.max_lanes)
 
 
 def budget_feature_config(args: argparse.Namespace) -> FeatureConfig:
     """The closed-loop planner's network input (``conf/planner/inputs/budget.yaml``)."""
-    budget = OmegaConf.load(REPO / "conf" / "planner" / "inputs" / "budget.yaml")
+    budget = compose_file(REPO / "conf" / "planner" / "inputs" / "budget.yaml")
     base = feature_config(args)
     return replace(base, max_agents=min(base.max_agents, int(budget.max_agents)),
                    max_lanes=min(base.max_lanes, int(budget.max_lanes)))
 
 
 def tree_configs(args: argparse.Namespace) -> dict[str, TreeConfig]:
-    cfgs = {m: instantiate(OmegaConf.load(REPO / "conf" / "planner" / "tree" / f"{m}.yaml"))
-            for m in METHODS if m != "aime_budget"}
+    cfgs = {m: tree_preset(m) for m in METHODS if m != "aime_budget"}
     # the closed-loop planner's tree settings (branching budget, pruning floor, pseudo-observation
-    # velocities), at the benchmark's horizon
+    # velocities: the values conf/planner/aime.yaml states), at the benchmark's horizon
     planner_tree = OmegaConf.to_container(OmegaConf.load(REPO / "conf" / "planner" / "aime.yaml").tree)
     cfgs["aime_budget"] = replace(cfgs["aime"], **{k: v for k, v in planner_tree.items() if k != "horizon_steps"})
     cfgs["bf_srch"] = replace(cfgs["bf_srch"], max_depth=args.bf_depth, chunk_size=args.chunk_size)
@@ -203,7 +204,7 @@ def synthetic_timings(args: argparse.Namespace, net, fcfg: FeatureConfig, fcfg_b
 
     from mind.data.datamodule import generate_synthetic
 
-    source = instantiate(OmegaConf.load(REPO / "conf" / "data" / "synthetic.yaml").synthetic)
+    source = instantiate(compose_file(REPO / "conf" / "data" / "synthetic.yaml").synthetic)
     table2_beta = float(OmegaConf.load(REPO / "conf" / "experiment" / "table2.yaml").planner.tree.beta)
     methods = {"ss": cfgs["ss"], "aime": cfgs["aime"], "aime_table2": replace(cfgs["aime"], beta=table2_beta),
                "aime_budget": cfgs["aime_budget"]}

@@ -1,5 +1,7 @@
 # Scenario picture: python -m mind.viz.scene path=<scenario folder> out=<file.png>
 defaults:
+  # figure style (mind.viz.scene.SceneStyle) at its dataclass defaults
+  - /schema@style: mind.viz.scene.SceneStyle
   - override hydra/job_logging: stdout
   - _self_
 
@@ -7,15 +9,6 @@ path: ???          # AV2-layout scenario folder (scenario_<id>.parquet + log_map
 out: scene.png     # PNG written here
 kind: null         # scenario kind; null derives it from the map (mind.data.scenario_kind.scenario_kind)
 step: null         # time index drawn as "now"; null = last observed step
-
-style:
-  _target_: mind.viz.scene.SceneStyle
-  figsize_in: 7.0
-  dpi: 110
-  margin_m: 25.0
-  min_view_m: 60.0
-  track_linewidth: 1.2
-  show_lane_ids: false
 
 hydra:
   run:

@@ -15,8 +15,5 @@ net:
     agent_blocks_per_scale: 2
     lane_hidden: 128
     num_decoder_blocks: 3
-optimizer:
-  lr: 1.0e-3
-  weight_decay: 1.0e-2
 scheduler:
   warmup_steps: 1000

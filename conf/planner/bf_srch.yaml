@@ -1,23 +1,8 @@
-# Planner "bf_srch": brute-force-search tree (branch every 1 s to depth 5: 6^5 leaves, slow) + contingency planning.
-# Built with hydra.utils.instantiate (_partial_: the task passes the loaded predictor and data.features).
-# Planning uses the first 5 s of the tree (horizon_steps 50); Table II overrides it back to 60.
+# Planner "bf_srch": brute-force-search tree (branch every 1 s to depth 5: 6^5 leaves, slow) +
+# contingency planning; the closed-loop settings are NN+CP's (planner/mixin/closed_loop.yaml).
 defaults:
   - tree: bf_srch
-  - optim: ilqr
-  - bridge: default
-  - guard: emergency
-  - inputs: budget
+  - base@_here_: network_tree
   - _self_
 
-_target_: mind.planning.planners.NetworkTreePlanner
-_partial_: true
 name: bf_srch
-tree:
-  horizon_steps: 50
-optim:
-  ilqr:
-    solver:
-      max_iterations: 10   # real-time budget per 10 Hz cycle (warm-started from the previous plan); benchmarks solve to 30
-    costs:
-      collision: 1000.0    # closed loop: chosen on the tune seeds (results/tune_collision_weight.md); the optimiser's default 200
-      collision_margin_m: 0.25   # not tuned: NN+CP's (results/tune_collision_margin.md)

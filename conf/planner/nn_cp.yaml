@@ -1,25 +1,7 @@
 # Planner "nn_cp": NN+CP baseline: single-shot tree of the same network + the same contingency planner.
-# Built with hydra.utils.instantiate (_partial_: the task passes the loaded predictor and data.features).
-# Planning uses the first 5 s of the tree (horizon_steps 50); Table II overrides it back to 60.
 defaults:
   - tree: ss
-  - optim: ilqr
-  - bridge: default
-  - guard: emergency
-  - inputs: budget
+  - base@_here_: network_tree
   - _self_
 
-_target_: mind.planning.planners.NetworkTreePlanner
-_partial_: true
 name: nn_cp
-tree:
-  horizon_steps: 50
-optim:
-  ilqr:
-    solver:
-      max_iterations: 10   # real-time budget per 10 Hz cycle (warm-started from the previous plan); benchmarks solve to 30
-    costs:
-      collision: 1000.0    # closed loop: chosen on the tune seeds (results/tune_collision_weight.md); the optimiser's default 200
-      # clearance around every agent's box in the collision cost and the reward's safety term, chosen per
-      # planner on `tune` + `tune_slow` (results/tune_collision_margin.md; the paper's cost has none)
-      collision_margin_m: 0.25

@@ -18,9 +18,7 @@ scenarios:
         track_id: "71849"
         behavior: adversarial
         script: intention_switch
-        maneuver: straight
         trigger_time_s: 4.0
-        accel_mps2: 3.0
         target_speed_mps: 9.0
       - _target_: mind.sim.agents.AgentSpec
         track_id: "71826"
@@ -38,5 +36,3 @@ scenarios:
         behavior: adversarial
         script: right_of_way
         trigger_time_s: 4.5
-        accel_mps2: 3.0
-        target_speed_mps: 10.0

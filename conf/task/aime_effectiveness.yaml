@@ -12,6 +12,10 @@ defaults:
   # the SS and AIME trees of Fig. 9 (its BF-SRCH panel uses `reference`); built only for the figure
   - /planner/tree@figure.trees.ss: ss
   - /planner/tree@figure.trees.aime: aime
+  # which agents enter the interaction-modality tuple of coverage, the same rule for every method
+  # (mind.tree.coverage.ModalityAgentRule at its defaults: the nearest moving agents that some
+  # root-prediction mode brings near the ego at the same step)
+  - /schema@modality_agents: mind.tree.coverage.ModalityAgentRule
   - _self_
 
 name: aime_effectiveness
@@ -35,13 +39,6 @@ reference:
   horizon_steps: ${planner.tree.horizon_steps}
   delta_rad: ${planner.tree.delta_rad}
   use_route: ${planner.tree.use_route}
-
-# which agents enter the interaction-modality tuple of coverage (same rule for every method)
-modality_agents:
-  _target_: mind.tasks.aime_effectiveness.ModalityAgentRule
-  radius_m: 15.0            # some root-prediction mode brings the agent this close to the ego at the same step
-  max_agents: 6             # keep at most this many, nearest first (null = no cap)
-  min_displacement_m: 2.0   # moving agents only: some mode moves the agent at least this far
 
 # Fig. 9 (predictions of SS / AIME / BF-SRCH with 2-sigma ellipses + the three topologies)
 render_figure: false

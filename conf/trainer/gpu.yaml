@@ -2,6 +2,5 @@ defaults:
   - cpu
   - _self_
 accelerator: gpu
-devices: 1
 precision: 16-mixed
 max_epochs: 50

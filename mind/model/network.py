@@ -78,7 +78,8 @@ class NetworkConfig:
         num_fusion_layers: SFT layers.
         d_ffn: fusion feed-forward width.
         dropout: dropout in fusion and decoder.
-        num_neighbors: fusion keys per token (nearest real tokens by RPE distance); 0 = all.
+        num_neighbors: fusion keys per token (nearest real tokens by RPE distance); 0 = all (the
+            paper's full attention, ``model=paper``); 32 keeps the CPU model fast.
         num_modes: scene modes ``K``.
         num_future_steps: predicted steps ``F`` (60 at 10 Hz).
         agent_channels: channels of the history-encoder pyramid scales.
@@ -101,7 +102,7 @@ class NetworkConfig:
     num_fusion_layers: int = 2
     d_ffn: int = 128
     dropout: float = 0.0
-    num_neighbors: int = 0
+    num_neighbors: int = 32
     num_modes: int = 6
     num_future_steps: int = NUM_FUTURE_STEPS
     agent_channels: tuple[int, ...] = (32, 64)

@@ -40,9 +40,13 @@ DEFAULT_CONFIG_PATH = Path(__file__).resolve().parents[2] / "conf" / "planner" /
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """Reward weights (module docstring)."""
+    """Reward weights (module docstring).
 
-    lambda_safe: float = 1.0
+    ``lambda_safe`` 10: a near-contact step (``F_safe`` -1 per agent) outweighs 2 m/s of lost speed
+    (``F_eff`` -0.5 per m/s) tenfold.
+    """
+
+    lambda_safe: float = 10.0
     lambda_eff: float = 0.5
     lambda_comf: float = 0.1
     prob_exponent: float = 1.0
@@ -76,7 +80,7 @@ class ContingencyPlannerConfig:
 
 
 def load_planner_config(path: str | Path = DEFAULT_CONFIG_PATH, overrides: Sequence[str] = ()) -> ContingencyPlannerConfig:
-    """Load ``ilqr.yaml`` (plus dot-list overrides such as ``ilqr.costs.collision=50``) and instantiate it.
+    """Compose ``ilqr.yaml`` (plus overrides such as ``ilqr.costs.collision=50``) and instantiate it.
 
     Raises:
         FileNotFoundError: the file is missing.
@@ -84,12 +88,13 @@ def load_planner_config(path: str | Path = DEFAULT_CONFIG_PATH, overrides: Seque
     """
     from hydra.errors import InstantiationException
     from hydra.utils import instantiate
-    from omegaconf import OmegaConf
+
+    from mind.utils.config_schema import compose_file
 
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"planner config {path} not found")
-    node = OmegaConf.merge(OmegaConf.load(path), OmegaConf.from_dotlist(list(overrides)))
+    node = compose_file(path, overrides)  # its defaults list brings the dataclass defaults
     try:
         cfg = instantiate(node)
     except InstantiationException as err:

@@ -1,8 +1,8 @@
 """Scenario trees: flat tree structure, interaction modality, AIME, single shot and brute force."""
 
-from mind.tree.aime import aime_config, build_aime_tree
+from mind.tree.aime import build_aime_tree
 from mind.tree.builder import Predictor, TreeResult, TreeStats, build_tree
-from mind.tree.config import BranchRule, TreeConfig
+from mind.tree.config import BranchRule, TreeConfig, tree_preset
 from mind.tree.metrics import TreeMetrics, distinct_modalities, modality_coverage, tree_metrics
 from mind.tree.modality import interaction_modality, merge_by_modality
 from mind.tree.observation import (
@@ -13,7 +13,7 @@ from mind.tree.observation import (
     root_observation_from_scenario,
 )
 from mind.tree.scenario_tree import ScenarioTree, TreeError, TreeTrajectories
-from mind.tree.search import bf_srch_config, build_bf_tree, build_ss_tree, ss_config
+from mind.tree.search import build_bf_tree, build_ss_tree
 
 __all__ = [
     "AgentHistory",
@@ -29,8 +29,6 @@ __all__ = [
     "TreeResult",
     "TreeStats",
     "TreeTrajectories",
-    "aime_config",
-    "bf_srch_config",
     "build_aime_tree",
     "build_bf_tree",
     "build_ss_tree",
@@ -40,6 +38,6 @@ __all__ = [
     "merge_by_modality",
     "modality_coverage",
     "root_observation_from_scenario",
-    "ss_config",
     "tree_metrics",
+    "tree_preset",
 ]

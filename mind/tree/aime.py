@@ -2,26 +2,15 @@
 
 AIME is :func:`mind.tree.builder.build_tree` with the uncertainty branching rule, pruning and
 merging by interaction modality, and abandonment at the depth bound. See the builder's module
-docstring for the steps and :class:`~mind.tree.config.TreeConfig` for the settings.
+docstring for the steps and :class:`~mind.tree.config.TreeConfig` for the settings (its defaults
+are AIME's, DESIGN §5).
 """
 
 from __future__ import annotations
 
 from mind.tree.builder import Predictor, TreeResult, build_tree
-from mind.tree.config import BranchRule, TreeConfig
+from mind.tree.config import BranchRule, TreeConfig, tree_preset
 from mind.tree.observation import RootObservation
-
-
-def aime_config(**overrides) -> TreeConfig:
-    """The AIME settings of DESIGN §5 (beta 9, stride 2, delta pi/6, d_max 5, floor 1e-3, 10 m)."""
-    values = dict(
-        name="aime",
-        branching=BranchRule.UNCERTAINTY,
-        merge=True,
-        abandon_at_max_depth=True,
-    )
-    values.update(overrides)
-    return TreeConfig(**values)
 
 
 def build_aime_tree(predictor: Predictor, root_obs: RootObservation, cfg: TreeConfig | None = None) -> TreeResult:
@@ -30,11 +19,11 @@ def build_aime_tree(predictor: Predictor, root_obs: RootObservation, cfg: TreeCo
     Args:
         predictor: ``forward(SceneInputs, use_route) -> JointPrediction``.
         root_obs: the planning-time observation.
-        cfg: settings; ``None`` gives :func:`aime_config`. Must use the uncertainty rule.
+        cfg: settings; ``None`` gives the preset ``conf/planner/tree/aime.yaml``. Must use the uncertainty rule.
     Returns:
         :class:`~mind.tree.builder.TreeResult` (tree + network calls and wall time per depth).
     """
-    cfg = aime_config() if cfg is None else cfg
+    cfg = tree_preset("aime") if cfg is None else cfg
     if cfg.branching is not BranchRule.UNCERTAINTY:
         raise ValueError(f"tree.branching: AIME needs 'uncertainty', got {cfg.branching.value!r}")
     return build_tree(predictor, root_obs, cfg)

@@ -2,9 +2,11 @@
 
 One frozen dataclass covers all three methods: they share one code path
 (:func:`mind.tree.builder.build_tree`) and differ only in the branching rule, merging, pruning
-and what happens at the depth bound. ``conf/planner/tree/{aime,ss,bf_srch}.yaml`` instantiate it
-with ``hydra.utils.instantiate``; every value can be overridden from the command line, and a bad
-value fails in ``__post_init__`` with a message naming the key.
+and what happens at the depth bound. Its defaults are AIME's; the presets
+``conf/planner/tree/{aime,ss,bf_srch}.yaml`` extend ``base.yaml`` (these defaults) and state only
+where they differ, so the YAML is the one place of the SS and BF-SRCH settings
+(:func:`tree_preset` reads them in Python). Every value can be overridden from the command line,
+and a bad value fails in ``__post_init__`` with a message naming the key.
 
 Time is counted in steps of ``dt_s`` from the planning time (step 0 = now); a node covers the
 absolute steps ``t_start + 1 .. t_end``.
@@ -15,9 +17,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from enum import Enum
+from pathlib import Path
+from typing import Any
 
 from mind.types import DT_S, NUM_FUTURE_STEPS
+from mind.utils.config_schema import compose_file
 from mind.utils.validate import check_numeric_fields
+
+PRESET_DIR = Path(__file__).resolve().parents[2] / "conf" / "planner" / "tree"
 
 
 class BranchRule(str, Enum):
@@ -153,6 +160,25 @@ class TreeConfig:
         _require(self.dt_s > 0.0, "dt_s", f"must be > 0, got {self.dt_s}")
         for key in ("merge", "abandon_at_max_depth", "accumulate_covariance", "use_route"):
             _require(isinstance(getattr(self, key), bool), key, f"must be a bool, got {getattr(self, key)!r}")
+
+
+def tree_preset(name: str, **overrides: Any) -> TreeConfig:
+    """The tree preset ``conf/planner/tree/<name>.yaml`` (``aime``, ``ss``, ``bf_srch``), with
+    ``overrides`` replacing fields (validated as any TreeConfig), e.g. ``tree_preset("ss", horizon_steps=30)``.
+
+    Raises:
+        ValueError: no such preset (the message lists the presets), or a bad override value.
+    """
+    from hydra.utils import instantiate
+
+    path = PRESET_DIR / f"{name}.yaml"
+    if not path.is_file():
+        available = sorted(p.stem for p in PRESET_DIR.glob("*.yaml"))
+        raise ValueError(f"tree preset {name!r}: no {path}; available: {available}")
+    cfg = instantiate(compose_file(path))
+    if not isinstance(cfg, TreeConfig):
+        raise ValueError(f"{path}: builds a {type(cfg).__name__}, not a TreeConfig")
+    return replace(cfg, **overrides)
 
 
 def _require(ok: bool, key: str, message: str) -> None:

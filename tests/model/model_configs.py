@@ -13,6 +13,7 @@ def tiny_net(**overrides: Any) -> dict[str, Any]:
         "num_heads": 2,
         "num_fusion_layers": 2,
         "d_ffn": 32,
+        "num_neighbors": 0,
         "num_modes": 3,
         "num_future_steps": 60,
         "agent_channels": [8, 16],

@@ -25,7 +25,7 @@ from mind.planning.reward import load_planner_config
 from mind.sim.agents import AgentsConfig
 from mind.sim.env import SimConfig, SimEnv
 from mind.tasks.closed_loop import compose_closed_loop, split_planner_guard
-from mind.tree import ss_config
+from mind.tree import tree_preset
 from mind.types import EGO_TRACK_ID
 
 FEATURES = FeatureConfig(max_agents=24, max_lanes=64)
@@ -151,7 +151,7 @@ def test_ss_bridge_subsamples_the_leaf_trajectories(optim):
     """Single shot: K policies of one segment each; plan step j carries the tree's Gaussians at step 2j."""
     obs = first_observation(generate_scenario("intersection", 4), SYNTH_SIM)
     cv = ConstantVelocityPredictor(ConstantVelocityConfig(speed_factors=(0.5, 1.0, 1.5)))
-    planner = NetworkTreePlanner(cv, ss_config(horizon_steps=50), optim, features=FEATURES)
+    planner = NetworkTreePlanner(cv, tree_preset("ss", horizon_steps=50), optim, features=FEATURES)
     planner.plan(obs)
     tree, pol = planner.last.tree, planner.last.policies
     prob = pol.problem

@@ -18,14 +18,12 @@ from tree_factory import CountingPredictor, ManeuverPredictor, road_route, road_
 from mind.data.features import FeatureConfig
 from mind.tree import (
     AgentHistory,
-    aime_config,
-    bf_srch_config,
     build_aime_tree,
     build_bf_tree,
     build_ss_tree,
     build_tree,
     root_observation_from_scenario,
-    ss_config,
+    tree_preset,
 )
 from mind.tree.config import TreeConfig
 from mind.tree.pseudo_history import pseudo_history
@@ -75,7 +73,7 @@ def test_ss_has_exactly_k_leaves_in_the_root_frame(root):
 @pytest.mark.parametrize(("k", "depth"), [(4, 2), (3, 3)])
 def test_bf_srch_without_pruning_has_k_pow_depth_leaves(root, k, depth):
     pred = CountingPredictor(ManeuverPredictor([0.0, 1.0, -1.0, 0.5][:k], [0.0, 0.1, -0.1, 0.0][:k]))
-    cfg = bf_srch_config(max_depth=depth, horizon_steps=10 * depth + 5)
+    cfg = tree_preset("bf_srch", max_depth=depth, horizon_steps=10 * depth + 5)
     res = build_bf_tree(pred, root, cfg)
     tree = res.tree.validate()
     assert tree.num_leaves == k**depth
@@ -90,9 +88,9 @@ def test_bf_srch_without_pruning_has_k_pow_depth_leaves(root, k, depth):
 
 def test_bf_chunking_gives_the_same_tree(root):
     pred = ManeuverPredictor([0.0, 1.0, -1.0], [0.0, 0.1, -0.1])
-    big = build_bf_tree(pred, root, bf_srch_config(max_depth=3, horizon_steps=30, chunk_size=512))
+    big = build_bf_tree(pred, root, tree_preset("bf_srch", max_depth=3, horizon_steps=30, chunk_size=512))
     counting = CountingPredictor(pred)
-    small = build_bf_tree(counting, root, bf_srch_config(max_depth=3, horizon_steps=30, chunk_size=4))
+    small = build_bf_tree(counting, root, tree_preset("bf_srch", max_depth=3, horizon_steps=30, chunk_size=4))
     assert counting.batch_sizes == [1, 3, 4, 4, 1]
     assert small.stats.network_calls == (1, 1, 3)
     np.testing.assert_allclose(small.tree.means, big.tree.means, atol=1e-5)
@@ -103,7 +101,7 @@ def test_pseudo_observations_continue_straight_motion_and_accumulate_covariance(
     """K = 1 constant velocity: the concatenated path over 4 pseudo-observations is the straight line,
     and each node's covariance is its own plus its parent's at the branch time."""
     pred = ManeuverPredictor([0.0], [0.0], sigma0=0.1, sigma_rate=0.5)
-    res = build_bf_tree(pred, root, bf_srch_config(max_depth=4, horizon_steps=40))
+    res = build_bf_tree(pred, root, tree_preset("bf_srch", max_depth=4, horizon_steps=40))
     tree = res.tree.validate()
     assert tree.num_leaves == 1 and tree.num_nodes == 5
     means, covs = tree.trajectory(int(tree.leaves()[0]))
@@ -121,7 +119,7 @@ def test_aime_issues_one_network_call_per_depth(root):
     pred = CountingPredictor(
         ManeuverPredictor([0.0, 1.0, -1.0], [0.0, 0.15, -0.15], [0.5, 0.0, 0.0], sigma0=0.1, sigma_rate=1.0)
     )
-    cfg = aime_config(accumulate_covariance=False, route_deviation_m=None)
+    cfg = tree_preset("aime", accumulate_covariance=False, route_deviation_m=None)
     res = build_aime_tree(pred, root, cfg)
     tree = res.tree.validate()
     # sigma(k) = 0.1 + 0.1 k: ratio to step 1 exceeds 9 first at k = 18 -> branches every 18 steps
@@ -139,7 +137,7 @@ def test_aime_issues_one_network_call_per_depth(root):
 def test_nodes_at_max_depth_that_would_branch_are_abandoned(root):
     # mode 0 never branches (slow sigma growth), mode 1 branches every 18 steps
     pred = ManeuverPredictor([0.0, 1.0], [0.0, 0.1], sigma0=0.1, sigma_rate=[0.05, 1.0])
-    cfg = aime_config(max_depth=2, accumulate_covariance=False, merge=False, route_deviation_m=None, prob_floor=0.0)
+    cfg = tree_preset("aime", max_depth=2, accumulate_covariance=False, merge=False, route_deviation_m=None, prob_floor=0.0)
     res = build_tree(pred, root, cfg)
     tree = res.tree.validate()
     assert res.stats.abandoned == 1
@@ -148,14 +146,14 @@ def test_nodes_at_max_depth_that_would_branch_are_abandoned(root):
     np.testing.assert_array_equal(tree.mode[leaves], [0, 0])
     np.testing.assert_allclose(tree.prob[leaves], [0.5, 0.5])  # renormalised after the drop
     for d_max in (1, 2, 3, 4):
-        deep = build_tree(pred, root, aime_config(max_depth=d_max, accumulate_covariance=False, route_deviation_m=None))
+        deep = build_tree(pred, root, tree_preset("aime", max_depth=d_max, accumulate_covariance=False, route_deviation_m=None))
         assert deep.tree.validate().max_depth <= d_max
 
 
 def test_all_abandoned_keeps_them_truncated(root, caplog):
     pred = ManeuverPredictor([0.0, 1.0], [0.0, 0.1], sigma0=0.1, sigma_rate=1.0)
     with caplog.at_level(logging.WARNING, logger="mind.tree.builder"):
-        res = build_tree(pred, root, aime_config(max_depth=1, route_deviation_m=None))
+        res = build_tree(pred, root, tree_preset("aime", max_depth=1, route_deviation_m=None))
     assert "abandoned" in caplog.text
     assert res.tree.validate().num_leaves == 2 and (res.tree.t_end[1:] == 60).all()
 
@@ -164,7 +162,7 @@ def test_merging_keeps_the_most_probable_and_adds_probability(root):
     # modes 0 and 1 are identical trajectories; mode 2 turns the ego left (other modality)
     logits = [0.0, math.log(2.0), 0.0]
     pred = ManeuverPredictor([0.0, 0.0, 0.0], [0.0, 0.0, 0.3], logits)
-    res = build_ss_tree(pred, root, ss_config(merge=True))
+    res = build_ss_tree(pred, root, tree_preset("ss", merge=True))
     tree = res.tree.validate()
     assert res.stats.merged == 1 and tree.num_leaves == 2
     leaves = tree.leaves()
@@ -176,16 +174,16 @@ def test_merging_keeps_the_most_probable_and_adds_probability(root):
 
 def test_pruning_by_probability_floor_and_route(root):
     pred = ManeuverPredictor([0.0, 0.0, 1.0], [0.0, 0.02, 0.0], [0.0, 0.0, -10.0])
-    res = build_ss_tree(pred, root, ss_config(prob_floor=1e-3))
+    res = build_ss_tree(pred, root, tree_preset("ss", prob_floor=1e-3))
     assert res.stats.pruned_prob == 1 and res.tree.num_leaves == 2
     np.testing.assert_allclose(res.tree.prob[res.tree.leaves()], [0.5, 0.5])
 
     turning = ManeuverPredictor([0.0, 0.0], [0.0, 0.4])  # mode 1 leaves the road (about 35 m off)
-    res = build_ss_tree(turning, root, ss_config(route_deviation_m=10.0))
+    res = build_ss_tree(turning, root, tree_preset("ss", route_deviation_m=10.0))
     assert res.stats.pruned_route == 1 and res.tree.num_leaves == 1
     assert res.tree.mode[res.tree.leaves()[0]] == 0
     off_road = root_observation_from_scenario(road_scenario(AGENTS), FEATURES, route=road_route(y=60.0))
-    res = build_ss_tree(turning, off_road, ss_config(route_deviation_m=10.0))
+    res = build_ss_tree(turning, off_road, tree_preset("ss", route_deviation_m=10.0))
     assert res.stats.prune_fallbacks == 1 and res.tree.num_leaves == 1  # the best one is kept
     assert res.stats.pruned_route == 1
 
@@ -289,9 +287,9 @@ def test_predictor_shorter_than_the_horizon_is_rejected(root):
 def test_wrong_rule_for_the_method_is_rejected(root):
     pred = ManeuverPredictor([0.0], [0.0])
     with pytest.raises(ValueError, match="tree.branching"):
-        build_aime_tree(pred, root, ss_config())
+        build_aime_tree(pred, root, tree_preset("ss"))
     with pytest.raises(ValueError, match="tree.branching"):
-        build_bf_tree(pred, root, aime_config())
+        build_bf_tree(pred, root, tree_preset("aime"))
 
 
 def test_branch_budget_expands_only_the_most_probable(root):
@@ -299,10 +297,10 @@ def test_branch_budget_expands_only_the_most_probable(root):
     horizon with their current prediction; probabilities still sum to one."""
     logits = [0.5, 0.0, -0.5]
     base = ManeuverPredictor([0.0, 1.0, -1.0], [0.0, 0.15, -0.15], logits, sigma0=0.1, sigma_rate=1.0)
-    cfg = aime_config(accumulate_covariance=False, route_deviation_m=None, merge=False, prob_floor=0.0)
+    cfg = tree_preset("aime", accumulate_covariance=False, route_deviation_m=None, merge=False, prob_floor=0.0)
     full = build_aime_tree(CountingPredictor(base), root, cfg)
     pred = CountingPredictor(base)
-    capped = build_aime_tree(pred, root, aime_config(accumulate_covariance=False, route_deviation_m=None, merge=False,
+    capped = build_aime_tree(pred, root, tree_preset("aime", accumulate_covariance=False, route_deviation_m=None, merge=False,
                                                      prob_floor=0.0, max_branch_nodes=2))
     tree = capped.tree.validate()
     assert pred.batch_sizes[0] == 1 and max(pred.batch_sizes[1:]) <= 2 < max(full.stats.nodes_predicted)

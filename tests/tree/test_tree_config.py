@@ -10,8 +10,7 @@ from hydra import compose, initialize_config_dir
 from hydra.errors import InstantiationException
 from hydra.utils import instantiate
 
-from mind.tree import aime_config, bf_srch_config, ss_config
-from mind.tree.config import BranchRule, TreeConfig
+from mind.tree.config import BranchRule, TreeConfig, tree_preset
 
 CONF = Path(__file__).resolve().parents[2] / "conf"
 
@@ -22,13 +21,23 @@ def tree_cfg(name: str, overrides: list[str] | None = None) -> TreeConfig:
 
 
 @pytest.mark.parametrize(
-    ("name", "preset"), [("aime", aime_config), ("ss", ss_config), ("bf_srch", bf_srch_config)]
+    ("name", "rule"), [("aime", BranchRule.UNCERTAINTY), ("ss", BranchRule.NONE), ("bf_srch", BranchRule.FIXED)]
 )
-def test_yaml_matches_the_python_preset(name, preset):
+def test_each_preset_composes_into_its_branching_rule(name, rule):
     cfg = tree_cfg(name)
     assert isinstance(cfg, TreeConfig)
-    assert cfg == preset()
-    assert math.isclose(cfg.delta_rad, math.pi / 6)
+    assert cfg.name == name and cfg.branching is rule
+    assert cfg == tree_preset(name)
+    assert math.isclose(cfg.delta_rad, math.pi / 6)  # Table II compares the trees at one delta
+
+
+def test_tree_preset_takes_overrides_and_names_a_missing_preset():
+    cfg = tree_preset("ss", horizon_steps=30)
+    assert cfg.horizon_steps == 30 and cfg.branching is BranchRule.NONE
+    with pytest.raises(ValueError, match="tree.horizon_steps"):
+        tree_preset("ss", horizon_steps=0)
+    with pytest.raises(ValueError, match=r"(?s)'sideways'.*available.*aime"):
+        tree_preset("sideways")
 
 
 def test_command_line_overrides():

@@ -11,8 +11,6 @@ from tree_factory import ManeuverPredictor, road_route, road_scenario
 from mind.data.features import FeatureConfig
 from mind.model.baselines import ConstantVelocityConfig, ConstantVelocityPredictor
 from mind.tree import (
-    aime_config,
-    bf_srch_config,
     build_aime_tree,
     build_bf_tree,
     build_ss_tree,
@@ -20,6 +18,7 @@ from mind.tree import (
     modality_coverage,
     root_observation_from_scenario,
     tree_metrics,
+    tree_preset,
 )
 
 DELTA = math.pi / 6
@@ -34,7 +33,7 @@ def root():
 
 def test_coverage_of_a_tree_by_itself_and_by_a_subset(root):
     pred = ManeuverPredictor([0.0, 1.0, -1.0], [0.0, 0.3, -0.3])
-    bf = build_bf_tree(pred, root, bf_srch_config(max_depth=2, horizon_steps=40)).tree
+    bf = build_bf_tree(pred, root, tree_preset("bf_srch", max_depth=2, horizon_steps=40)).tree
     ss = build_ss_tree(pred, root).tree
     assert modality_coverage(bf, bf, DELTA) == 1.0
     ref = distinct_modalities(bf, DELTA)
@@ -60,7 +59,7 @@ def test_trees_with_the_constant_velocity_baseline(root):
     cv = ConstantVelocityPredictor(ConstantVelocityConfig(speed_factors=(0.5, 1.0, 1.5)))
     ss = build_ss_tree(cv, root).tree.validate()
     assert ss.num_leaves == 3
-    bf = build_bf_tree(cv, root, bf_srch_config(max_depth=3, horizon_steps=30)).tree.validate()
+    bf = build_bf_tree(cv, root, tree_preset("bf_srch", max_depth=3, horizon_steps=30)).tree.validate()
     assert bf.num_leaves == 27
     # the speed-factor-1 path through every depth is the straight constant-velocity line
     mid = bf.leaves()[np.all(bf.mode[bf.paths()[:, 1:]] == 1, axis=1)][0]
@@ -68,14 +67,14 @@ def test_trees_with_the_constant_velocity_baseline(root):
     t = np.arange(1, 31) * 0.1
     v = np.array([[a[2], a[3]] for a in AGENTS])[root.inputs.agent_track_index[0].numpy()]
     np.testing.assert_allclose(means, bf.root_pose[:, None, :2] + v[:, None] * t[None, :, None], atol=5e-3)
-    res = build_aime_tree(cv, root, aime_config())
+    res = build_aime_tree(cv, root, tree_preset("aime"))
     tree = res.tree.validate()
     assert tree.max_depth <= 5 and res.stats.network_calls == (1,) * len(res.stats.network_calls)
 
 
 def test_coverage_restricted_to_some_agents(root):
     pred = ManeuverPredictor([0.0, 1.0, -1.0], [0.0, 0.3, -0.3])
-    bf = build_bf_tree(pred, root, bf_srch_config(max_depth=2, horizon_steps=40)).tree
+    bf = build_bf_tree(pred, root, tree_preset("bf_srch", max_depth=2, horizon_steps=40)).tree
     ss = build_ss_tree(pred, root).tree
     none = np.zeros(bf.num_agents, bool)
     assert len(distinct_modalities(bf, DELTA, none)) == 1  # no column counts: one modality

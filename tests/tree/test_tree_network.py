@@ -11,11 +11,10 @@ from mind.data.av2 import load_scenario
 from mind.data.features import FeatureConfig
 from mind.model.network import NetworkConfig, ScenePredictor
 from mind.tree import (
-    aime_config,
-    bf_srch_config,
     build_aime_tree,
     build_bf_tree,
     root_observation_from_scenario,
+    tree_preset,
 )
 
 FEATURES = FeatureConfig(max_agents=12, max_lanes=32)
@@ -31,7 +30,8 @@ def av2_root(av2_samples_dir):
 def tiny_net():
     torch.manual_seed(0)
     cfg = NetworkConfig(
-        d_model=32, d_edge=16, num_heads=2, num_fusion_layers=1, d_ffn=64, agent_channels=(16, 32), lane_hidden=32
+        d_model=32, d_edge=16, num_heads=2, num_fusion_layers=1, d_ffn=64, num_neighbors=0, agent_channels=(16, 32),
+        lane_hidden=32,
     )
     return ScenePredictor(cfg).eval()
 
@@ -39,7 +39,7 @@ def tiny_net():
 def test_aime_with_the_network_makes_one_call_per_depth(av2_root, tiny_net):
     counting = CountingPredictor(tiny_net)
     # a low beta makes the untrained network's slowly growing sigma trigger branching
-    cfg = aime_config(beta=2.0, max_depth=3, merge=False)
+    cfg = tree_preset("aime", beta=2.0, max_depth=3, merge=False)
     res = build_aime_tree(counting, av2_root, cfg)
     tree = res.tree.validate()
     depths = len(res.stats.network_calls)
@@ -55,6 +55,6 @@ def test_aime_with_the_network_makes_one_call_per_depth(av2_root, tiny_net):
 
 
 def test_bf_with_the_network_has_k_pow_depth_leaves(av2_root, tiny_net):
-    res = build_bf_tree(tiny_net, av2_root, bf_srch_config(max_depth=2, horizon_steps=20))
+    res = build_bf_tree(tiny_net, av2_root, tree_preset("bf_srch", max_depth=2, horizon_steps=20))
     assert res.tree.validate().num_leaves == tiny_net.config.num_modes**2
     assert res.stats.network_calls == (1, 1)

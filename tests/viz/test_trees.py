@@ -14,11 +14,9 @@ from mind.data.synthetic import generate_scenario
 from mind.model.network import NetworkConfig, ScenePredictor
 from mind.tree import (
     ScenarioTree,
-    aime_config,
-    bf_srch_config,
     build_tree,
     root_observation_from_scenario,
-    ss_config,
+    tree_preset,
 )
 from mind.viz.trees import (
     TreeFigureStyle,
@@ -78,13 +76,14 @@ def test_tree_layout_depth_first_with_parents_at_their_leaves_mean() -> None:
 def trees():
     torch.manual_seed(0)
     net = ScenePredictor(NetworkConfig(d_model=16, d_edge=8, num_heads=2, num_fusion_layers=1, d_ffn=32,
-                                       num_modes=3, agent_channels=(8, 16), lane_hidden=16)).eval()
+                                       num_neighbors=0, num_modes=3, agent_channels=(8, 16),
+                                       lane_hidden=16)).eval()
     scenario = generate_scenario("intersection", 2_000_000)
     root = root_observation_from_scenario(scenario, FeatureConfig(max_agents=16, max_lanes=64))
     cfgs = {
-        "ss": ss_config(horizon_steps=30),
-        "aime": aime_config(horizon_steps=30, beta=2.0, max_depth=2),
-        "bf_srch": bf_srch_config(horizon_steps=30, max_depth=2),
+        "ss": tree_preset("ss", horizon_steps=30),
+        "aime": tree_preset("aime", horizon_steps=30, beta=2.0, max_depth=2),
+        "bf_srch": tree_preset("bf_srch", horizon_steps=30, max_depth=2),
     }
     return scenario, {name: build_tree(net, root, cfg).tree for name, cfg in cfgs.items()}
 

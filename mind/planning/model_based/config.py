@@ -44,7 +44,7 @@ class ModelBasedConfig:
     sigma_lon_growth_mps: float = 0.8
     sigma_lat_growth_mps: float = 0.25
     num_key_agents: int = 2
-    hypotheses_per_key_agent: int = 3
+    hypotheses_per_key_agent: int = 2
     branch_step: int = 10
     ego_go_accel_mps2: float = 1.0
     ego_yield_decel_mps2: float = 2.0

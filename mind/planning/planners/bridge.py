@@ -46,7 +46,7 @@ class BridgeConfig:
     """
 
     horizon_steps: int = 50
-    max_agents: int = 24
+    max_agents: int = 16
     agent_radius_m: float = 40.0
     route_behind_m: float = 10.0
     route_ahead_m: float = 120.0

@@ -63,14 +63,16 @@ class InputBudget:
     The network was trained with ``data.features``; a closed-loop planner may read a smaller
     neighbourhood (the nearest agents and map tokens are kept) because one scene evaluation costs
     about linearly in its tokens and a tree evaluates many. ``None`` keeps the network's value.
+    The defaults, below the network's own ``data.features``, hold everything a planner reacts to at
+    5 s horizons.
 
     Attributes:
         max_agents: most agents (ego included), nearest first.
         max_lanes: most map tokens, nearest first.
     """
 
-    max_agents: int | None = None
-    max_lanes: int | None = None
+    max_agents: int | None = 32
+    max_lanes: int | None = 96
 
     def __post_init__(self) -> None:
         for key in ("max_agents", "max_lanes"):
