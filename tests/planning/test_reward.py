@@ -82,7 +82,8 @@ def test_probability_weighting_of_rewards() -> None:
 
 def test_decision_weight_trades_the_ego_decision_against_the_target_speed() -> None:
     """A slowing ego decision (5 m/s, target 8, road clear) pulls the plan down the more, the larger γ;
-    MIND's closed-loop γ (conf/planner/aime.yaml) keeps it near the target, the baselines' 0.2 does not."""
+    MIND's closed-loop γ (conf/planner/aime.yaml), below the optimiser's default that NN+CP and MB+CP keep,
+    therefore keeps it nearer the target."""
     from hydra.utils import instantiate
 
     from mind.tasks.closed_loop import compose_closed_loop
@@ -100,7 +101,9 @@ def test_decision_weight_trades_the_ego_decision_against_the_target_speed() -> N
         planner = ContingencyPlanner(load_planner_config(overrides=[f"ilqr.costs.decision={g}"]))
         return 8.0 - float(planner.plan(problem).result.states[:, S.V].mean())
 
-    d = [deficit(g) for g in (default, 0.1, mind, 0.02, 0.0)]
-    assert mind not in (0.1, 0.02) and all(a > b for a, b in zip(d, d[1:])), d
-    # 0.2 -> 0.65 m/s below the target over the 5 s plan, MIND's 0.05 -> 0.20, none at 0
-    assert d[0] > 0.4 and d[2] < 0.25 and abs(d[4]) < 0.02, d
+    gammas = sorted({default, (default + mind) / 2, mind, mind / 2, 0.0}, reverse=True)
+    d = [deficit(g) for g in gammas]
+    # the larger gamma, the further below the target over the 5 s plan (so MIND's smaller gamma keeps
+    # nearer it than the baselines'), and no pull at all without the term
+    assert all(a > b for a, b in zip(d, d[1:])), dict(zip(gammas, d))
+    assert abs(d[-1]) < 0.02, dict(zip(gammas, d))

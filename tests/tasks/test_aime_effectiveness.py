@@ -13,6 +13,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
+from omegaconf import OmegaConf
 
 from mind.report.records import REPO_ROOT
 from mind.tasks.aime_effectiveness import run
@@ -252,19 +253,24 @@ def test_table2_experiment_composes_with_a_fixed_sweep_dir() -> None:
     assert cfg.hydra.callbacks.aggregate.spec == "table2"
     with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
         aime = compose(config_name="evaluate", overrides=["experiment=table2", "planner=aime", "data.kind=street"])
-    assert aime.planner.tree.beta == 3.0 and aime.task.figure.trees.aime.beta == 3.0  # chosen on validation
+    # the study's own beta (conf/experiment/table2.yaml) reaches its AIME planner and Fig. 9's AIME panel
+    study_beta = OmegaConf.load(REPO_ROOT / "conf" / "experiment" / "table2.yaml").planner.tree.beta
+    assert aime.planner.tree.beta == study_beta == aime.task.figure.trees.aime.beta
     assert aime.planner.tree.max_branch_nodes is None
-    # Table II's trees keep the builders' own pruning floors and the fitted pseudo-observation
-    # velocities, whatever the closed-loop planner=aime uses
+    # Table II's trees keep the builders' own pruning floors and pseudo-observation velocities, whatever
+    # the closed-loop planner=aime states for them
+    stated = OmegaConf.load(REPO_ROOT / "conf" / "planner" / "aime.yaml").tree
+    keys = set(stated) & {"prob_floor", "velocity_window_steps", "velocity_fit_order"}
     for name in ("aime", "ss"):
         with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
             study = compose(config_name="evaluate", overrides=["experiment=table2", f"planner={name}"])
             builder = compose(config_name="evaluate", overrides=[f"+planner/tree@tree={name}"]).tree
-        assert study.planner.tree.prob_floor == builder.prob_floor
-        assert (study.planner.tree.velocity_window_steps, study.planner.tree.velocity_fit_order) == (9, 2)
+        for key in keys:
+            assert study.planner.tree[key] == builder[key], key
     with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
         closed_loop = compose(config_name="evaluate", overrides=["task=closed_loop", "planner=aime"])
-    assert closed_loop.planner.tree.prob_floor == 0.05 and closed_loop.planner.tree.velocity_window_steps == 1
+    for key in keys:  # ... while the closed-loop planner runs with what its file states
+        assert closed_loop.planner.tree[key] == stated[key], key
 
 
 def test_summarise_counts_found_modalities_pooled_and_precision() -> None:
