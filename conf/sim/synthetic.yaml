@@ -11,5 +11,5 @@ config:
 agents:
   default_behavior: reactive
   # pedestrians too: they walk their generated paths and yield to the ego at crossings, as the
-  # generator's pedestrians do at crosswalks (replayed, they walked into the ego's side)
+  # generator's pedestrians do at crosswalks (replayed, they would walk into the ego's side)
   reactive_types: [vehicle, bus, motorcyclist, cyclist, pedestrian]
