@@ -104,3 +104,40 @@ def test_tracker_noise_only_on_the_observed_history(preset):
     again = apply_tracker_noise(clean, preset, np.random.default_rng(0))
     np.testing.assert_array_equal(again.tracks.positions, b.positions)
     assert apply_tracker_noise(clean, SyntheticConfig(), np.random.default_rng(0)) is clean
+
+
+def test_heading_jitter_wanders_from_the_current_heading(preset):
+    clean = generate_scenario("street", 3, _clean(preset))
+    cfg = replace(SyntheticConfig(), tracker_heading_jitter_rad=1e-3, tracker_heading_jitter_spread=4.0)
+    noisy = apply_tracker_noise(clean, cfg, np.random.default_rng(0))
+    a, b = clean.tracks, noisy.tracks
+    h = NUM_OBSERVED_STEPS
+    types = np.asarray(a.object_types)
+    static = np.isin(types, [int(ObjectType.STATIC), int(ObjectType.BACKGROUND), int(ObjectType.CONSTRUCTION),
+                             int(ObjectType.RIDERLESS_BICYCLE), int(ObjectType.UNKNOWN)])
+    np.testing.assert_array_equal(a.headings[static], b.headings[static])  # static objects keep their heading
+    np.testing.assert_array_equal(a.positions, b.positions)  # heading only
+    np.testing.assert_array_equal(a.headings[:, h - 1:], b.headings[:, h - 1:])  # zero at the current step
+    moving_rows = ~static
+    moving_rows[clean.ego_index] = False
+    obs = a.valid[:, : h - 1] & moving_rows[:, None]
+    parked = obs & (np.linalg.norm(a.velocities[:, : h - 1], axis=-1) == 0)
+    assert parked.any()
+    d = np.abs(np.angle(np.exp(1j * (b.headings[:, : h - 1] - a.headings[:, : h - 1]))))
+    assert 0 < np.median(d[parked]) < 0.1  # stopped objects' headings wander too (random walk, mrad)
+    with pytest.raises(ValueError, match="tracker_heading_jitter_spread"):
+        SyntheticConfig(tracker_heading_jitter_spread=0.5)
+
+
+def test_cyclist_noise_scale_multiplies_only_cyclist_positions(preset):
+    clean = next(sc for seed in range(20) for sc in [generate_scenario("intersection", seed, _clean(preset))]
+                 if (np.asarray(sc.tracks.object_types) == ObjectType.CYCLIST).any())
+    base = replace(preset, tracker_cyclist_noise_scale=1.0)
+    one = apply_tracker_noise(clean, base, np.random.default_rng(0)).tracks
+    three = apply_tracker_noise(clean, replace(base, tracker_cyclist_noise_scale=3.0), np.random.default_rng(0)).tracks
+    cyc = np.asarray(clean.tracks.object_types) == ObjectType.CYCLIST
+    p0 = clean.tracks.positions
+    np.testing.assert_allclose(three.positions[cyc] - p0[cyc], 3.0 * (one.positions[cyc] - p0[cyc]), atol=1e-9)
+    np.testing.assert_array_equal(three.positions[~cyc], one.positions[~cyc])
+    np.testing.assert_array_equal(three.velocities, one.velocities)
+    np.testing.assert_array_equal(three.headings, one.headings)

@@ -42,7 +42,11 @@ class SyntheticConfig:
     ``tracker_velocity_noise_full_mps`` (scaled down linearly below it; each track's
     amplitudes scaled by a log-uniform factor in ``[1 / tracker_track_spread,
     tracker_track_spread]``) and, per slow object (< 1 m/s), the chance
-    ``tracker_heading_flip_prob`` that a run of its headings is reversed.
+    ``tracker_heading_flip_prob`` that a run of its headings is reversed; a heading random walk
+    at any speed whose per-step increments have std ``tracker_heading_jitter_rad`` (rad; per track
+    scaled by a log-uniform factor in ``[1 / tracker_heading_jitter_spread,
+    tracker_heading_jitter_spread]``), and ``tracker_cyclist_noise_scale`` (dimensionless)
+    multiplying the position jitter and drift of cyclist and motorcyclist tracks.
     ``lane_width_offset_m`` is added to every drawn lane width (intersection, street, highway).
     """
 
@@ -91,6 +95,9 @@ class SyntheticConfig:
     tracker_velocity_noise_time_s: float = 0.5
     tracker_heading_drift_rad: float = 0.0
     tracker_heading_flip_prob: float = 0.0
+    tracker_heading_jitter_rad: float = 0.0
+    tracker_heading_jitter_spread: float = 1.0
+    tracker_cyclist_noise_scale: float = 1.0
 
     def __post_init__(self) -> None:
         check_numeric_fields(self, "SyntheticConfig")
@@ -137,8 +144,9 @@ class SyntheticConfig:
                      "scenery_radius_m", "view_range_m"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"SyntheticConfig.{name}: must be > 0, got {getattr(self, name)}")
-        if self.tracker_track_spread < 1:
-            raise ValueError(f"SyntheticConfig.tracker_track_spread: a factor >= 1, got {self.tracker_track_spread}")
+        for name in ("tracker_track_spread", "tracker_heading_jitter_spread"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"SyntheticConfig.{name}: a factor >= 1, got {getattr(self, name)}")
         # one curb slot (SLOT_M in scenery) holds at most one parked vehicle or static object
         if self.parked_vehicles_per_100m + self.static_objects_per_100m > 15.0:
             raise ValueError("SyntheticConfig.parked_vehicles_per_100m + static_objects_per_100m: at most 15 "

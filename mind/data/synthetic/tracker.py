@@ -23,7 +23,13 @@ the clean ground truth, so the prediction targets are unchanged. It works on any
   :data:`SLOW_MPS` over its observed steps has, with ``tracker_heading_flip_prob``, one run of
   its observed headings reversed (+pi);
 * the position and heading amplitudes of a track are scaled by one log-uniform factor in
-  ``[1 / s, s]``, ``s = tracker_track_spread`` (a few tracks are much worse than most).
+  ``[1 / s, s]``, ``s = tracker_track_spread`` (a few tracks are much worse than most);
+* heading jitter at any speed, static-type objects excepted (a parked car's heading wobbles by ~1e-4 rad per step, a few
+  tracks' by ~0.1, and wanders off over the history): a random walk taken backwards from the
+  current step whose increments have std ``tracker_heading_jitter_rad`` times a per-track
+  log-uniform factor in ``[1 / s_h, s_h]``, ``s_h = tracker_heading_jitter_spread``;
+* cyclists and motorcyclists (small, few lidar returns) get their position jitter and drift
+  multiplied by ``tracker_cyclist_noise_scale``.
 """
 
 from __future__ import annotations
@@ -36,16 +42,21 @@ from scipy.signal import lfilter
 
 from mind.data.scenario import Scenario
 from mind.data.synthetic.config import SyntheticConfig
-from mind.types import DT_S, wrap_angle
+from mind.types import DT_S, ObjectType, wrap_angle
 
 #: Tracks whose observed speed stays below this (m/s) may have their heading flipped.
 SLOW_MPS: Final[float] = 1.0
+#: Object types whose heading never wanders (AV2's static objects keep one heading).
+STATIC_TYPES: Final[tuple[ObjectType, ...]] = (ObjectType.STATIC, ObjectType.BACKGROUND, ObjectType.CONSTRUCTION,
+                                               ObjectType.RIDERLESS_BICYCLE, ObjectType.UNKNOWN)
+#: Object types whose position noise is scaled by ``tracker_cyclist_noise_scale``.
+CYCLIST_TYPES: Final[tuple[ObjectType, ...]] = (ObjectType.CYCLIST, ObjectType.MOTORCYCLIST)
 
 
 def tracker_noise_enabled(cfg: SyntheticConfig) -> bool:
     """Whether ``cfg`` asks for any tracker noise."""
     return (cfg.tracker_position_jitter_m + cfg.tracker_drift_speed_mps + cfg.tracker_velocity_noise_mps
-            + cfg.tracker_heading_drift_rad + cfg.tracker_heading_flip_prob) > 0
+            + cfg.tracker_heading_drift_rad + cfg.tracker_heading_flip_prob + cfg.tracker_heading_jitter_rad) > 0
 
 
 def _ar1(rng: np.random.Generator, shape: tuple[int, ...], rho: float) -> np.ndarray:
@@ -92,7 +103,19 @@ def apply_tracker_noise(scenario: Scenario, cfg: SyntheticConfig, rng: np.random
     flip = slow & (rng.random(a) < cfg.tracker_heading_flip_prob)
     start, stop = np.sort(rng.integers(0, h + 1, (2, a)), axis=0)
     steps = np.arange(h)[None]
-    dhead = dhead + np.pi * (flip[:, None] & (steps >= start[:, None]) & (steps < stop[:, None]))
+    flipped = flip[:, None] & (steps >= start[:, None]) & (steps < stop[:, None])  # [A, h]
+    if cfg.tracker_heading_jitter_rad > 0:  # drawn last: the streams above are unchanged without it
+        spread_h = np.log(cfg.tracker_heading_jitter_spread)
+        amp = cfg.tracker_heading_jitter_rad * np.exp(rng.uniform(-spread_h, spread_h, (a, 1)))
+        walk = amp * rng.standard_normal((a, h))  # per-step heading increments (rad)
+        walk[np.isin(np.asarray(t.object_types), [int(x) for x in STATIC_TYPES])] = 0.0  # AV2: constant
+        # a random walk taken backwards from the current step (zero there), like the position drift
+        dhead = dhead - np.concatenate([np.cumsum(walk[:, :0:-1], axis=1)[:, ::-1], np.zeros((a, 1))], axis=1)
+    if cfg.tracker_cyclist_noise_scale != 1.0:
+        k = np.where(np.isin(np.asarray(t.object_types), [int(x) for x in CYCLIST_TYPES]),
+                     cfg.tracker_cyclist_noise_scale, 1.0)[:, None]  # [A, 1]
+        dpos = dpos * k[..., None]
+    dhead = dhead + np.pi * flipped
     m = obs[:, :h]
     pos, vel, head = t.positions.copy(), t.velocities.copy(), t.headings.copy()
     pos[:, :h] = np.where(m[..., None], pos[:, :h] + dpos, pos[:, :h])
