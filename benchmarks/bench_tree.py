@@ -202,7 +202,7 @@ def synthetic_timings(args: argparse.Namespace, net, fcfg: FeatureConfig, fcfg_b
     sequences per kind."""
     from tqdm import tqdm
 
-    from mind.data.datamodule import generate_synthetic
+    from mind.data.sources import generate_synthetic
 
     source = instantiate(compose_file(REPO / "conf" / "data" / "synthetic.yaml").synthetic)
     table2_beta = float(OmegaConf.load(REPO / "conf" / "experiment" / "table2.yaml").planner.tree.beta)

@@ -2,11 +2,11 @@
 #   AV2_ROOT=/data/av2 python train.py data=av2
 #   python evaluate.py ... data=av2 data.av2.root=../shared/av2_samples data.av2.test_split=""
 # The module's test split reads AV2 "val" by default (AV2 "test" has no ground-truth future).
-# features (mind.data.features.FeatureConfig) and av2 (mind.data.datamodule.AV2Source: the split
+# features (mind.data.features.FeatureConfig) and av2 (mind.data.sources.AV2Source: the split
 # folder of each module split, a cap on the scenario count) at their dataclass defaults.
 defaults:
   - /schema@features: mind.data.features.FeatureConfig
-  - /schema@av2: mind.data.datamodule.AV2Source
+  - /schema@av2: mind.data.sources.AV2Source
   - _self_
 
 _target_: mind.data.datamodule.SceneDataModule

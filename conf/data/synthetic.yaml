@@ -1,12 +1,12 @@
 # Synthetic interactive traffic (DESIGN §3.2), features cached on disk by config hash.
 #   python train.py data=synthetic data.synthetic.num_train=20000 data.num_workers=4
 #   python evaluate.py ... data.kind=highway          # one scenario family only
-# features (mind.data.features.FeatureConfig) and synthetic (mind.data.datamodule.SyntheticSource:
+# features (mind.data.features.FeatureConfig) and synthetic (mind.data.sources.SyntheticSource:
 # the scenario kinds and their mix, scenes per split, disjoint seed ranges [seed, seed + num) per
 # split with the test seeds held out) at their dataclass defaults but num_test.
 defaults:
   - /schema@features: mind.data.features.FeatureConfig
-  - /schema@synthetic: mind.data.datamodule.SyntheticSource
+  - /schema@synthetic: mind.data.sources.SyntheticSource
   - _self_
 
 _target_: mind.data.datamodule.SceneDataModule

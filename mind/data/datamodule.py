@@ -25,8 +25,7 @@ split).
 from __future__ import annotations
 
 import logging
-import signal
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from multiprocessing import get_context
@@ -36,21 +35,25 @@ from typing import Any, Final, Literal
 import lightning as L
 import numpy as np
 import torch
-from lightning.fabric.utilities.seed import pl_worker_init_function
-from torch.utils.data import DataLoader, Dataset, DistributedSampler
+from torch.utils.data import DataLoader, Dataset
 
 from mind.data.batch import SceneInputs
 from mind.data.cache import CACHE_FORMAT_VERSION, CacheEntry, FeatureCache, SkippedScene, config_hash
-from mind.data.features import FEATURE_CODE_VERSION, FeatureConfig, build_scene_inputs, collate_scene_inputs
-from mind.data.scenario import Scenario, ScenarioError
+from mind.data.features import FEATURE_CODE_VERSION, FeatureConfig, collate_scene_inputs
+from mind.data.loaders import EpochShuffleSampler, ResumableDataLoader, quiet_worker_init
+from mind.data.sources import (
+    REAL_MAP_KIND,
+    SPLITS,
+    AV2Source,
+    SceneJob,
+    SyntheticSource,
+    run_scene_job,
+    synthetic_version,
+)
 from mind.types import ScenarioKind
-from mind.utils.validate import check_numeric_fields
 
 logger = logging.getLogger(__name__)
 
-SPLITS: Final[tuple[str, ...]] = ("train", "val", "test")
-#: ``mind.data.synthetic.real_map_layout.REAL_MAP_KIND`` (not imported: the generator loads on use)
-REAL_MAP_KIND: Final[str] = "av2_map"
 _STAGE_SPLITS: Final[dict[str | None, tuple[str, ...]]] = {
     "fit": ("train", "val"),
     "validate": ("val",),
@@ -58,190 +61,6 @@ _STAGE_SPLITS: Final[dict[str | None, tuple[str, ...]]] = {
     "predict": ("test",),
     None: SPLITS,
 }
-
-
-def _as_tuple(value: Any, key: str) -> tuple:
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-        try:
-            return tuple(value)  # ListConfig and other iterables
-        except TypeError as err:
-            raise ValueError(f"{key}: expected a list, got {value!r}") from err
-    return tuple(value)
-
-
-@dataclass(frozen=True)
-class SyntheticSource:
-    """Which synthetic scenes make up each split.
-
-    Attributes:
-        kinds: scenario families to generate.
-        mix: relative share of each kind (same length as ``kinds``).
-        num_train, num_val, num_test: scenes per split (all kinds together).
-        train_seed, val_seed, test_seed: first seed of each split; split ``s`` uses seeds
-            ``[s_seed, s_seed + num_s)`` (per kind); the three ranges must be disjoint.
-        generator: settings passed to the generator (``None``: its defaults); its tracker
-            noise (``tracker_*``) applies to ``av2_map`` scenes too.
-        real_maps: kind ``av2_map``: AV2 maps to populate (map JSONs, scenario folders or roots of
-            them; :func:`mind.data.synthetic.real_map_layout.expand_map_sources`).
-        real_map: kind ``av2_map``: :class:`mind.data.synthetic.real_map.RealMapConfig`
-            (``None``: its defaults).
-    """
-
-    kinds: tuple[str, ...] = ("highway", "street", "intersection")
-    mix: tuple[float, ...] = (1.0, 1.0, 1.0)
-    num_train: int = 3000
-    num_val: int = 300
-    num_test: int = 300
-    train_seed: int = 0
-    val_seed: int = 1_000_000
-    test_seed: int = 2_000_000
-    generator: Any = None
-    real_maps: tuple[str, ...] = ()
-    real_map: Any = None
-
-    def __post_init__(self) -> None:
-        kinds = tuple(k if k == REAL_MAP_KIND else ScenarioKind.parse(k).value
-                      for k in _as_tuple(self.kinds, "SyntheticSource.kinds"))
-        object.__setattr__(self, "real_maps", tuple(str(m) for m in _as_tuple(self.real_maps, "SyntheticSource.real_maps")))
-        if REAL_MAP_KIND in kinds and not self.real_maps:
-            raise ValueError(f"SyntheticSource.real_maps: kind {REAL_MAP_KIND!r} needs a list of AV2 maps")
-        check_numeric_fields(self, "SyntheticSource")
-        mix = tuple(float(m) for m in _as_tuple(self.mix, "SyntheticSource.mix"))
-        object.__setattr__(self, "kinds", kinds)
-        object.__setattr__(self, "mix", mix)
-        if not kinds:
-            raise ValueError("SyntheticSource.kinds: at least one kind is needed")
-        if len(set(kinds)) != len(kinds):
-            raise ValueError(f"SyntheticSource.kinds: repeated kinds in {list(kinds)}")
-        if len(mix) != len(kinds):
-            raise ValueError(f"SyntheticSource.mix: {len(mix)} weights for {len(kinds)} kinds {list(kinds)}")
-        if any(not np.isfinite(m) or m < 0 for m in mix) or sum(mix) <= 0:
-            raise ValueError(f"SyntheticSource.mix: weights must be >= 0 with a positive sum, got {list(mix)}")
-        for split in SPLITS:
-            for key in (f"num_{split}", f"{split}_seed"):
-                value = getattr(self, key)
-                if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-                    raise ValueError(f"SyntheticSource.{key}: expected an integer >= 0, got {value!r}")
-        ranges = sorted((getattr(self, f"{s}_seed"), getattr(self, f"{s}_seed") + getattr(self, f"num_{s}"), s) for s in SPLITS)
-        for (lo_a, hi_a, a), (lo_b, _, b) in zip(ranges, ranges[1:]):
-            if hi_a > lo_b and hi_a > lo_a:
-                raise ValueError(
-                    f"SyntheticSource: seed ranges of {a} [{lo_a}, {hi_a}) and {b} [{lo_b}, ...) overlap; "
-                    f"set {a}_seed / {b}_seed further apart"
-                )
-
-    def plan(self, split: str, kind: str | None = None) -> list[tuple[str, int]]:
-        """``(kind, seed)`` of every scene of ``split`` (kinds interleaved), optionally one kind only."""
-        n = int(getattr(self, f"num_{split}"))
-        base = int(getattr(self, f"{split}_seed"))
-        kinds, mix = list(self.kinds), np.asarray(self.mix, dtype=np.float64)
-        if kind is not None:
-            kind = ScenarioKind.parse(kind).value
-            if kind not in kinds:
-                raise ValueError(f"kind {kind!r} is not among the synthetic kinds {kinds}")
-            kinds, mix = [kind], np.ones(1)
-        share = mix / mix.sum() * n
-        counts = np.floor(share).astype(int)
-        rest = np.argsort(-(share - counts), kind="stable")[: n - counts.sum()]
-        counts[rest] += 1
-        out = [(k, base + i) for i in range(int(counts.max(initial=0))) for k, c in zip(kinds, counts) if i < c]
-        return out
-
-
-@dataclass(frozen=True)
-class AV2Source:
-    """AV2 data root and the split folder used for each module split.
-
-    Attributes:
-        root: data root (``<root>/<split>/<scenario_id>/``) or a flat folder of scenarios
-            (then use ``""`` as split name).
-        train_split, val_split, test_split: AV2 split folder of each module split
-            (``test_split`` defaults to ``val``: AV2 ``test`` has no future to score).
-        max_scenarios: use only the first N scenarios (sorted by id) of each split (``None``: all).
-    """
-
-    root: str = "data/av2"
-    train_split: str = "train"
-    val_split: str = "val"
-    test_split: str = "val"
-    max_scenarios: int | None = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "root", str(self.root))
-        for key in ("train_split", "val_split", "test_split"):
-            if not isinstance(getattr(self, key), str):
-                raise ValueError(f"AV2Source.{key}: expected a split folder name, got {getattr(self, key)!r}")
-        m = self.max_scenarios
-        if m is not None and (isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1):
-            raise ValueError(f"AV2Source.max_scenarios: expected null or an integer >= 1, got {m!r}")
-
-
-# ------------------------------------------------------------------------------------------------
-# scene production (module-level functions so that worker processes can run them)
-# ------------------------------------------------------------------------------------------------
-
-
-def generate_synthetic(kind: str, seed: int, generator_config: Any = None) -> Scenario:
-    """One synthetic scenario (thin wrapper so the generator is imported only when used)."""
-    from mind.data import synthetic
-
-    if generator_config is None:
-        return synthetic.generate_scenario(kind, seed)
-    return synthetic.generate_scenario(kind, seed, generator_config)
-
-
-def generate_on_real_map(seed: int, real_maps: tuple[str, ...], real_map_config: Any = None,
-                         generator_config: Any = None) -> Scenario:
-    """One scene of kind ``av2_map``: on map ``real_maps[seed % len(real_maps)]`` (map files), with
-    the tracker noise of ``generator_config`` (imported only when used)."""
-    from mind.data.synthetic.real_map_output import generate_real_map_scenario, tracker_observation
-
-    return generate_real_map_scenario(real_maps[seed % len(real_maps)], seed, real_map_config,
-                                      observe=tracker_observation(generator_config))
-
-
-def _synthetic_version() -> Any:
-    try:
-        from mind.data import synthetic
-    except ImportError:
-        return None
-    return getattr(synthetic, "GENERATOR_VERSION", None)
-
-
-@dataclass(frozen=True)
-class _Job:
-    """Produce, featurise and cache one scene."""
-
-    scene_key: str
-    features: FeatureConfig
-    cache_root: str
-    cache_key: str
-    kind: str | None = None
-    seed: int | None = None
-    generator_config: Any = None
-    real_maps: tuple[str, ...] = ()
-    real_map_config: Any = None
-    folder: str | None = None
-    source: str = ""  # identity of the scene's files (AV2), "" for generated scenes
-
-
-def _run_job(job: _Job) -> tuple[CacheEntry | None, str]:
-    """Returns the cache entry, or ``None`` and the reason the scene was skipped."""
-    cache = FeatureCache(job.cache_root, job.cache_key)
-    try:
-        if job.folder is not None:
-            from mind.data.av2 import load_scenario
-
-            scenario = load_scenario(job.folder)
-        elif job.kind == REAL_MAP_KIND:
-            scenario = generate_on_real_map(job.seed, job.real_maps, job.real_map_config, job.generator_config)
-        else:
-            scenario = generate_synthetic(job.kind, job.seed, job.generator_config)
-        inputs = build_scene_inputs([scenario], job.features)
-    except (ScenarioError, FileNotFoundError, ValueError) as err:
-        return None, f"{job.folder or job.scene_key}: {err}"
-    cache.save(job.scene_key, inputs, source=job.source)
-    return CacheEntry(job.scene_key, scenario.kind.value, job.source), ""
 
 
 # ------------------------------------------------------------------------------------------------
@@ -266,95 +85,6 @@ class CachedSceneDataset(Dataset):
     def scene_keys(self) -> list[str]:
         """Scene key of each item (``synthetic-<kind>-<seed>`` or the AV2 scenario id)."""
         return [e.scene_key for e in self.entries]
-
-
-class EpochShuffleSampler(DistributedSampler):
-    """Train order that is a function of ``(seed, epoch)``: epoch ``e`` is ``randperm`` seeded by ``seed + e``.
-
-    A :class:`~torch.utils.data.DistributedSampler` (``num_replicas`` processes, this one's shard;
-    ``num_replicas=1`` is the whole dataset), so Lightning's DDP keeps it instead of wrapping it.
-    ``skip(n)`` drops the first ``n`` indices of the next iteration only, so a resumed run
-    continues an epoch where it stopped.
-    """
-
-    def __init__(self, dataset: Dataset, seed: int, num_replicas: int = 1, rank: int = 0) -> None:
-        super().__init__(dataset, num_replicas=num_replicas, rank=rank, shuffle=True, seed=int(seed), drop_last=False)
-        self._skip = 0
-
-    def skip(self, num_indices: int) -> None:
-        """Start the next iteration ``num_indices`` indices into this epoch's order."""
-        if num_indices < 0:
-            raise ValueError(f"EpochShuffleSampler.skip: expected a count >= 0, got {num_indices}")
-        self._skip = int(num_indices)
-
-    def __iter__(self) -> Iterator[int]:
-        indices = list(super().__iter__())
-        start, self._skip = self._skip, 0
-        return iter(indices[start:])
-
-
-class ResumableDataLoader(DataLoader):
-    """A train loader over an :class:`EpochShuffleSampler` whose place in its epochs goes into checkpoints.
-
-    The loader numbers its epochs itself: each iteration that hands out a batch is the next epoch
-    and sets the sampler's epoch (Lightning's own ``set_epoch`` is one ahead after a resume from
-    an epoch-end checkpoint in step-limited runs). ``state_dict()`` is ``{"epoch", "consumed"}``:
-    the epoch being iterated (-1 before the first) and the batches handed out in it, which is the
-    number trained on, since Lightning does not prefetch from a sized loader (worker prefetching
-    happens behind this count). After ``load_state_dict`` an unfinished epoch continues from its
-    next batch (the consumed ones are skipped without being loaded), a finished one is followed
-    by the next epoch. Lightning saves and restores this state for a train loader that has it
-    (checkpoint key ``loops.fit_loop.state_dict.combined_loader``); :class:`SceneDataModule` does too.
-    """
-
-    _epoch: int = -1  # epoch being iterated
-    _consumed: int = 0  # batches of it handed out
-    _resume_from: int | None = None  # batch at which a restored, unfinished epoch continues
-
-    @property
-    def shuffle_sampler(self) -> EpochShuffleSampler:
-        if not isinstance(self.sampler, EpochShuffleSampler):
-            raise TypeError(f"ResumableDataLoader needs an EpochShuffleSampler, got {type(self.sampler).__name__}")
-        return self.sampler
-
-    def __iter__(self) -> Iterator[Any]:
-        # a generator: nothing below runs (and no epoch is counted) until the first batch is asked for
-        sampler = self.shuffle_sampler
-        if self._resume_from is not None:
-            start, self._resume_from = self._resume_from, None
-        else:
-            self._epoch, start = self._epoch + 1, 0
-        sampler.set_epoch(self._epoch)
-        sampler.skip(start * int(self.batch_size or 1))
-        self._consumed = start
-        for batch in super().__iter__():
-            self._consumed += 1
-            yield batch
-
-    def state_dict(self) -> dict[str, int]:
-        return {"epoch": self._epoch, "consumed": self._consumed}
-
-    def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        key = "checkpoint key loops.fit_loop.state_dict.combined_loader (train loader state)"
-        try:
-            epoch, consumed = int(state["epoch"]), int(state["consumed"])
-        except (KeyError, TypeError, ValueError) as err:
-            raise ValueError(f"{key}: expected {{'epoch': int, 'consumed': int}}, got {state!r}") from err
-        if epoch < -1 or not 0 <= consumed <= len(self):
-            raise ValueError(
-                f"{key}: epoch {epoch}, consumed {consumed} is outside the {len(self)} batches of this train "
-                "loader (another dataset or batch size?)"
-            )
-        self._epoch, self._consumed = epoch, consumed
-        self._resume_from = consumed if epoch >= 0 and consumed < len(self) else None
-
-
-def _quiet_worker_init(worker_id: int) -> None:
-    """DataLoader workers leave SIGINT/SIGTERM to the main process, which stops training cleanly
-    and then shuts them down (a Ctrl-C reaches the whole process group); seeds as Lightning does."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    pl_worker_init_function(worker_id)
 
 
 @dataclass
@@ -442,7 +172,7 @@ class SceneDataModule(L.LightningDataModule):
         }
         if self.source == "synthetic":
             desc["generator"] = self.synthetic.generator
-            desc["generator_version"] = _synthetic_version()
+            desc["generator_version"] = synthetic_version()
             if REAL_MAP_KIND in self.synthetic.kinds:  # only then, so other caches keep their keys
                 desc["real_maps"] = self._real_map_files()
                 desc["real_map"] = self.synthetic.real_map
@@ -461,14 +191,14 @@ class SceneDataModule(L.LightningDataModule):
 
         return tuple(str(Path(m).resolve()) for m in expand_map_sources(self.synthetic.real_maps))
 
-    def _split_plan(self, split: str) -> tuple[str, list[_Job]]:
+    def _split_plan(self, split: str) -> tuple[str, list[SceneJob]]:
         """Manifest name and the jobs that fill ``split``."""
         common = {"features": self.features, "cache_root": str(self.cache.root), "cache_key": self.cache.key}
         if self.source == "synthetic":
             plan = self.synthetic.plan(split, self.kind)
             maps = self._real_map_files()
             jobs = [
-                _Job(scene_key=f"synthetic-{k}-{s}", kind=k, seed=s, generator_config=self.synthetic.generator,
+                SceneJob(scene_key=f"synthetic-{k}-{s}", kind=k, seed=s, generator_config=self.synthetic.generator,
                      **({"real_maps": maps, "real_map_config": self.synthetic.real_map} if k == REAL_MAP_KIND else {}),
                      **common)
                 for k, s in plan
@@ -484,7 +214,7 @@ class SceneDataModule(L.LightningDataModule):
         if not entries:
             raise FileNotFoundError(f"{self.av2.root}: no scenarios in split folder {folder!r} (module split {split})")
         jobs = [
-            _Job(scene_key=e.scenario_id, folder=str(e.folder), source=scenario_source_identity(e.folder), **common)
+            SceneJob(scene_key=e.scenario_id, folder=str(e.folder), source=scenario_source_identity(e.folder), **common)
             for e in entries
         ]
         name = f"{split}-{config_hash([folder, self.av2.max_scenarios, [e.scenario_id for e in entries]], 12)}"
@@ -519,7 +249,7 @@ class SceneDataModule(L.LightningDataModule):
         kept_skips: dict[str, SkippedScene] = {}
         changed: list[str] = []
         retried: list[str] = []
-        todo: list[_Job] = []
+        todo: list[SceneJob] = []
         for job in jobs:
             key = job.scene_key
             if key in known_skips:
@@ -549,9 +279,9 @@ class SceneDataModule(L.LightningDataModule):
         logger.info("preparing %s split %s: %d scenes to build, %d cached (%s)", self.source, split, len(todo), len(results), self.cache.dir)
         if self.prepare_workers > 0 and len(todo) > 1:
             with ProcessPoolExecutor(self.prepare_workers, mp_context=get_context("spawn")) as pool:
-                outcomes = list(pool.map(_run_job, todo, chunksize=max(1, len(todo) // (8 * self.prepare_workers))))
+                outcomes = list(pool.map(run_scene_job, todo, chunksize=max(1, len(todo) // (8 * self.prepare_workers))))
         else:
-            outcomes = [_run_job(j) for j in todo]
+            outcomes = [run_scene_job(j) for j in todo]
         for job, (entry, reason) in zip(todo, outcomes):
             if entry is None:
                 kept_skips[job.scene_key] = SkippedScene(job.scene_key, job.source, reason)
@@ -601,7 +331,7 @@ class SceneDataModule(L.LightningDataModule):
             pin_memory=self.pin_memory and torch.cuda.is_available(),
             collate_fn=collate_scene_inputs,
             persistent_workers=self.num_workers > 0,
-            worker_init_fn=_quiet_worker_init if self.num_workers > 0 else None,
+            worker_init_fn=quiet_worker_init if self.num_workers > 0 else None,
             generator=torch.Generator().manual_seed(self.shuffle_seed),
         )
 

@@ -35,7 +35,7 @@ def split_sequences(
     source = str(data_cfg.get("source", "synthetic"))
     kind = None if kind is None else ScenarioKind.parse(kind).value
     if source == "synthetic":
-        from mind.data.datamodule import generate_synthetic
+        from mind.data.sources import generate_synthetic
 
         synthetic = instantiate(data_cfg.synthetic)
         plan = synthetic.plan(split, kind)

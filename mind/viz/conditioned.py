@@ -207,7 +207,7 @@ def find_fork_scenario(kind: str, first_seed: int, max_tries: int = 20, settings
     Raises:
         ValueError: none of ``max_tries`` seeds has one.
     """
-    from mind.data.datamodule import generate_synthetic
+    from mind.data.sources import generate_synthetic
 
     for seed in range(first_seed, first_seed + max_tries):
         scenario = generate_synthetic(kind, seed, generator_config)

@@ -13,11 +13,12 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from test_features import AgentSpec, base_specs, make_scene
 
-import mind.data.datamodule as dm
+import mind.data.sources as sources
 from mind.data.batch import SceneInputs
 from mind.data.cache import FeatureCache, config_hash
-from mind.data.datamodule import AV2Source, SceneDataModule, SyntheticSource
+from mind.data.datamodule import SceneDataModule
 from mind.data.features import FeatureConfig, build_scene_inputs
+from mind.data.sources import AV2Source, SyntheticSource
 from mind.types import ScenarioKind
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
@@ -63,7 +64,7 @@ def test_synthetic_source_plan_and_validation():
 
 def test_setup_batch_cache_hit_and_key(tmp_path, monkeypatch):
     calls: list = []
-    monkeypatch.setattr(dm, "generate_synthetic", fake_generator(calls))
+    monkeypatch.setattr(sources, "generate_synthetic", fake_generator(calls))
     mod = SceneDataModule(source="synthetic", features=SMALL, synthetic=tiny_source(), cache_dir=tmp_path, batch_size=4)
     mod.setup("fit")
     assert len(calls) == 5 + 2
@@ -111,7 +112,7 @@ def _kind_seed(key: str) -> tuple[str, int]:
 
 def test_kind_filter_synthetic(tmp_path, monkeypatch):
     calls: list = []
-    monkeypatch.setattr(dm, "generate_synthetic", fake_generator(calls))
+    monkeypatch.setattr(sources, "generate_synthetic", fake_generator(calls))
     mod = SceneDataModule(source="synthetic", features=SMALL, synthetic=tiny_source(), cache_dir=tmp_path, kind="street")
     mod.setup("test")
     assert {k for k, _ in calls} == {"street"} and len(mod.datasets["test"]) == 3

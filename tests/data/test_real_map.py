@@ -166,9 +166,10 @@ def test_cli_writes_real_map_scenes(av2_samples_dir, tmp_path):
 
 
 def test_training_data_mixes_procedural_and_real_map_scenes(av2_samples_dir, tmp_path):
-    from mind.data.datamodule import REAL_MAP_KIND as DM_KIND
-    from mind.data.datamodule import SceneDataModule, SyntheticSource
+    from mind.data.datamodule import SceneDataModule
     from mind.data.features import FeatureConfig
+    from mind.data.sources import REAL_MAP_KIND as DM_KIND
+    from mind.data.sources import SyntheticSource
     from mind.data.synthetic.real_map_layout import REAL_MAP_KIND
 
     assert DM_KIND == REAL_MAP_KIND

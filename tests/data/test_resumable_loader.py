@@ -8,14 +8,15 @@ import pytest
 import torch
 from test_datamodule import SMALL, fake_generator, tiny_source
 
-import mind.data.datamodule as dm
-from mind.data.datamodule import EpochShuffleSampler, SceneDataModule
+import mind.data.sources as sources
+from mind.data.datamodule import SceneDataModule
+from mind.data.loaders import EpochShuffleSampler
 
 
 @pytest.fixture
 def make_module(tmp_path: Path, monkeypatch):
     """Modules over the same 6 hand-made train scenes (3 batches of 2 per epoch)."""
-    monkeypatch.setattr(dm, "generate_synthetic", fake_generator([]))
+    monkeypatch.setattr(sources, "generate_synthetic", fake_generator([]))
 
     def make(shuffle_seed: int = 7) -> SceneDataModule:
         mod = SceneDataModule(source="synthetic", features=SMALL, synthetic=tiny_source(num_train=6),

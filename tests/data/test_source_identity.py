@@ -13,8 +13,9 @@ import torch
 import mind.data.datamodule as dm
 from mind.data.av2 import load_scenario
 from mind.data.batch import SceneInputs
-from mind.data.datamodule import AV2Source, SceneDataModule
+from mind.data.datamodule import SceneDataModule
 from mind.data.features import FeatureConfig, build_scene_inputs
+from mind.data.sources import AV2Source
 
 SMALL = FeatureConfig(max_agents=8, max_lanes=24, lane_points=6, route_points=6)
 GOOD_ID = "08a8b0c9-f93f-4ade-bcaa-e5348aeca381"
@@ -55,13 +56,13 @@ def flat_root(tmp_path, av2_samples_dir) -> Path:
 def built(monkeypatch) -> list[str]:
     """Scene keys the data module builds (loads and featurises), in order."""
     calls: list[str] = []
-    run_job = dm._run_job
+    run_job = dm.run_scene_job
 
     def counting(job):
         calls.append(job.scene_key)
         return run_job(job)
 
-    monkeypatch.setattr(dm, "_run_job", counting)
+    monkeypatch.setattr(dm, "run_scene_job", counting)
     return calls
 
 

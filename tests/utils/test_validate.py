@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from omegaconf import OmegaConf
 
-from mind.data.datamodule import SyntheticSource
 from mind.data.features.command_routes import RouteSettings
 from mind.data.scenario_kind import KindRule
+from mind.data.sources import SyntheticSource
 from mind.metrics.driving import ComfortBounds, DrivingMetricsConfig
 from mind.model.baselines import ConstantVelocityConfig
 from mind.model.lit_module import ScheduleConfig
