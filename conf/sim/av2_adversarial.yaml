@@ -14,13 +14,13 @@ scenarios:
     scenario_id: 24520ce8-038f-4e5e-a455-8c06877504ab
     target_speed_mps: 4.0
     agents:
-      - _target_: mind.sim.agents.AgentSpec
+      - _target_: mind.sim.agent_config.AgentSpec
         track_id: "71849"
         behavior: adversarial
         script: intention_switch
         trigger_time_s: 4.0
         target_speed_mps: 9.0
-      - _target_: mind.sim.agents.AgentSpec
+      - _target_: mind.sim.agent_config.AgentSpec
         track_id: "71826"
         behavior: adversarial
         script: sudden_accel
@@ -31,7 +31,7 @@ scenarios:
     scenario_id: 08a8b0c9-f93f-4ade-bcaa-e5348aeca381
     target_speed_mps: 8.0
     agents:
-      - _target_: mind.sim.agents.AgentSpec
+      - _target_: mind.sim.agent_config.AgentSpec
         track_id: "69921"
         behavior: adversarial
         script: right_of_way

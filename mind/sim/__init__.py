@@ -4,7 +4,7 @@ The planner interface it drives is :mod:`mind.core.interfaces`; the suites of a 
 (simulator + agents + metric settings, ``conf/sim``) are :mod:`mind.tasks.suite`.
 """
 
-from mind.sim.agents import AgentsConfig, AgentSpec, Behavior, IDMConfig, Script
+from mind.sim.agent_config import AgentsConfig, AgentSpec, Behavior, IDMConfig, Script
 from mind.sim.env import SimConfig, SimEnv, ego_route
 from mind.sim.route import MatchConfig
 from mind.sim.runner import Episode, PlanRecord, run_episode

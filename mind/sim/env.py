@@ -29,7 +29,8 @@ from mind.core.interfaces import Observation
 from mind.core.state import S, U
 from mind.data.scenario import Scenario, Tracks
 from mind.planning.dynamics import BicycleConfig, KinematicBicycle
-from mind.sim.agents import AgentsConfig, build_followers, follower_step, initial_follower_state
+from mind.sim.agent_config import AgentsConfig
+from mind.sim.agents import build_followers, follower_step, initial_follower_state
 from mind.sim.route import MatchConfig, route_from_path
 from mind.sim.state import AgentWindow, WorldState
 from mind.types import (

@@ -19,7 +19,7 @@ from mind.core.geometry import Route
 from mind.core.interfaces import Planner, PlanOutput, PlanOverlay
 from mind.core.state import S
 from mind.data.scenario import Scenario
-from mind.sim.agents import AgentsConfig
+from mind.sim.agent_config import AgentsConfig
 from mind.sim.env import SimConfig, SimEnv
 from mind.types import DT_S
 

@@ -1,7 +1,7 @@
 """A closed-loop suite: what one ``conf/sim/<name>.yaml`` defines for a closed-loop study.
 
 The simulator settings (:class:`~mind.sim.env.SimConfig`), the agents' defaults
-(:class:`~mind.sim.agents.AgentsConfig`), the driving-metric settings
+(:class:`~mind.sim.agent_config.AgentsConfig`), the driving-metric settings
 (:class:`~mind.metrics.driving.DrivingMetricsConfig`) and per-scenario setups (target speed, agent
 scripts). It joins the simulator and the metrics, so it lives with the tasks that use both.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 
 from mind.metrics.driving import DrivingMetricsConfig
-from mind.sim.agents import AgentsConfig, AgentSpec
+from mind.sim.agent_config import AgentsConfig, AgentSpec
 from mind.sim.env import SimConfig
 
 

@@ -25,7 +25,7 @@ from mind.model.network import NetworkConfig, ScenePredictor
 from mind.model.outputs import JointPrediction
 from mind.planning.reward import load_planner_config
 from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard
-from mind.sim.agents import AgentsConfig
+from mind.sim.agent_config import AgentsConfig
 from mind.sim.env import SimConfig, SimEnv
 from mind.types import box_sizes
 from tests.planning.test_planners import make_planner

@@ -22,7 +22,7 @@ from mind.planning.model_based import ModelBasedConfig, ModelBasedPlanner, lane_
 from mind.planning.planners import BridgeConfig, NetworkTreePlanner
 from mind.planning.planners.bridge import tree_to_problem
 from mind.planning.reward import load_planner_config
-from mind.sim.agents import AgentsConfig
+from mind.sim.agent_config import AgentsConfig
 from mind.sim.env import SimConfig, SimEnv
 from mind.tasks.closed_loop import compose_closed_loop, split_planner_guard
 from mind.tree import tree_preset

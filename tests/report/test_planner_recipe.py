@@ -24,7 +24,7 @@ from mind.model.network import NetworkConfig, ScenePredictor
 from mind.report.labels import PLANNERS, PlannerLabels
 from mind.report.table_spec import load_table_spec
 from mind.report.tables import write_table
-from mind.sim.agents import AgentsConfig
+from mind.sim.agent_config import AgentsConfig
 from mind.sim.env import SimConfig, SimEnv
 from mind.tasks.closed_loop import compose_closed_loop, planner_factory
 from mind.tree import build_tree, root_observation_from_scenario

@@ -13,7 +13,7 @@ from mind.core.state import S
 from mind.metrics.driving import episode_metrics
 from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard, braked_along, first_contact_time
 from mind.sim import SimConfig, run_episode
-from mind.sim.agents import AgentsConfig
+from mind.sim.agent_config import AgentsConfig
 from tests.sim.conftest import make_scenario
 
 CAR = np.array([4.6, 1.9])

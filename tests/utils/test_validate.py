@@ -17,7 +17,7 @@ from mind.model.baselines import ConstantVelocityConfig
 from mind.model.lit_module import ScheduleConfig
 from mind.model.losses import LossConfig
 from mind.model.network import NetworkConfig
-from mind.sim.agents import IDMConfig
+from mind.sim.agent_config import IDMConfig
 from mind.sim.env import SimConfig
 from mind.sim.route import MatchConfig
 from mind.tree.config import TreeConfig
