@@ -94,8 +94,16 @@ def _group_cases() -> Iterator[tuple[str, str, tuple[str, ...], str]]:
             if keys:
                 seen.add(primary)
                 yield group, primary, base, keys[0]
-        if not seen:
-            yield group, "", (), ""
+        if not seen:  # an opt-in group (added with +group=option): compose it onto the contexts in turn
+            for primary, base in _contexts():
+                try:
+                    _compose_resolved(primary, [*base, f"+{group}={next(iter(sorted((CONF / group).glob('*.yaml')))).stem}"])
+                except Exception:  # noqa: BLE001 - not a group this context takes
+                    continue
+                yield group, primary, base, f"+{group}"
+                break
+            else:
+                yield group, "", (), ""
 
 
 GROUP_OPTIONS = [
@@ -107,9 +115,9 @@ GROUP_OPTIONS = [
 
 @pytest.mark.parametrize(("primary", "base", "key", "option"), GROUP_OPTIONS)
 def test_every_option_of_every_group_composes(primary: str, base: tuple[str, ...], key: str, option: str) -> None:
-    assert primary, "no primary config (conf/*.yaml) selects this group: an unused config folder?"
+    assert primary, "no primary config (conf/*.yaml) selects or takes this group: an unused config folder?"
     choices, _ = _compose_resolved(primary, [*base, f"{key}={option}"])
-    assert choices[key] == option
+    assert choices[key.lstrip("+")] == option
 
 
 def test_every_primary_config_composes() -> None:

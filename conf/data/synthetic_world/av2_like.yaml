@@ -35,9 +35,9 @@ generator:
   tracker_velocity_noise_mps: 0.3
   tracker_velocity_noise_time_s: 2.0
   tracker_heading_drift_rad: 0.03
-  # AV2's observed steps show no heading flips; a parked car's heading wanders by ~3e-4 rad per
-  # step, a few tracks' by ~0.1 (heading_step_slow_rad); cyclists jitter more than cars
-  tracker_heading_flip_prob: 0.0
+  # heading flips stay off (tracker_heading_flip_prob at its default 0: AV2's observed steps show
+  # none); a parked car's heading wanders by ~3e-4 rad per step, a few tracks' by ~0.1
+  # (heading_step_slow_rad); cyclists jitter more than cars
   tracker_heading_jitter_rad: 0.0006
   tracker_heading_jitter_spread: 60.0
   tracker_cyclist_noise_scale: 3.0
