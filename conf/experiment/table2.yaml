@@ -11,28 +11,20 @@
 # the command and git revision), and the intersection AIME job draws results/figures/fig9_trees.png.
 defaults:
   - override /task: aime_effectiveness
+  # every tree builder with its own settings: no closed-loop changes (planner/tree_closed_loop/none.yaml)
+  - override /planner/tree_closed_loop@planner.tree: none
   - _self_
 
 planner:
   tree:
     horizon_steps: 60
-    max_branch_nodes: null   # the paper's AIME: no compute cap on branching
     # AIME's uncertainty tolerance for this study: chosen on 15 validation intersections (task.split=val,
     # seeds apart from the test sequences) as the best coverage of beta in {2,3,4,5,7,9}; the upstream 9
-    # (conf/planner/tree/aime.yaml, also the closed-loop planner's) branches later with this network.
+    # (the TreeConfig default, also the closed-loop planner's) branches later with this network.
     # See results/tuning/table2_beta_val.md.
     beta: 3.0
-    # pseudo-observation velocities: the tree builders' causal degree-2 fit over 0.9 s (the closed-loop
-    # planner=aime keeps one-step differences); chosen on validation re-prediction consistency,
-    # results/benchmarks/reprediction.md
-    velocity_window_steps: 9
-    velocity_fit_order: 2
-    # each builder's own pruning floor (conf/planner/tree/{aime,ss,bf_srch}.yaml: 1e-3, 0, 0); the
-    # closed-loop planner=aime prunes at 0.05 (results/tuning/tune_prob_floor.md)
-    prob_floor: ${task.tree_prob_floor.${planner.tree.name}}
 
 task:
-  tree_prob_floor: {aime: 1.0e-3, ss: 0.0, bf_srch: 0.0}
   num_sequences: 50
   render_figure: true
   figure:

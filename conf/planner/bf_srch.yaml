@@ -2,6 +2,7 @@
 # contingency planning; the closed-loop settings are NN+CP's (planner/mixin/closed_loop.yaml).
 defaults:
   - tree: bf_srch
+  - tree_closed_loop@tree: none
   - base@_here_: network_tree
   - _self_
 

@@ -257,10 +257,11 @@ def test_table2_experiment_composes_with_a_fixed_sweep_dir() -> None:
     study_beta = OmegaConf.load(REPO_ROOT / "conf" / "experiment" / "table2.yaml").planner.tree.beta
     assert aime.planner.tree.beta == study_beta == aime.task.figure.trees.aime.beta
     assert aime.planner.tree.max_branch_nodes is None
-    # Table II's trees keep the builders' own pruning floors and pseudo-observation velocities, whatever
-    # the closed-loop planner=aime states for them
-    stated = OmegaConf.load(REPO_ROOT / "conf" / "planner" / "aime.yaml").tree
-    keys = set(stated) & {"prob_floor", "velocity_window_steps", "velocity_fit_order"}
+    # Table II's trees keep the builders' own pruning floors, velocities and branch cap, whatever the
+    # closed-loop planner=aime states for them (conf/planner/tree_closed_loop/aime.yaml)
+    stated = OmegaConf.load(REPO_ROOT / "conf" / "planner" / "tree_closed_loop" / "aime.yaml")
+    keys = set(stated)
+    assert {"prob_floor", "velocity_window_steps", "velocity_fit_order", "max_branch_nodes"} <= keys
     for name in ("aime", "ss"):
         with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
             study = compose(config_name="evaluate", overrides=["experiment=table2", f"planner={name}"])
