@@ -45,6 +45,7 @@ import torch
 from numba import njit
 
 from mind.core.state import CONTROL_DIM, STATE_DIM, S, U
+from mind.utils.validate import check_numeric_fields
 
 __all__ = [
     "CONTROL_DIM", "STATE_DIM", "BicycleConfig", "Dynamics", "KinematicBicycle", "LinearDynamics", "S", "U",
@@ -65,6 +66,7 @@ class BicycleConfig:
     wheelbase_m: float = 2.8
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "planner dynamics")
         for key in ("dt_s", "wheelbase_m"):
             value = getattr(self, key)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:

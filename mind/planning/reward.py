@@ -32,6 +32,7 @@ from mind.core.state import S, U
 from mind.planning.ilqr import ILQRConfig, ILQRResult, TreeILQR, WarmStart
 from mind.planning.ilqr.reduce import tree_sum
 from mind.planning.trajectory_tree import TrajectoryTreeProblem
+from mind.utils.validate import check_numeric_fields
 
 log = logging.getLogger(__name__)
 
@@ -57,6 +58,7 @@ class RewardConfig:
     comfort_lateral_accel: float = 0.2
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "planner reward")
         for f in fields(self):
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:

@@ -37,6 +37,7 @@ from mind.core.interfaces import Observation, Planner, PlanOutput, StageTiming
 from mind.core.state import S, U
 from mind.planning.sanitize import sanitize_observation
 from mind.types import BOX_SIZE_M, ObjectType, box_sizes
+from mind.utils.validate import check_numeric_fields
 
 STAGE_GUARD = "guard"
 
@@ -69,6 +70,7 @@ class EmergencyBrakeConfig:
     ego_offset_m: float = 0.0
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "planner guard")
         if not isinstance(self.enabled, bool):
             raise ValueError(f"planner guard.enabled must be true or false, got {self.enabled!r}")
         for f in fields(self):

@@ -17,6 +17,14 @@ from mind.model.baselines import ConstantVelocityConfig
 from mind.model.lit_module import ScheduleConfig
 from mind.model.losses import LossConfig
 from mind.model.network import NetworkConfig
+from mind.planning.costs.config import CostWeights, KinematicLimits
+from mind.planning.dynamics import BicycleConfig
+from mind.planning.ilqr.config import FallbackConfig, SolverConfig
+from mind.planning.model_based.config import ModelBasedConfig
+from mind.planning.planners.bridge import BridgeConfig
+from mind.planning.planners.network import InputBudget
+from mind.planning.reward import RewardConfig
+from mind.planning.safety import EmergencyBrakeConfig
 from mind.sim.agent_config import IDMConfig
 from mind.sim.env import SimConfig
 from mind.sim.route import MatchConfig
@@ -107,6 +115,16 @@ CONFIGS = [
     (IDMConfig, "IDMConfig"),
     (MatchConfig, "MatchConfig"),
     (SyntheticSource, "SyntheticSource"),
+    (BicycleConfig, "planner dynamics"),
+    (ModelBasedConfig, "planner model"),
+    (BridgeConfig, "planner bridge"),
+    (InputBudget, "planner inputs"),
+    (EmergencyBrakeConfig, "planner guard"),
+    (KinematicLimits, "planner limits"),
+    (CostWeights, "planner costs"),
+    (RewardConfig, "planner reward"),
+    (SolverConfig, "planner solver"),
+    (FallbackConfig, "planner fallback"),
 ]
 CASES = [
     pytest.param(cls, owner, f.name, id=f"{cls.__name__}.{f.name}")

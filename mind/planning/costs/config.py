@@ -11,6 +11,8 @@ from dataclasses import dataclass, fields
 
 from scipy.stats import chi2
 
+from mind.utils.validate import check_numeric_fields
+
 
 def _check_finite(owner: str, key: str, value: float, *, positive: bool = False, nonneg: bool = False) -> None:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -32,6 +34,7 @@ class KinematicLimits:
     steer_max_rad: float = 0.2
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "planner limits")
         for f in fields(self):
             _check_finite("planner limits", f.name, getattr(self, f.name))
         if self.speed_min_mps >= self.speed_max_mps:
@@ -67,6 +70,7 @@ class CostWeights:
     distance_eps: float = 1e-6  # added under the Mahalanobis square root (dimensionless)
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "planner costs")
         if isinstance(self.ego_circles, bool) or not isinstance(self.ego_circles, int) or not 1 <= self.ego_circles <= 8:
             raise ValueError(f"planner costs.ego_circles must be an int in [1, 8], got {self.ego_circles!r}")
         for f in fields(self):

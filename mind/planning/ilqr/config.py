@@ -15,6 +15,7 @@ import torch
 
 from mind.planning.costs.config import CostWeights, KinematicLimits
 from mind.planning.dynamics import BicycleConfig
+from mind.utils.validate import check_numeric_fields
 
 _DTYPES = {"float64": torch.float64, "float32": torch.float32}
 
@@ -66,6 +67,7 @@ class SolverConfig:
     hard_limits: bool = True
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "planner solver")
         if not isinstance(self.compiled, bool):
             raise ValueError(f"planner solver.compiled must be a bool, got {self.compiled!r}")
         if not isinstance(self.hard_limits, bool):
@@ -114,6 +116,7 @@ class FallbackConfig:
     max_abs_steer_rad: float = 0.8
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "planner fallback")
         for key in ("brake_decel_mps2", "max_speed_mps", "max_abs_accel_mps2", "max_abs_steer_rad"):
             value = getattr(self, key)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:

@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from mind.utils.validate import check_numeric_fields
+
 
 @dataclass(frozen=True)
 class ModelBasedConfig:
@@ -52,6 +54,7 @@ class ModelBasedConfig:
     ego_sigma_growth_mps: float = 0.5
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "planner model")
         object.__setattr__(self, "profile_probs", tuple(float(p) for p in self.profile_probs))
         ints = ("max_agents", "lane_points", "path_depth", "max_paths_per_agent", "max_paths_per_lane",
                 "num_key_agents", "hypotheses_per_key_agent", "branch_step")

@@ -22,6 +22,7 @@ from mind.core.geometry import Route
 from mind.planning.trajectory_tree import TrajectoryTreeProblem
 from mind.tree.scenario_tree import ROOT, ScenarioTree
 from mind.types import MAX_JERK_MPS3, MAX_STEER_RATE_RADPS
+from mind.utils.validate import check_numeric_fields
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,7 @@ class BridgeConfig:
     max_steer_rate_radps: float = MAX_STEER_RATE_RADPS
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "planner bridge")
         for key in ("horizon_steps", "max_agents", "route_points", "overlay_ellipse_every_steps"):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int) or value < (0 if key == "max_agents" else 1):

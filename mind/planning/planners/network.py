@@ -20,6 +20,7 @@ from mind.tree.builder import Predictor, build_tree
 from mind.tree.config import TreeConfig
 from mind.tree.observation import root_observation_from_scenario
 from mind.tree.scenario_tree import ScenarioTree
+from mind.utils.validate import check_numeric_fields
 
 logger = logging.getLogger(__name__)
 
@@ -75,6 +76,7 @@ class InputBudget:
     max_lanes: int | None = 96
 
     def __post_init__(self) -> None:
+        check_numeric_fields(self, "planner inputs")
         for key in ("max_agents", "max_lanes"):
             value = getattr(self, key)
             if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 2):
