@@ -19,13 +19,10 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 _TRACKED_PACKAGES = ("mind", "torch", "lightning", "hydra-core", "numpy", "av2", "pandas")
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` to ``path`` via a temporary file in the same folder and ``os.replace``.
-
-    A reader never sees a half-written file, also when the writer is killed mid-way.
-    """
+def write_temp_beside(path: str | os.PathLike, text: str) -> Path:
+    """``text`` in a new temporary file ``.<name>.*.tmp`` in ``path``'s folder, flushed to disk (the
+    caller moves it into place with ``os.replace``, or removes it)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         os.chmod(tmp, 0o644)
@@ -33,9 +30,24 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
+        raise
+    return Path(tmp)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` to ``path`` via a temporary file in the same folder and ``os.replace``.
+
+    A reader never sees a half-written file, also when the writer is killed mid-way.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = write_temp_beside(path, text)
+    try:
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
         raise
     return path
 

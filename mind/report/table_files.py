@@ -12,12 +12,11 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from mind.report.records import atomic_write_text
+from mind.report.records import atomic_write_text, write_temp_beside
 from mind.utils.locks import lock_directory
 
 log = logging.getLogger(__name__)
@@ -79,7 +78,7 @@ def write_table_files(results_dir: str | os.PathLike, name: str, *, csv: str, ma
         replaced: list[Path] = []
         try:
             for path, text in texts:
-                temps.append(_write_temp(path, text))
+                temps.append(write_temp_beside(path, text))
             for tmp, (path, _) in zip(temps, texts):
                 os.replace(tmp, path)
                 replaced.append(path)
@@ -129,21 +128,6 @@ def check_table_files(results_dir: str | os.PathLike, name: str) -> TablePaths:
                 f"or the file was edited); rebuild the table to get a matching pair"
             )
     return paths
-
-
-def _write_temp(path: Path, text: str) -> Path:
-    """``text`` in a new temporary file ``.<path.name>.*.tmp`` beside ``path``, flushed to disk."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.chmod(tmp, 0o644)
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return Path(tmp)
 
 
 def _remove_stray_temps(folder: Path, targets: Iterable[Path]) -> None:

@@ -21,7 +21,7 @@ from mind.core.interfaces import Observation
 from mind.core.state import S, U
 from mind.data.scenario import Tracks
 from mind.data.synthetic import generate_scenario
-from mind.model.network import NetworkConfig, ScenePredictor
+from mind.model.network import ScenePredictor
 from mind.model.outputs import JointPrediction
 from mind.planning.reward import load_planner_config
 from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard
@@ -34,14 +34,6 @@ SIM = SimConfig(handover_time_s=4.9, episode_length_s=10.9, ego_box_offset_m=0.0
 NUM_OBSERVATIONS = 200
 DAMAGE = ("nan_current", "inf_history", "nan_many", "on_ego", "extreme_speed", "empty", "route", "far_agent")
 NON_FINITE = {"nan_current", "inf_history", "nan_many"}
-
-
-@pytest.fixture(scope="module")
-def tiny_net() -> ScenePredictor:
-    torch.manual_seed(0)
-    cfg = NetworkConfig(d_model=16, d_edge=8, num_heads=2, num_fusion_layers=1, d_ffn=32, num_neighbors=16,
-                        num_modes=3, agent_channels=(8, 16), lane_hidden=16, num_decoder_blocks=1)
-    return ScenePredictor(cfg).eval()
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,6 @@ from mind.data.index import ScenarioIndex
 from mind.data.scenario import Tracks
 from mind.data.synthetic import generate_scenario
 from mind.model.baselines import ConstantVelocityConfig, ConstantVelocityPredictor
-from mind.model.network import NetworkConfig, ScenePredictor
 from mind.planning.model_based import ModelBasedConfig, ModelBasedPlanner, lane_paths, model_based_tree
 from mind.planning.planners import BridgeConfig, NetworkTreePlanner
 from mind.planning.planners.bridge import tree_to_problem
@@ -30,14 +29,6 @@ from mind.types import EGO_TRACK_ID
 
 FEATURES = FeatureConfig(max_agents=24, max_lanes=64)
 SYNTH_SIM = SimConfig(handover_time_s=4.9, episode_length_s=10.9, ego_box_offset_m=0.0)
-
-
-@pytest.fixture(scope="module")
-def tiny_net() -> ScenePredictor:
-    torch.manual_seed(0)
-    cfg = NetworkConfig(d_model=16, d_edge=8, num_heads=2, num_fusion_layers=1, d_ffn=32, num_neighbors=16,
-                        num_modes=3, agent_channels=(8, 16), lane_hidden=16, num_decoder_blocks=1)
-    return ScenePredictor(cfg).eval()
 
 
 @pytest.fixture(scope="module")

@@ -41,7 +41,7 @@ from mind.data.synthetic.drivers import route_poses
 from mind.data.synthetic.real_map_layout import RealMapLayout, RouteClass
 from mind.data.synthetic.rollout import Rollout, local_tracks, rollout
 from mind.data.synthetic.route_tables import Relation
-from mind.data.synthetic.sampling import SceneSetup
+from mind.data.synthetic.sampling import SceneSetup, style_params
 from mind.types import BOX_SIZE_M, DT_S, NUM_TOTAL_STEPS, ObjectType
 from mind.utils.validate import check_numeric_fields
 
@@ -50,16 +50,6 @@ logger = logging.getLogger(__name__)
 REAL_MAP_CODE: Final[int] = 4  # after the procedural families' codes 1..3
 #: Agents seen at fewer steps are not tracks (as in the procedural checks).
 _HORIZON_S: Final[float] = NUM_TOTAL_STEPS * DT_S
-# latent style -> driver parameters; columns timid, normal, aggressive
-_STYLE_SPEED_FACTOR = np.array([0.85, 1.0, 1.12])
-_STYLE_HEADWAY_S = np.array([1.8, 1.4, 1.0])
-_STYLE_MIN_GAP_M = np.array([3.0, 2.5, 2.0])
-_STYLE_ACCEL_MPS2 = np.array([1.2, 1.6, 2.2])
-_STYLE_DECEL_MPS2 = np.array([1.6, 2.0, 2.6])
-_STYLE_GAP_S = np.array([4.0, 2.8, 1.6])
-_STYLE_POLITENESS = np.array([0.5, 0.25, 0.05])
-_PED_SPEED_MPS = np.array([1.1, 1.35, 1.6])
-_PED_GAP_S = np.array([5.0, 3.5, 2.0])
 
 
 @dataclass(frozen=True)
@@ -155,24 +145,10 @@ def _footprint(otype: np.ndarray) -> np.ndarray:
 
 
 def _driver_params(rng: np.random.Generator, otype: np.ndarray, cfg: RealMapConfig) -> dict[str, np.ndarray]:
-    """Style and IDM parameters ``[A]`` of agents of types ``otype``."""
-    n = len(otype)
-    style = rng.choice(3, size=n, p=np.asarray(cfg.style_probs))
-    jitter = rng.uniform(0.92, 1.08, size=(3, n))
-    ped = otype == ObjectType.PEDESTRIAN
-    cyc = otype == ObjectType.CYCLIST
-    v0 = np.where(ped, _PED_SPEED_MPS[style],
-                  np.where(cyc, cfg.cyclist_speed_mps, cfg.vehicle_speed_mps) * _STYLE_SPEED_FACTOR[style])
-    return dict(
-        desired_speed=v0 * jitter[0],
-        headway_s=np.where(ped, 1.0, _STYLE_HEADWAY_S[style] * jitter[1]),
-        min_gap_m=np.where(ped, 0.8, _STYLE_MIN_GAP_M[style]),
-        max_accel=np.where(ped, 0.8, np.where(cyc, 1.0, _STYLE_ACCEL_MPS2[style] * jitter[2])),
-        comfort_decel=np.where(ped, 1.2, np.where(cyc, 1.5, _STYLE_DECEL_MPS2[style])),
-        critical_gap_s=np.where(ped, _PED_GAP_S[style], _STYLE_GAP_S[style]) * jitter[1],
-        politeness=_STYLE_POLITENESS[style],
-        style=style.astype(np.int64),
-    )
+    """Style and IDM parameters ``[A]`` of agents of types ``otype`` (the procedural generator's
+    style table, :func:`mind.data.synthetic.sampling.style_params`)."""
+    style = rng.choice(3, size=len(otype), p=np.asarray(cfg.style_probs))
+    return style_params(rng, style, otype, cfg.vehicle_speed_mps, cfg.cyclist_speed_mps)
 
 
 def _draw_ego(rl: RealMapLayout, rng: np.random.Generator, cfg: RealMapConfig) -> tuple[int, float, float, float]:

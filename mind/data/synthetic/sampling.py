@@ -57,7 +57,7 @@ def _base_speed_mps(kind: ScenarioKind, cfg: SyntheticConfig) -> float:
             ScenarioKind.HIGHWAY: cfg.highway_desired_speed_mps}[kind]
 
 
-def _style_params(rng: np.random.Generator, style: np.ndarray, otype: np.ndarray, base_speed: float,
+def style_params(rng: np.random.Generator, style: np.ndarray, otype: np.ndarray, base_speed: float,
                   cyclist_speed_mps: float = _CYCLIST_SPEED_REF_MPS):
     """Driver parameter arrays for styles ``[A]`` and object types ``[A]`` (speeds in m/s)."""
     n = len(style)
@@ -254,7 +254,7 @@ def sample_setup(kind: ScenarioKind, rng: np.random.Generator, cfg: SyntheticCon
     keep = ~(present & ~kept & ~movable) & (enter < 90)
     keep[0] = True
     style = rng.choice(3, size=a, p=np.asarray(cfg.style_probs))
-    pkw = _style_params(rng, style, otype, _base_speed_mps(kind, cfg), cfg.cyclist_desired_speed_mps)
+    pkw = style_params(rng, style, otype, _base_speed_mps(kind, cfg), cfg.cyclist_desired_speed_mps)
     v = np.minimum(v, pkw["desired_speed"])
     params = DriverParams(
         **pkw,
@@ -283,7 +283,7 @@ def redraw_intents(setup: SceneSetup, state: SimState, params: DriverParams, rng
     layout = setup.layout
     a = len(state.s)
     style = rng.choice(3, size=a, p=np.asarray(cfg.style_probs))
-    pkw = _style_params(rng, style, setup.object_types, _base_speed_mps(layout.kind, cfg), cfg.cyclist_desired_speed_mps)
+    pkw = style_params(rng, style, setup.object_types, _base_speed_mps(layout.kind, cfg), cfg.cyclist_desired_speed_mps)
     desired = params.desired_lane
     if layout.kind == ScenarioKind.HIGHWAY:
         want = rng.random(a) < cfg.lane_change_intent_prob
