@@ -66,8 +66,8 @@ def collect_records(sweep_dir: str | os.PathLike, keys: Iterable[str] = ()) -> p
 
     Returns:
         Columns ``job`` (job folder relative to the sweep dir), every override key, every extra
-        key, ``status`` (``complete`` | ``failed`` | ``running`` | ``missing``; ``failed`` also for an
-        unreadable ``record.json``, with the parse error as ``error``), ``error``,
+        key, ``status`` (``complete`` | ``failed`` | ``running`` | ``interrupted`` | ``missing``; ``failed``
+        also for an unreadable ``record.json``, with the parse error as ``error``), ``error``,
         ``metric`` and ``value`` (float). Override and key values are strings.
     """
     sweep_dir = Path(sweep_dir)
@@ -113,7 +113,8 @@ class JobStatus:
     Attributes:
         job: the job folder relative to the sweep dir.
         status: ``complete`` | ``failed`` (also for an unreadable ``record.json``) | ``running``
-            (killed or still going) | ``missing`` (no record) | another status a record states.
+            (killed or still going) | ``interrupted`` (stopped by SIGTERM / SIGINT: re-run to resume) |
+            ``missing`` (no record) | another status a record states.
         error: the recorded error, or what is wrong with the folder; ``None`` when complete.
     """
 
