@@ -22,6 +22,9 @@ def commands(ckpt: Path | None, quick: bool) -> list[list[str]]:
     with_ckpt = ["--ckpt", str(ckpt)] if ckpt is not None else []
     return [
         ["benchmarks.bench_data", *(["--quick"] if quick else [])],
+        # the committed realism report: the av2_like world against the AV2 samples
+        ["benchmarks.realism", "--preset", "av2_like", "--tracker-steps", "observed",
+         *(["--scenes", "60", "--out", "/tmp/mind-quick-realism"] if quick else [])],
         ["benchmarks.bench_model", *(["--quick"] if quick else [])],
         ["benchmarks.bench_planner", *(["--repeats", "3"] if quick else [])],
         ["benchmarks.ipopt_reference"],
