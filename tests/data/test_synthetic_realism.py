@@ -12,7 +12,7 @@ from benchmarks.realism import kind_sequence, load_preset
 from mind.data.synthetic import SyntheticConfig, generate_scenario, generate_scene, oriented_box_overlaps
 from mind.data.synthetic.checks import MIN_VALID_STEPS
 from mind.data.synthetic.tracker import apply_tracker_noise
-from mind.types import NUM_OBSERVED_STEPS, ObjectType, TrackCategory, box_sizes
+from mind.types import BOX_SIZE_M, NUM_OBSERVED_STEPS, ObjectType, TrackCategory, box_sizes
 
 KINDS = ("intersection", "street", "highway")
 
@@ -59,8 +59,8 @@ def test_preset_ground_truth_passes_the_checks(preset, kind):
         speed = np.linalg.norm(t.velocities, axis=-1)
         assert speed[t.valid].max() < 1.15 * max(preset.highway_desired_speed_mps, preset.intersection_desired_speed_mps,
                                                  preset.street_desired_speed_mps) * 1.12 * 1.08
-        scenery = sc.sim_index < 0
-        assert speed[scenery].max(initial=0.0) == 0.0
+        scenery = sc.sim_index < 0  # standing scenery (-1) and sidewalk walkers (-2)
+        assert speed[sc.sim_index == -1].max(initial=0.0) == 0.0
         # moving vehicles on a lane, scenery beside the lanes
         centre = s.map.lanes.centerlines.resample(200).reshape(-1, 2)
         dist = cKDTree(centre).query(t.positions[t.valid])[0]
@@ -141,3 +141,54 @@ def test_cyclist_noise_scale_multiplies_only_cyclist_positions(preset):
     np.testing.assert_array_equal(three.positions[~cyc], one.positions[~cyc])
     np.testing.assert_array_equal(three.velocities, one.velocities)
     np.testing.assert_array_equal(three.headings, one.headings)
+
+
+def _lane_clearance_m(lanes, xy: np.ndarray) -> np.ndarray:
+    """float ``[N]``: distance from each point to the nearest lane's area (m; negative inside a lane)."""
+    centre = lanes.centerlines.resample(200)  # [L, K, 2]
+    half = 0.5 * np.linalg.norm(lanes.left_boundaries.resample(200) - lanes.right_boundaries.resample(200), axis=-1)
+    d = np.linalg.norm(xy[:, None, None] - centre[None], axis=-1) - half[None]  # [N, L, K]
+    return d.min(axis=(1, 2))
+
+
+def test_sidewalk_walkers_walk_beside_the_lanes(preset):
+    """Sidewalk walkers (sim_index -2): pedestrians at walking speed, off every lane, overlapping nothing."""
+    cfg = _clean(preset)
+    assert cfg.sidewalk_walkers_per_100m > 0
+    n_walkers = 0
+    for kind, seed in (("intersection", 0), ("intersection", 4), ("street", 1), ("street", 3)):
+        sc = generate_scene(kind, seed, cfg)
+        t = sc.scenario.tracks
+        walker = sc.sim_index == -2
+        n_walkers += int(walker.sum())
+        if not walker.any():
+            continue
+        assert (np.asarray(t.object_types)[walker] == ObjectType.PEDESTRIAN).all()
+        assert (t.valid[walker].sum(axis=1) >= MIN_VALID_STEPS).all()
+        assert not (t.categories[walker] == int(TrackCategory.FOCAL_TRACK)).any()
+        speed = np.linalg.norm(t.velocities[walker], axis=-1)[t.valid[walker]]
+        assert speed.min() >= 0.95 * cfg.sidewalk_walker_min_speed_mps and speed.max() < 3.0
+        # the reported velocity is the motion itself (central differences of the positions)
+        pos = t.positions[walker]
+        both = t.valid[walker][:, 2:] & t.valid[walker][:, :-2]
+        fd = np.linalg.norm(pos[:, 2:] - pos[:, :-2], axis=-1) / 0.2
+        np.testing.assert_allclose(fd[both], np.linalg.norm(t.velocities[walker][:, 1:-1], axis=-1)[both], atol=0.05)
+        # off every lane: the pedestrian's box (its half diagonal) never reaches a lane's area
+        ped_l, ped_w = BOX_SIZE_M[ObjectType.PEDESTRIAN]
+        clearance = _lane_clearance_m(sc.scenario.map.lanes, pos[t.valid[walker]])
+        assert clearance.min() > 0.5 * np.hypot(ped_l, ped_w), f"{kind} {seed}: a walker {clearance.min():.2f} m from a lane"
+        # never overlapping any agent, scenery object or other walker (AV2 boxes and true footprints)
+        for sizes in (box_sizes(t.object_types), sc.footprint_m):
+            assert len(oriented_box_overlaps(t.positions, t.headings, t.valid, sizes)) == 0
+    assert n_walkers >= 3
+    # off by default: the default world has none
+    assert not (generate_scene("street", 1).sim_index == -2).any()
+
+
+def test_sidewalk_walker_settings_are_checked():
+    with pytest.raises(ValueError, match="sidewalk_walker_sway_m"):
+        SyntheticConfig(sidewalk_walker_sway_m=2.0)
+    with pytest.raises(ValueError, match="sidewalk_walkers_per_100m"):
+        SyntheticConfig(sidewalk_walkers_per_100m=25.0)
+    with pytest.raises(ValueError, match="sidewalk_walker_speed_mps"):
+        SyntheticConfig(sidewalk_walker_speed_mps=0.0)

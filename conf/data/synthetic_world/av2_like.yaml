@@ -41,3 +41,9 @@ generator:
   tracker_heading_jitter_rad: 0.0006
   tracker_heading_jitter_spread: 60.0
   tracker_cyclist_noise_scale: 3.0
+  # pedestrians walking along the sidewalks (AV2's walk at ~1.2 m/s along the roads)
+  sidewalk_walkers_per_100m: 4.0
+  sidewalk_walker_speed_std_mps: 0.25
+  sidewalk_walker_min_speed_mps: 1.0
+  sidewalk_walker_sway_m: 0.04
+  sidewalk_walker_sway_period_s: 2.0

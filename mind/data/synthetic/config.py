@@ -27,7 +27,11 @@ class SyntheticConfig:
     never overlapping any agent): ``parked_vehicles_per_100m`` and ``static_objects_per_100m`` of
     curb, ``standing_pedestrians_per_100m`` of sidewalk, within ``scenery_radius_m`` of the ego's
     path, ``curb_gap_m`` between the outer lane edge and a parked box; a scenery object is
-    observed while within ``view_range_m`` of the ego.
+    observed while within ``view_range_m`` of the ego. ``sidewalk_walkers_per_100m`` of sidewalk
+    are pedestrians walking along that sidewalk row (:func:`mind.data.synthetic.scenery.place_walkers`)
+    at ``sidewalk_walker_speed_mps`` (per-walker std ``sidewalk_walker_speed_std_mps``, at least
+    ``sidewalk_walker_min_speed_mps``), swaying
+    sideways by ``sidewalk_walker_sway_m`` (amplitude) with period ``sidewalk_walker_sway_period_s``.
 
     Partial tracks: each track but the ego's and the focal one is, with ``partial_track_prob``,
     observed only in one window of at least ``partial_track_min_s`` (objects entering or leaving
@@ -79,6 +83,12 @@ class SyntheticConfig:
     parked_vehicles_per_100m: float = 0.0
     static_objects_per_100m: float = 0.0
     standing_pedestrians_per_100m: float = 0.0
+    sidewalk_walkers_per_100m: float = 0.0
+    sidewalk_walker_speed_mps: float = 1.2
+    sidewalk_walker_speed_std_mps: float = 0.2
+    sidewalk_walker_min_speed_mps: float = 0.3
+    sidewalk_walker_sway_m: float = 0.0
+    sidewalk_walker_sway_period_s: float = 6.0
     scenery_radius_m: float = 80.0
     curb_gap_m: float = 0.3
     view_range_m: float = 100.0
@@ -141,7 +151,8 @@ class SyntheticConfig:
         for name in ("intersection_desired_speed_mps", "street_desired_speed_mps", "highway_desired_speed_mps",
                      "cyclist_desired_speed_mps", "tracker_drift_time_s", "tracker_velocity_noise_full_mps",
                      "tracker_velocity_noise_time_s",
-                     "scenery_radius_m", "view_range_m"):
+                     "scenery_radius_m", "view_range_m", "sidewalk_walker_speed_mps",
+                     "sidewalk_walker_sway_period_s"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"SyntheticConfig.{name}: must be > 0, got {getattr(self, name)}")
         for name in ("tracker_track_spread", "tracker_heading_jitter_spread"):
@@ -151,6 +162,11 @@ class SyntheticConfig:
         if self.parked_vehicles_per_100m + self.static_objects_per_100m > 15.0:
             raise ValueError("SyntheticConfig.parked_vehicles_per_100m + static_objects_per_100m: at most 15 "
                              "per 100 m of curb fit (6.5 m per parked box)")
+        if self.sidewalk_walker_sway_m > 1.0:
+            raise ValueError("SyntheticConfig.sidewalk_walker_sway_m: at most 1 m (the sidewalk row's half width)")
+        if self.sidewalk_walkers_per_100m > 20.0:
+            raise ValueError("SyntheticConfig.sidewalk_walkers_per_100m: at most 20 per 100 m of sidewalk (one per "
+                             "5 m slot)")
         if self.standing_pedestrians_per_100m > 30.0:
             raise ValueError("SyntheticConfig.standing_pedestrians_per_100m: at most 30 per 100 m of sidewalk fit")
 

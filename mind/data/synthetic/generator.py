@@ -25,7 +25,7 @@ Parked cars are ``ObjectType.STATIC`` (their true footprint, 4.6 x 1.9 m, is in
 :attr:`SyntheticScene.footprint_m`).
 
 Optional realism settings (all off by default, :class:`SyntheticConfig`): scenery beside the
-lanes after the simulation (parked vehicles, static objects, standing pedestrians;
+lanes after the simulation (parked vehicles, static objects, standing pedestrians, then pedestrians walking along the sidewalk;
 :mod:`mind.data.synthetic.scenery`, rows after the simulated agents, before the ego), partial
 tracks (each track but the ego's and the focal one observed in one window only, with
 ``partial_track_prob``), and the tracker's signature on the observed steps
@@ -48,7 +48,7 @@ from mind.data.synthetic.driver_state import DriverParams, SimState, World
 from mind.data.synthetic.layouts import Layout
 from mind.data.synthetic.rollout import Rollout, local_tracks, rollout
 from mind.data.synthetic.sampling import SceneSetup, redraw_intents, sample_setup
-from mind.data.synthetic.scenery import Scenery, place_scenery
+from mind.data.synthetic.scenery import Scenery, Walkers, place_scenery, place_walkers
 from mind.data.synthetic.tracker import apply_tracker_noise
 from mind.types import (
     DT_S,
@@ -84,7 +84,7 @@ class SyntheticScene:
             (``p_map = p_local @ rotation.T + translation``).
         world, params: the simulation setup (agent order of the simulation, see ``sim_index``).
         state_at_current: :class:`SimState` at the current step (49), in simulation order.
-        sim_index: int64 ``[A]`` simulation index of each track (-1: a scenery object).
+        sim_index: int64 ``[A]`` simulation index of each track (-1: a scenery object, -2: a sidewalk walker).
         route: int64 ``[A, T]`` route followed at each step (-1: scenery).
         maneuvering: bool ``[A, T]`` changing lanes or passing at that step.
         style: int64 ``[A]`` latent style (0 timid, 1 normal, 2 aggressive) in the future.
@@ -132,6 +132,16 @@ def _with_scenery(xy, heading, valid, speed, otype, sizes, scenery: Scenery):
             ins(sizes, scenery.size_m))
 
 
+def _with_walkers(xy, heading, valid, speed, otype, sizes, walkers: Walkers):
+    """Insert the walker rows before the last row (the ego)."""
+
+    def ins(x, rows):
+        return np.concatenate([x[:-1], rows, x[-1:]])
+
+    return (ins(xy, walkers.xy), ins(heading, walkers.heading), ins(valid, walkers.valid), ins(speed, walkers.speed),
+            ins(otype, np.full(walkers.num_objects, int(ObjectType.PEDESTRIAN), np.int64)), ins(sizes, walkers.size_m))
+
+
 def _partial_windows(valid: np.ndarray, exempt: np.ndarray, cfg: SyntheticConfig, rng: np.random.Generator) -> np.ndarray:
     """``valid [A, T]`` with, per non-exempt track and with ``partial_track_prob``, only one window of
     its valid span kept, log-uniform between ``max(MIN_VALID_STEPS, partial_track_min_s / DT_S)``
@@ -167,6 +177,12 @@ def _to_scene(kind: ScenarioKind, seed: int, setup: SceneSetup, ro: Rollout, cfg
                             np.random.default_rng([*key, 8]))
     if scenery.num_objects:
         xy, heading, valid, speed, otype, sizes = _with_scenery(xy, heading, valid, speed, otype, sizes, scenery)
+    present = valid.copy()
+    present[len(perm) - 1:-1] = True  # a scenery object stands there even while the ego does not see it
+    walkers = place_walkers(setup.layout.map.lanes, xy, heading, present, sizes, len(otype) - 1, cfg,
+                            np.random.default_rng([*key, 11]), DT_S)
+    if walkers.num_objects:
+        xy, heading, valid, speed, otype, sizes = _with_walkers(xy, heading, valid, speed, otype, sizes, walkers)
     n_sim = len(perm) - 1  # simulated agents before the scenery rows
     a = len(otype)
     rot, trans = setup.rotation, setup.translation
@@ -180,10 +196,12 @@ def _to_scene(kind: ScenarioKind, seed: int, setup: SceneSetup, ro: Rollout, cfg
         pos = pos + noise
     static = otype == ObjectType.STATIC
     still = static.copy()
-    still[n_sim:-1] = True  # scenery never moves
+    still[n_sim:n_sim + scenery.num_objects] = True  # scenery never moves
+    walking = np.zeros(a, bool)
+    walking[n_sim + scenery.num_objects:-1] = True  # sidewalk walkers: never focal (no driver reacts to them)
     ego = a - 1
     cur = NUM_OBSERVED_STEPS - 1
-    moving = valid.all(axis=1) & ~still
+    moving = valid.all(axis=1) & ~still & ~walking
     moving[ego] = False
     dist_future = np.linalg.norm(pos[:, cur:] - pos[ego, cur:][None], axis=-1).min(axis=1)
     score = np.where(moving, dist_future - 50.0 * (otype == ObjectType.VEHICLE), np.inf)
@@ -195,7 +213,8 @@ def _to_scene(kind: ScenarioKind, seed: int, setup: SceneSetup, ro: Rollout, cfg
         rows = np.flatnonzero((valid.sum(axis=1) >= MIN_VALID_STEPS) | exempt)
         focal, ego = int(np.searchsorted(rows, focal)), len(rows) - 1
         n_sim = int((rows < n_sim).sum())
-        pos, hdg, vel, valid, otype, sizes, still = (x[rows] for x in (pos, hdg, vel, valid, otype, sizes, still))
+        pos, hdg, vel, valid, otype, sizes, still, walking = (
+            x[rows] for x in (pos, hdg, vel, valid, otype, sizes, still, walking))
         perm = np.concatenate([perm[rows[:n_sim]], perm[-1:]])
         a = len(rows)
     pos = np.where(valid[..., None], pos, 0.0)
@@ -228,7 +247,7 @@ def _to_scene(kind: ScenarioKind, seed: int, setup: SceneSetup, ro: Rollout, cfg
     ).validate()
     scenario = apply_tracker_noise(scenario, cfg, np.random.default_rng([*key, 10]))
     n_scenery = a - n_sim - 1
-    sim_index = np.concatenate([perm[:-1], np.full(n_scenery, -1), perm[-1:]]).astype(np.int64)
+    sim_index = np.concatenate([perm[:-1], np.where(walking[n_sim:-1], -2, -1), perm[-1:]]).astype(np.int64)
 
     def per_track(x: np.ndarray, fill) -> np.ndarray:  # simulation rows, ``fill`` for the scenery rows
         return np.concatenate([x[perm[:-1]], np.full((n_scenery, *x.shape[1:]), fill, x.dtype), x[perm[-1:]]])

@@ -37,6 +37,8 @@ SIDEWALK_M: Final[float] = 1.5
 #: Clearance kept between a scenery box and any lane's half width (m).
 LANE_CLEARANCE_M: Final[float] = 0.1
 _POINTS_PER_LANE: Final[int] = 64
+#: A sidewalk walker is kept when it is on its sidewalk and seen at least this many steps.
+MIN_WALKER_STEPS: Final[int] = 10
 
 
 @dataclass(frozen=True)
@@ -165,3 +167,132 @@ def place_scenery(lanes: LaneGraph, xy: np.ndarray, heading: np.ndarray, valid: 
     seen &= valid[ego][None]
     logger.debug("scenery: %d of %d candidates kept", len(cand_h), p)
     return Scenery(cand_xy, cand_h, cand_type, size, seen)
+
+
+#: Spacing of the candidate start points of sidewalk walkers along the sidewalk row (m).
+WALKER_SLOT_M: Final[float] = 5.0
+
+
+@dataclass(frozen=True)
+class Walkers:
+    """Pedestrians walking along the sidewalk row: ``W`` rows in the layout's local frame.
+
+    Attributes:
+        xy: float64 ``[W, T, 2]`` box centres (m) (zeros where not valid).
+        heading: float64 ``[W, T]`` direction of motion (rad).
+        speed: float64 ``[W, T]`` (m/s).
+        size_m: float64 ``[W, 2]`` (length, width).
+        valid: bool ``[W, T]`` steps on the sidewalk and observed (the ego within ``view_range_m``).
+    """
+
+    xy: np.ndarray
+    heading: np.ndarray
+    speed: np.ndarray
+    size_m: np.ndarray
+    valid: np.ndarray
+
+    @staticmethod
+    def empty(num_steps: int) -> Walkers:
+        return Walkers(np.zeros((0, num_steps, 2)), np.zeros((0, num_steps)), np.zeros((0, num_steps)),
+                       np.zeros((0, 2)), np.zeros((0, num_steps), bool))
+
+    @property
+    def num_objects(self) -> int:
+        return int(len(self.size_m))
+
+
+def _sidewalk_paths(lanes: LaneGraph, offset_m: float, s0: np.ndarray, lane_row: np.ndarray, ds: np.ndarray,
+                    lateral: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points ``[W, T, 2]`` at arc lengths ``s0[:, None] + ds`` along the right edge of lanes ``lane_row``
+    (indices into the outer lanes), ``offset_m + lateral`` to the right of it, and whether each lies on
+    the edge's length ``[W, T]``."""
+    outer = np.flatnonzero(~np.asarray(lanes.is_intersection, bool) & (np.asarray(lanes.right_neighbors) < 0))
+    edge = lanes.right_boundaries.resample(_POINTS_PER_LANE)[outer][lane_row]  # [W, K, 2]
+    seg = np.diff(edge, axis=1)
+    cum = np.concatenate([np.zeros((len(edge), 1)), np.cumsum(np.linalg.norm(seg, axis=-1), axis=1)], axis=1)
+    s = s0[:, None] + ds  # [W, T]
+    on = (s >= 0.0) & (s <= cum[:, -1:])
+    k = np.clip((cum[:, None, :] <= s[..., None]).sum(-1) - 1, 0, _POINTS_PER_LANE - 2)  # [W, T]
+    rows = np.arange(len(edge))[:, None]
+    u = (s - cum[rows, k]) / np.maximum(cum[rows, k + 1] - cum[rows, k], 1e-9)
+    p = edge[rows, k] + u[..., None] * seg[rows, k]
+    tangent = seg[rows, k] / np.maximum(np.linalg.norm(seg[rows, k], axis=-1, keepdims=True), 1e-9)
+    normal = np.stack([tangent[..., 1], -tangent[..., 0]], -1)
+    return p + (offset_m + lateral)[..., None] * normal, on
+
+
+def place_walkers(lanes: LaneGraph, xy: np.ndarray, heading: np.ndarray, valid: np.ndarray, sizes: np.ndarray,
+                  ego: int, cfg: SyntheticConfig, rng: np.random.Generator, dt_s: float) -> Walkers:
+    """Pedestrians walking along the sidewalk row of :func:`place_scenery` (beside the outer lanes).
+
+    Candidates start every :data:`WALKER_SLOT_M` of sidewalk with the chance
+    ``sidewalk_walkers_per_100m * WALKER_SLOT_M / 100``; each walks with or against the lane at a
+    speed drawn from ``N(sidewalk_walker_speed_mps, sidewalk_walker_speed_std_mps)`` (at least
+    ``sidewalk_walker_min_speed_mps``), swaying sideways by ``sidewalk_walker_sway_m`` (amplitude, m) with period
+    ``sidewalk_walker_sway_period_s``. A walker is valid while on its sidewalk edge; it is kept when
+    it lies within ``scenery_radius_m`` of the ego's path, its box stays clear of every lane at
+    every step, it is valid at least :data:`MIN_WALKER_STEPS` steps, and it never overlaps any row
+    of ``xy`` (agents and scenery) nor an earlier kept walker.
+
+    Args:
+        xy: float ``[A, T, 2]`` box centres (m) of every object already in the scene; heading
+            ``[A, T]``; valid bool ``[A, T]``; sizes ``[A, 2]`` (length, width) (m).
+        ego: row of the ego.
+        dt_s: step length (s).
+    """
+    num_steps = valid.shape[1]
+    if cfg.sidewalk_walkers_per_100m <= 0:
+        return Walkers.empty(num_steps)
+    ped_l, ped_w = BOX_SIZE_M[ObjectType.PEDESTRIAN]
+    car_w = BOX_SIZE_M[ObjectType.VEHICLE][1]
+    offset = cfg.curb_gap_m + car_w + SIDEWALK_M + 0.5 * ped_w
+    outer = np.flatnonzero(~np.asarray(lanes.is_intersection, bool) & (np.asarray(lanes.right_neighbors) < 0))
+    if len(outer) == 0:
+        return Walkers.empty(num_steps)
+    edge = lanes.right_boundaries.resample(_POINTS_PER_LANE)[outer]
+    length = np.linalg.norm(np.diff(edge, axis=1), axis=-1).sum(axis=1)  # [L]
+    n_slots = int(np.ceil(length.max() / WALKER_SLOT_M)) + 1
+    s0 = rng.uniform(0.0, WALKER_SLOT_M, (len(outer), 1)) + WALKER_SLOT_M * np.arange(n_slots)[None]  # [L, J]
+    on = (s0 < length[:, None]) & (rng.random(s0.shape) < cfg.sidewalk_walkers_per_100m * WALKER_SLOT_M / 100.0)
+    lane_row, _ = np.nonzero(on)
+    s0 = s0[on]
+    w = len(s0)
+    if w == 0:
+        return Walkers.empty(num_steps)
+    speed = np.maximum(rng.normal(cfg.sidewalk_walker_speed_mps, cfg.sidewalk_walker_speed_std_mps, w),
+                       cfg.sidewalk_walker_min_speed_mps)
+    direction = np.where(rng.random(w) < 0.5, -1.0, 1.0)
+    phase = rng.uniform(0.0, 2.0 * np.pi, w)
+    t = np.arange(num_steps) * dt_s
+    # the current step (49) sits anywhere along the walk: shift so the walker passes s0 at a random time
+    t0 = rng.uniform(0.0, t[-1], w)
+    ds = direction[:, None] * speed[:, None] * (t[None] - t0[:, None])  # [W, T]
+    lateral = cfg.sidewalk_walker_sway_m * np.sin(2.0 * np.pi * t[None] / cfg.sidewalk_walker_sway_period_s + phase[:, None])
+    pos, on_edge = _sidewalk_paths(lanes, offset, s0, lane_row, ds, lateral)
+    # the direction of motion from the path itself (central differences; ends one-sided)
+    d = np.gradient(pos, dt_s, axis=1)  # [W, T, 2]
+    hdg = np.arctan2(d[..., 1], d[..., 0])
+    spd = np.linalg.norm(d, axis=-1)
+    ego_xy = xy[ego][valid[ego]]
+    near = (np.linalg.norm(pos[:, :, None] - ego_xy[None, None], axis=-1).min(axis=(1, 2), initial=np.inf)
+            <= cfg.scenery_radius_m)
+    half = np.full(w * num_steps, 0.5 * np.hypot(ped_l, ped_w))
+    clear = _clear_of_lanes(lanes, pos.reshape(-1, 2), half).reshape(w, num_steps)
+    seen = on_edge & valid[ego][None] & (np.linalg.norm(pos - xy[ego][None], axis=-1) <= cfg.view_range_m)
+    keep = near & (clear | ~on_edge).all(axis=1) & (seen.sum(axis=1) >= MIN_WALKER_STEPS)
+    pos, hdg, spd, seen = pos[keep], hdg[keep], spd[keep], seen[keep]
+    w = len(pos)
+    if w == 0:
+        return Walkers.empty(num_steps)
+    size = np.tile([ped_l, ped_w], (w, 1)).astype(np.float64)
+    a = xy.shape[0]
+    hits = oriented_box_overlaps(np.concatenate([xy, pos]), np.concatenate([heading, hdg]),
+                                 np.concatenate([valid, on_edge[keep]]), np.concatenate([sizes, size]))
+    kept = np.ones(w, bool)
+    kept[hits[(hits[:, 0] < a) & (hits[:, 1] >= a)][:, 1] - a] = False
+    for i, j in np.unique(hits[hits[:, 0] >= a][:, :2] - a, axis=0):
+        if kept[i] and kept[j]:
+            kept[j] = False
+    pos, hdg, spd, seen, size = pos[kept], hdg[kept], spd[kept], seen[kept], size[kept]
+    logger.debug("walkers: %d of %d candidates kept", len(pos), w)
+    return Walkers(np.where(seen[..., None], pos, 0.0), np.where(seen, hdg, 0.0), np.where(seen, spd, 0.0), size, seen)
