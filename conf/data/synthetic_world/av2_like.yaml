@@ -41,9 +41,11 @@ generator:
   tracker_heading_jitter_rad: 0.0006
   tracker_heading_jitter_spread: 60.0
   tracker_cyclist_noise_scale: 3.0
-  # pedestrians walking along the sidewalks (AV2's walk at ~1.2 m/s along the roads)
-  sidewalk_walkers_per_100m: 4.0
-  sidewalk_walker_speed_std_mps: 0.25
-  sidewalk_walker_min_speed_mps: 1.0
-  sidewalk_walker_sway_m: 0.04
+  # pedestrians walking along the sidewalks (AV2's walk at ~1.2 m/s beside the roads): 3 per 100 m,
+  # 1.3 m/s (std 0.3, at least 1.2), a 3 cm sway with a 2 s period (gait; curvature and yaw rate)
+  sidewalk_walkers_per_100m: 3.0
+  sidewalk_walker_speed_mps: 1.3
+  sidewalk_walker_speed_std_mps: 0.3
+  sidewalk_walker_min_speed_mps: 1.2
+  sidewalk_walker_sway_m: 0.03
   sidewalk_walker_sway_period_s: 2.0
