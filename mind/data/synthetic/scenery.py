@@ -37,6 +37,7 @@ SIDEWALK_M: Final[float] = 1.5
 #: Clearance kept between a scenery box and any lane's half width (m).
 LANE_CLEARANCE_M: Final[float] = 0.1
 _POINTS_PER_LANE: Final[int] = 64
+_CLEAR_CHUNK: Final[int] = 256
 #: A sidewalk walker is kept when it is on its sidewalk and seen at least this many steps.
 MIN_WALKER_STEPS: Final[int] = 10
 
@@ -104,8 +105,11 @@ def _clear_of_lanes(lanes: LaneGraph, xy: np.ndarray, half_width_m: np.ndarray) 
     centre = lanes.centerlines.resample(_POINTS_PER_LANE)  # [L, K, 2]
     lane_half = 0.5 * np.linalg.norm(lanes.left_boundaries.resample(_POINTS_PER_LANE)
                                      - lanes.right_boundaries.resample(_POINTS_PER_LANE), axis=-1)  # [L, K]
-    d = np.linalg.norm(xy[:, None, None] - centre[None], axis=-1)  # [S, L, K]
-    return (d - lane_half[None] - half_width_m[:, None, None] - LANE_CLEARANCE_M).min(axis=(1, 2)) > 0
+    margin = np.empty(len(xy))
+    for i in range(0, len(xy), _CLEAR_CHUNK):  # chunks of points bound the [S, L, K] distance array
+        d = np.linalg.norm(xy[i:i + _CLEAR_CHUNK, None, None] - centre[None], axis=-1)  # [s, L, K]
+        margin[i:i + _CLEAR_CHUNK] = (d - lane_half[None]).min(axis=(1, 2))
+    return margin - half_width_m - LANE_CLEARANCE_M > 0
 
 
 def place_scenery(lanes: LaneGraph, xy: np.ndarray, heading: np.ndarray, valid: np.ndarray, sizes: np.ndarray,
@@ -274,12 +278,14 @@ def place_walkers(lanes: LaneGraph, xy: np.ndarray, heading: np.ndarray, valid: 
     hdg = np.arctan2(d[..., 1], d[..., 0])
     spd = np.linalg.norm(d, axis=-1)
     ego_xy = xy[ego][valid[ego]]
-    near = (np.linalg.norm(pos[:, :, None] - ego_xy[None, None], axis=-1).min(axis=(1, 2), initial=np.inf)
-            <= cfg.scenery_radius_m)
-    half = np.full(w * num_steps, 0.5 * np.hypot(ped_l, ped_w))
-    clear = _clear_of_lanes(lanes, pos.reshape(-1, 2), half).reshape(w, num_steps)
+    near = np.array([np.linalg.norm(p[:, None] - ego_xy[None], axis=-1).min(initial=np.inf) for p in pos])
+    near = near <= cfg.scenery_radius_m  # [W] (one [T, T'] distance table per walker)
     seen = on_edge & valid[ego][None] & (np.linalg.norm(pos - xy[ego][None], axis=-1) <= cfg.view_range_m)
-    keep = near & (clear | ~on_edge).all(axis=1) & (seen.sum(axis=1) >= MIN_WALKER_STEPS)
+    keep = near & (seen.sum(axis=1) >= MIN_WALKER_STEPS)
+    clear = np.ones((w, num_steps), bool)
+    test = keep[:, None] & on_edge
+    clear[test] = _clear_of_lanes(lanes, pos[test], np.full(int(test.sum()), 0.5 * np.hypot(ped_l, ped_w)))
+    keep &= clear.all(axis=1)
     pos, hdg, spd, seen = pos[keep], hdg[keep], spd[keep], seen[keep]
     w = len(pos)
     if w == 0:
