@@ -88,8 +88,8 @@ def test_a_field_no_yaml_states_is_in_the_composed_config_and_overridable() -> N
     cfg = _evaluate("planner=aime", "planner.tree.beta=5.0", "planner.tree.check_stride_steps=4")
     tree = instantiate(cfg.planner.tree)
     assert tree.beta == 5.0 and tree.check_stride_steps == 4 and tree.branching is BranchRule.UNCERTAINTY
-    # the values conf/planner/aime.yaml states, and the dataclass defaults of the rest
-    stated = OmegaConf.load(CONF / "planner" / "aime.yaml").tree
+    # the values MIND's closed-loop tree file states, and the dataclass defaults of the rest
+    stated = OmegaConf.load(CONF / "planner" / "tree_closed_loop" / "aime.yaml")
     assert tree.max_branch_nodes == stated.max_branch_nodes and tree.delta_rad == TreeConfig().delta_rad
 
 
