@@ -2,7 +2,7 @@
 
 For every scene the three builders of ``conf/planner/tree/{ss,aime,bf_srch}.yaml`` grow a tree
 from the same root observation with the same network and delta, and ``aime_budget`` is AIME with
-the closed-loop planner's tree settings (``planner.tree`` of ``conf/planner/aime.yaml``: branching budget, pruning floor, pseudo-observation velocities). Reported per method: leaves
+the closed-loop planner's tree settings (``conf/planner/tree_closed_loop/aime.yaml``: branching budget, pruning floor, pseudo-observation velocities). Reported per method: leaves
 (Scen.Num), nodes, network calls, pseudo-observations predicted, wall time and its share inside
 the network (median over repeats), cost relative to SS, and the Table II coverage of BF-SRCH's
 interaction modalities.
@@ -90,8 +90,8 @@ def budget_feature_config(args: argparse.Namespace) -> FeatureConfig:
 def tree_configs(args: argparse.Namespace) -> dict[str, TreeConfig]:
     cfgs = {m: tree_preset(m) for m in METHODS if m != "aime_budget"}
     # the closed-loop planner's tree settings (branching budget, pruning floor, pseudo-observation
-    # velocities: the values conf/planner/aime.yaml states), at the benchmark's horizon
-    planner_tree = OmegaConf.to_container(OmegaConf.load(REPO / "conf" / "planner" / "aime.yaml").tree)
+    # velocities: the values conf/planner/tree_closed_loop/aime.yaml states), at the benchmark's horizon
+    planner_tree = OmegaConf.to_container(OmegaConf.load(REPO / "conf" / "planner" / "tree_closed_loop" / "aime.yaml"))
     cfgs["aime_budget"] = replace(cfgs["aime"], **{k: v for k, v in planner_tree.items() if k != "horizon_steps"})
     cfgs["bf_srch"] = replace(cfgs["bf_srch"], max_depth=args.bf_depth, chunk_size=args.chunk_size)
     return {m: replace(c, horizon_steps=args.horizon) for m, c in cfgs.items()}
