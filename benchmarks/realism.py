@@ -123,13 +123,10 @@ def real_scenes(root: Path) -> list[Scenario]:
 
 def samples(scenes: list[Scenario], features: FeatureConfig, batch: int = 16,
             tracker_observed: bool = False) -> dict[str, np.ndarray]:
-    out = collect(scenes, observed_tracker_quantities if tracker_observed else scenario_quantities)
-    pooled: dict[str, list[np.ndarray]] = {}
-    for k in range(0, len(scenes), batch):
-        for name, x in input_channels(build_scene_inputs(scenes[k:k + batch], features)).items():
-            pooled.setdefault(name, []).append(np.asarray(x, dtype=np.float64).reshape(-1))
-    out.update({k: np.concatenate(v) for k, v in pooled.items()})
-    return out
+    """Every realism quantity and every network input channel of ``scenes`` (inputs built in batches)."""
+    quantities = collect(scenes, observed_tracker_quantities if tracker_observed else scenario_quantities)
+    batches = [scenes[k:k + batch] for k in range(0, len(scenes), batch)]
+    return {**quantities, **collect(batches, lambda b: input_channels(build_scene_inputs(b, features)))}
 
 
 def compare(syn: dict[str, np.ndarray], real: dict[str, np.ndarray]) -> dict[str, dict]:

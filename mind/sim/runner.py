@@ -46,6 +46,11 @@ class PlanRecord:
     emergency_brake: bool = False
     warnings: tuple[str, ...] = ()
 
+    @property
+    def flagged(self) -> bool:
+        """The cycle's plan was not a normal one (as :attr:`~mind.core.interfaces.PlanOutput.flagged`)."""
+        return self.fallback or self.emergency_brake or bool(self.warnings)
+
 
 @dataclass(frozen=True)
 class Episode:
@@ -175,7 +180,7 @@ def run_episode(
     bar.close()
     lat = np.array([p.latency_s for p in plans], dtype=np.float64)
     fallbacks = int(sum(p.fallback for p in plans))
-    flagged = int(sum(p.fallback or p.emergency_brake or bool(p.warnings) for p in plans))
+    flagged = int(sum(p.flagged for p in plans))
     logger.info(
         "episode %s: %d steps, %d cycles, %d fallbacks, %d flagged, median plan %.1f ms",
         scenario.scenario_id, n_steps, len(plans), fallbacks, flagged,

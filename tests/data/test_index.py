@@ -10,6 +10,7 @@ import pytest
 
 from mind.data.index import FLAT_SPLIT, ScenarioIndex
 from mind.data.scenario import Scenario
+from tests.data.conftest import copy_scenario
 
 SAMPLE_IDS = sorted(
     [
@@ -21,14 +22,6 @@ SAMPLE_IDS = sorted(
 )
 
 
-def _copy(src: Path, dst: Path) -> Path:
-    shutil.copytree(src, dst)
-    for f in dst.iterdir():
-        f.chmod(0o644)
-    dst.chmod(0o755)
-    return dst
-
-
 @pytest.fixture
 def split_root(tmp_path, av2_samples_dir) -> Path:
     """``<root>/train`` with two samples, ``<root>/val`` with the other two (one of them corrupted)."""
@@ -36,7 +29,7 @@ def split_root(tmp_path, av2_samples_dir) -> Path:
     for split, ids in (("train", SAMPLE_IDS[:2]), ("val", SAMPLE_IDS[2:])):
         (root / split).mkdir(parents=True)
         for sid in ids:
-            _copy(av2_samples_dir / sid, root / split / sid)
+            copy_scenario(av2_samples_dir / sid, root / split / sid)
     bad = root / "val" / SAMPLE_IDS[3] / f"scenario_{SAMPLE_IDS[3]}.parquet"
     bad.write_bytes(bad.read_bytes()[:500])
     return root
@@ -86,8 +79,8 @@ def test_load_all_skips_bad_with_warning(split_root, caplog):
 def test_load_all_counts_missing_files(tmp_path, av2_samples_dir, caplog):
     root = tmp_path / "flat"
     root.mkdir()
-    _copy(av2_samples_dir / SAMPLE_IDS[0], root / SAMPLE_IDS[0])
-    broken = _copy(av2_samples_dir / SAMPLE_IDS[1], root / SAMPLE_IDS[1])
+    copy_scenario(av2_samples_dir / SAMPLE_IDS[0], root / SAMPLE_IDS[0])
+    broken = copy_scenario(av2_samples_dir / SAMPLE_IDS[1], root / SAMPLE_IDS[1])
     (broken / f"log_map_archive_{SAMPLE_IDS[1]}.json").unlink()
     index = ScenarioIndex(root)
     assert index.scenario_ids == SAMPLE_IDS[:2]
@@ -107,8 +100,8 @@ def test_map_without_parquet_is_a_scenario_not_a_split(tmp_path, av2_samples_dir
     """A folder holding a map and no parquet is indexed as a (bad) scenario, alone or among good ones."""
     root = tmp_path / "flat"
     root.mkdir()
-    _copy(av2_samples_dir / SAMPLE_IDS[0], root / SAMPLE_IDS[0])
-    broken = _copy(av2_samples_dir / SAMPLE_IDS[1], root / SAMPLE_IDS[1])
+    copy_scenario(av2_samples_dir / SAMPLE_IDS[0], root / SAMPLE_IDS[0])
+    broken = copy_scenario(av2_samples_dir / SAMPLE_IDS[1], root / SAMPLE_IDS[1])
     (broken / f"scenario_{SAMPLE_IDS[1]}.parquet").unlink()
     index = ScenarioIndex(root)
     assert index.scenario_ids == SAMPLE_IDS[:2] and index.splits == [FLAT_SPLIT]

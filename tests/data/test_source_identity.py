@@ -16,18 +16,11 @@ from mind.data.batch import SceneInputs
 from mind.data.datamodule import SceneDataModule
 from mind.data.features import FeatureConfig, build_scene_inputs
 from mind.data.sources import AV2Source
+from tests.data.conftest import copy_scenario
 
 SMALL = FeatureConfig(max_agents=8, max_lanes=24, lane_points=6, route_points=6)
 GOOD_ID = "08a8b0c9-f93f-4ade-bcaa-e5348aeca381"
 OTHER_ID = "f4eaa49a-74a1-4829-81b2-052a650878c3"
-
-
-def _copy(src: Path, dst: Path) -> Path:
-    shutil.copytree(src, dst)
-    for f in dst.iterdir():
-        f.chmod(0o644)
-    dst.chmod(0o755)
-    return dst
 
 
 def _parquet(root: Path, sid: str) -> Path:
@@ -48,7 +41,7 @@ def flat_root(tmp_path, av2_samples_dir) -> Path:
     root = tmp_path / "av2"
     root.mkdir()
     for sid in (GOOD_ID, OTHER_ID):
-        _copy(av2_samples_dir / sid, root / sid)
+        copy_scenario(av2_samples_dir / sid, root / sid)
     return root
 
 
