@@ -21,7 +21,10 @@ Wasserstein-1 divided by the real sample's standard deviation (0 = same distribu
 summaries of both samples. Writes ``<out>/<name>.md``, ``.json``
 (``{quantity: {"w1_norm": ..., "synthetic": summary, "real": summary}}``) and ``.png`` (overlaid
 histograms). When ``<out>/realism_before.json`` exists, the Markdown report shows its distances
-beside the new ones.
+beside the new ones. A quantity is scored (counts in the median and in the comparison with
+``before``) when its real values come from at least ``MIN_SOURCES`` tracks (per-track and per-step
+quantities) or scenes (:func:`mind.data.realism.source_counts`); the before report's median is
+taken over the same quantities.
 """
 
 from __future__ import annotations
@@ -43,7 +46,15 @@ from tqdm.auto import tqdm
 
 from mind.data.features import FeatureConfig, build_scene_inputs
 from mind.data.index import ScenarioIndex
-from mind.data.realism import Summary, collect, input_channels, normalised_w1, scenario_quantities
+from mind.data.realism import (
+    MIN_SOURCES,
+    Summary,
+    collect,
+    input_channels,
+    normalised_w1,
+    scenario_quantities,
+    source_counts,
+)
 from mind.data.scenario import Scenario
 from mind.data.synthetic import SyntheticConfig, generate_scenario
 
@@ -129,13 +140,28 @@ def samples(scenes: list[Scenario], features: FeatureConfig, batch: int = 16,
     return {**quantities, **collect(batches, lambda b: input_channels(build_scene_inputs(b, features)))}
 
 
-def compare(syn: dict[str, np.ndarray], real: dict[str, np.ndarray]) -> dict[str, dict]:
+def compare(syn: dict[str, np.ndarray], real: dict[str, np.ndarray], sources: dict[str, int] | None = None
+            ) -> dict[str, dict]:
+    """One entry per quantity; ``sources`` (:func:`mind.data.realism.source_counts` of the real
+    scenes; a quantity it lacks counts as coming from every real scene) sets ``real_sources`` and
+    ``scored`` (at least :data:`MIN_SOURCES`)."""
     report = {}
     for name in sorted(set(syn) | set(real)):
         s, r = syn.get(name, np.zeros(0)), real.get(name, np.zeros(0))
-        report[name] = {"w1_norm": normalised_w1(s, r), "synthetic": Summary.of(s).as_dict(),
-                        "real": Summary.of(r).as_dict()}
+        entry = {"w1_norm": normalised_w1(s, r), "synthetic": Summary.of(s).as_dict(), "real": Summary.of(r).as_dict()}
+        if sources is not None:
+            entry["real_sources"] = int(sources.get(name, sources.get("__scenes__", 0)))
+            entry["scored"] = bool(entry["real_sources"] >= MIN_SOURCES and math.isfinite(entry["w1_norm"]))
+        report[name] = entry
     return report
+
+
+def scored_median(report: dict[str, dict], names: set[str] | None = None) -> float:
+    """Median distance over the scored quantities (all finite ones for a report without
+    ``scored``), or over ``names`` when given."""
+    vals = [v["w1_norm"] for k, v in report.items() if math.isfinite(v["w1_norm"])
+            and (k in names if names is not None else v.get("scored", True))]
+    return float(np.median(vals)) if vals else float("nan")
 
 
 def _fmt(x: float) -> str:
@@ -143,21 +169,36 @@ def _fmt(x: float) -> str:
 
 
 def write_markdown(path: Path, report: dict[str, dict], before: dict[str, dict] | None, header: list[str]) -> None:
-    finite = [v["w1_norm"] for v in report.values() if math.isfinite(v["w1_norm"])]
+    scored = {k for k, v in report.items() if v.get("scored", math.isfinite(v["w1_norm"]))}
     lines = ["# Realism of the synthetic world (`benchmarks/realism.py`)", "", *header, ""]
-    lines.append(f"Median normalised W1 over {len(finite)} quantities: **{np.median(finite):.3f}**"
-                 + (f" (before: {np.median([v['w1_norm'] for v in before.values() if math.isfinite(v['w1_norm'])]):.3f})"
-                    if before else "") + ".")
+    line = f"Median normalised W1 over the {len(scored)} scored quantities: **{scored_median(report, scored):.3f}**"
+    if before:
+        common = scored & set(before)
+        worse = sorted(k for k in common if report[k]["w1_norm"] > before[k]["w1_norm"])
+        line += (f" (before, over the same quantities: {scored_median(before, common):.3f}); "
+                 f"{len(worse)} of {len(common)} worse than before" + (f": {', '.join(f'`{k}`' for k in worse)}" if worse else ""))
+    lines.append(line + ".")
+    unscored = sorted(set(report) - scored)
+    if unscored:
+        lines.append(f"Not scored (real values from fewer than {MIN_SOURCES} tracks or scenes, "
+                     "`mind.data.realism.source_counts`; listed last): " + ", ".join(f"`{k}`" for k in unscored) + ".")
     lines += ["", "W1 / real std: 0 = the same distribution; quantities sorted by distance, largest first.", ""]
-    cols = "| quantity | W1 / std |" + (" before |" if before else "") + " synthetic n / median [p5, p95] | real n / median [p5, p95] |"
+    cols = ("| quantity | W1 / std |" + (" before |" if before else "")
+            + " synthetic n / median [p5, p95] | real n (sources) / median [p5, p95] |")
     lines += [cols, "|" + "---|" * (cols.count("|") - 1)]
-    for name, v in sorted(report.items(), key=lambda kv: -kv[1]["w1_norm"] if math.isfinite(kv[1]["w1_norm"]) else 1e9):
+
+    def order(kv: tuple[str, dict]) -> tuple[bool, float]:
+        w = kv[1]["w1_norm"]
+        return (kv[0] not in scored, -w if math.isfinite(w) else -1e9)
+
+    for name, v in sorted(report.items(), key=order):
         s, r = v["synthetic"], v["real"]
-        row = f"| `{name}` | {_fmt(v['w1_norm'])} |"
+        row = f"| `{name}`{'' if name in scored else ' (not scored)'} | {_fmt(v['w1_norm'])} |"
         if before:
             row += f" {_fmt(before.get(name, {}).get('w1_norm', float('nan')))} |"
+        src = f" ({v['real_sources']})" if "real_sources" in v else ""
         row += (f" {s['n']} / {_fmt(s['p50'])} [{_fmt(s['p5'])}, {_fmt(s['p95'])}] |"
-                f" {r['n']} / {_fmt(r['p50'])} [{_fmt(r['p5'])}, {_fmt(r['p95'])}] |")
+                f" {r['n']}{src} / {_fmt(r['p50'])} [{_fmt(r['p5'])}, {_fmt(r['p95'])}] |")
         lines.append(row)
     path.write_text("\n".join(lines) + "\n")
 
@@ -217,10 +258,12 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     t0 = time.perf_counter()
     features = FeatureConfig()
-    real = samples(real_scenes(args.real), features, tracker_observed=observed)
+    real_set = real_scenes(args.real)
+    real = samples(real_set, features, tracker_observed=observed)
+    sources = {**source_counts(real_set, observed_part if observed else None), "__scenes__": len(real_set)}
     settings, kinds, mix = load_preset(args.preset) if args.preset else (None, KINDS, (1.0,) * len(KINDS))
     syn = samples(synthetic_scenes(args.scenes, args.seed, settings, kinds, mix), features, tracker_observed=observed)
-    report = compare(syn, real)
+    report = compare(syn, real, sources)
     args.out.mkdir(parents=True, exist_ok=True)
     before_path = args.out / f"{BEFORE}.json"
     before = json.loads(before_path.read_text()) if before_path.is_file() and args.name != BEFORE else None
@@ -239,8 +282,8 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / f"{args.name}.json").write_text(json.dumps(report, indent=1, sort_keys=True) + "\n")
     write_markdown(args.out / f"{args.name}.md", report, before, header)
     write_figure(args.out / f"{args.name}.png", syn, real, report)
-    log.info("wrote %s.{md,json,png} (median W1/std %.3f)", args.out / args.name,
-             float(np.nanmedian([v["w1_norm"] for v in report.values()])))
+    log.info("wrote %s.{md,json,png} (median W1/std over the scored quantities %.3f)", args.out / args.name,
+             scored_median(report))
     return 0
 
 

@@ -47,6 +47,7 @@ NEIGHBOURHOOD_M: Final[float] = 50.0
 MOVING_MPS: Final[float] = 1.0  # faster: moving (heading, yaw rate and curvature are defined)
 STOPPED_MPS: Final[float] = 0.3  # slower: stopped
 PARKED_MAX_MPS: Final[float] = 0.5  # a vehicle never faster than this is parked
+MIN_SOURCES: Final[int] = 3  # fewest real tracks (or scenes) behind a scored quantity (source_counts)
 
 
 @dataclass(frozen=True)
@@ -241,6 +242,40 @@ def collect(scenarios: Sequence[Scenario], fn: Callable[[Scenario], dict[str, np
         for name, x in fn(sc).items():
             pooled.setdefault(name, []).append(np.asarray(x, dtype=np.float64).reshape(-1))
     return {k: np.concatenate(v) for k, v in pooled.items()}
+
+
+def source_counts(scenarios: Sequence[Scenario], tracker_view: Callable[[Scenario], Scenario] | None = None
+                  ) -> dict[str, int]:
+    """How many independent sources each quantity's values come from: tracks for the per-track
+    and per-step quantities (kinematics, stops, tracker signature), scenes for the rest.
+
+    A distance divided by the spread of values that all come from one or two tracks says little
+    about the world (one cyclist's three slow steps have a spread of 1e-5 rad);
+    ``benchmarks.realism`` scores a quantity only when its real values come from at least
+    :data:`MIN_SOURCES` sources.
+
+    Args:
+        scenarios: the sample.
+        tracker_view: the part of a scenario on which the tracker's signature is measured
+            (``None``: all of it).
+    """
+    counts: dict[str, int] = {}
+
+    def add(name: str, x: np.ndarray) -> None:
+        if len(x):
+            counts[name] = counts.get(name, 0) + 1
+
+    for sc in scenarios:
+        view = tracker_view(sc) if tracker_view is not None else sc
+        for g in MOVING_GROUPS:
+            for r in _group_rows(sc, g):
+                rows = np.array([r])
+                per_track = {**_kinematics(sc, rows), **_tracker(view, rows), **(_stops(sc, rows) if g == "vehicle" else {})}
+                for name, x in per_track.items():
+                    add(f"{name}/{g}", x)
+        for name, x in {**_neighbourhood(sc), **_map(sc)}.items():
+            add(name, x)
+    return counts
 
 
 def input_channels(inputs) -> dict[str, np.ndarray]:

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from mind.data.realism import collect, normalised_w1, scenario_quantities
+from mind.data.realism import collect, normalised_w1, scenario_quantities, source_counts
 from mind.types import DT_S
 from tests.sim.conftest import NUM_STEPS, make_scenario
 
@@ -67,3 +67,21 @@ def test_pooling_and_the_normalised_distance():
     assert np.isnan(normalised_w1(np.zeros(0), real))
     pooled = collect([make_scenario(), make_scenario(ego_speed=3.0)])
     assert len(pooled["agents_near_vehicle"]) == 2
+
+
+def test_source_counts_count_tracks_for_track_quantities_and_scenes_for_the_rest():
+    sc = make_scenario(ego_speed=6.0, leader_speed=4.0)
+    one = source_counts([sc])
+    # ego, leader and crossing car are the vehicles; one standing pedestrian
+    assert one["speed/vehicle"] == 3 and one["speed/pedestrian"] == 1
+    assert "speed/cyclist" not in one  # no cyclist: no source
+    assert one["agents_near_vehicle"] == 1 and one["lanes_near"] == 1  # per scene
+    three = source_counts([sc, sc, sc])
+    assert three["speed/pedestrian"] == 3 and three["agents_near_vehicle"] == 3
+    # a quantity whose values all come from one track: the benchmark does not score it
+    from benchmarks.realism import compare
+
+    real = collect([sc])
+    report = compare(real, real, {**one, "__scenes__": 1})
+    assert not report["speed/pedestrian"]["scored"] and report["speed/vehicle"]["scored"]
+    assert report["speed/vehicle"]["w1_norm"] == 0.0

@@ -167,7 +167,9 @@ def test_sidewalk_walkers_walk_beside_the_lanes(preset):
         assert (t.valid[walker].sum(axis=1) >= MIN_VALID_STEPS).all()
         assert not (t.categories[walker] == int(TrackCategory.FOCAL_TRACK)).any()
         speed = np.linalg.norm(t.velocities[walker], axis=-1)[t.valid[walker]]
-        assert speed.min() >= 0.95 * cfg.sidewalk_walker_min_speed_mps and speed.max() < 3.0
+        # after a turn off the sidewalk the sideways sway runs along the walk: its speed amplitude adds
+        sway_mps = 2.0 * np.pi * cfg.sidewalk_walker_sway_m / cfg.sidewalk_walker_sway_period_s
+        assert speed.min() >= 0.95 * cfg.sidewalk_walker_min_speed_mps - sway_mps and speed.max() < 3.0
         # the reported velocity is the motion itself (central differences of the positions)
         pos = t.positions[walker]
         both = t.valid[walker][:, 2:] & t.valid[walker][:, :-2]
@@ -192,3 +194,88 @@ def test_sidewalk_walker_settings_are_checked():
         SyntheticConfig(sidewalk_walkers_per_100m=25.0)
     with pytest.raises(ValueError, match="sidewalk_walker_speed_mps"):
         SyntheticConfig(sidewalk_walker_speed_mps=0.0)
+
+
+def test_turning_walkers_leave_the_sidewalk_away_from_the_road(preset):
+    """With ``sidewalk_walker_turn_prob`` 1 every walker turns a quarter circle off the sidewalk, away
+    from the lanes, and still overlaps nothing."""
+    cfg = replace(_clean(preset), sidewalk_walker_turn_prob=1.0)
+    turned = 0
+    for kind, seed in (("intersection", 0), ("intersection", 4), ("street", 1), ("street", 3)):
+        sc = generate_scene(kind, seed, cfg)
+        t = sc.scenario.tracks
+        for row in np.flatnonzero(sc.sim_index == -2):
+            v = t.valid[row]
+            head = np.unwrap(t.headings[row][v])
+            assert np.ptp(head) < 0.5 * np.pi + 0.35  # at most a quarter turn (plus the sway)
+            if np.ptp(head) < np.radians(85):
+                continue  # it turns (all of it) outside the steps it is seen
+            turned += 1
+            clearance = _lane_clearance_m(sc.scenario.map.lanes, t.positions[row][v])
+            k = int(np.argmax(np.abs(head - head[0]) > np.radians(80)))  # after the turn
+            assert clearance[-1] > clearance[k] - 0.05  # moving away from the road, not into it
+        for sizes in (box_sizes(t.object_types), sc.footprint_m):
+            assert len(oriented_box_overlaps(t.positions, t.headings, t.valid, sizes)) == 0
+    assert turned >= 1
+    with pytest.raises(ValueError, match="sidewalk_walker_turn_prob"):
+        SyntheticConfig(sidewalk_walker_turn_prob=1.5)
+
+
+def _with_pedestrians(preset):
+    return next(sc for seed in range(20) for sc in [generate_scenario("intersection", seed, _clean(preset))]
+                if (np.asarray(sc.tracks.object_types) == ObjectType.PEDESTRIAN).sum() >= 2)
+
+
+def test_pedestrian_heading_walk_holds_standing_pedestrians_and_leaves_others(preset):
+    clean = _with_pedestrians(preset)
+    cfg = replace(SyntheticConfig(), tracker_pedestrian_heading_jitter_rad=0.01)
+    noisy = apply_tracker_noise(clean, cfg, np.random.default_rng(0)).tracks
+    a, h = clean.tracks, NUM_OBSERVED_STEPS
+    ped = np.asarray(a.object_types) == ObjectType.PEDESTRIAN
+    np.testing.assert_array_equal(noisy.headings[~ped], a.headings[~ped])  # only pedestrians
+    np.testing.assert_array_equal(noisy.positions, a.positions)  # headings only
+    np.testing.assert_array_equal(noisy.headings[:, h - 1:], a.headings[:, h - 1:])  # zero at the current step
+    speed = np.linalg.norm(a.velocities[:, :h], axis=-1)
+    d = np.abs(np.angle(np.exp(1j * (noisy.headings[:, :h] - a.headings[:, :h]))))
+    obs = a.valid[:, :h] & ped[:, None]
+    standing = np.flatnonzero(ped & (np.where(a.valid[:, :h], speed, 0.0).max(axis=1) == 0))
+    walking = obs & (speed >= 1.0)
+    assert walking.any()
+    assert d[walking].max() > 0.01  # a walking pedestrian's heading wanders
+    np.testing.assert_array_equal(d[standing], 0.0)  # a standing one's holds
+
+
+def test_moving_heading_jitter_leaves_parked_tracks_as_they_were(preset):
+    clean = generate_scenario("street", 3, _clean(preset))
+    base = replace(SyntheticConfig(), tracker_heading_jitter_rad=1e-3)
+    plain = apply_tracker_noise(clean, base, np.random.default_rng(0)).tracks
+    more = apply_tracker_noise(clean, replace(base, tracker_heading_jitter_moving_rad=4e-3), np.random.default_rng(0)).tracks
+    a, h = clean.tracks, NUM_OBSERVED_STEPS
+    speed = np.linalg.norm(a.velocities[:, :h], axis=-1)
+    parked = np.flatnonzero(np.where(a.valid[:, :h], speed, 0.0).max(axis=1) == 0)
+    fast = np.flatnonzero(np.where(a.valid[:, :h], speed, np.inf).min(axis=1) >= base.tracker_velocity_noise_full_mps)
+    fast = fast[fast != clean.ego_index]
+    assert len(parked) and len(fast)
+    np.testing.assert_allclose(more.headings[parked], plain.headings[parked], atol=1e-12)
+    # at full speed the same draws scaled by 4 (steps before the current one)
+    step = lambda x: np.angle(np.exp(1j * (np.diff(x[fast, :h], axis=1) - np.diff(a.headings[fast, :h], axis=1))))  # noqa: E731
+    pair = a.valid[fast, 1:h] & a.valid[fast, : h - 1]
+    np.testing.assert_allclose(step(more.headings)[pair], 4.0 * step(plain.headings)[pair], rtol=1e-6, atol=1e-12)
+
+
+def test_jitter_spread_scales_only_the_white_jitter(preset):
+    clean = generate_scenario("street", 3, _clean(preset))
+    base = replace(SyntheticConfig(), tracker_drift_speed_mps=0.05, tracker_track_spread=2.0)
+    one = apply_tracker_noise(clean, base, np.random.default_rng(0)).tracks
+    spread = apply_tracker_noise(clean, replace(base, tracker_jitter_spread=15.0), np.random.default_rng(0)).tracks
+    np.testing.assert_array_equal(spread.positions, one.positions)  # no white jitter: the drift is unchanged
+    noisy = replace(base, tracker_position_jitter_m=0.01)
+    p1 = apply_tracker_noise(clean, noisy, np.random.default_rng(0)).tracks.positions
+    p15 = apply_tracker_noise(clean, replace(noisy, tracker_jitter_spread=15.0), np.random.default_rng(0)).tracks.positions
+    second = lambda p: np.linalg.norm(p[:, 2:NUM_OBSERVED_STEPS] - 2 * p[:, 1:NUM_OBSERVED_STEPS - 1] + p[:, :NUM_OBSERVED_STEPS - 2], axis=-1)  # noqa: E731
+    obs = clean.tracks.valid[:, :NUM_OBSERVED_STEPS - 2] & clean.tracks.valid[:, 2:NUM_OBSERVED_STEPS]
+    obs[clean.ego_index] = False
+    per_track_1 = np.array([np.median(second(p1)[r][obs[r]]) for r in np.flatnonzero(obs.any(axis=1))])
+    per_track_15 = np.array([np.median(second(p15)[r][obs[r]]) for r in np.flatnonzero(obs.any(axis=1))])
+    # one factor per track: the spread of the tracks' jitter widens (log std of a log-uniform in [1/15, 15] is 1.56)
+    assert np.std(np.log(per_track_15)) > np.std(np.log(per_track_1)) + 0.8

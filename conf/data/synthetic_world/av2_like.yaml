@@ -41,6 +41,16 @@ generator:
   tracker_heading_jitter_rad: 0.0006
   tracker_heading_jitter_spread: 60.0
   tracker_cyclist_noise_scale: 3.0
+  # a moving object's heading wanders more than a parked one's (input/agent_hist/cos: AV2's
+  # histories turn by ~12 deg at their 5 % quantile): 0.003 rad per step at 3 m/s and above
+  tracker_heading_jitter_moving_rad: 0.003
+  # a few tracks jitter by several cm (jitter_slow_m p95: 6 cm for AV2's vehicles, 9 cm for
+  # pedestrians) while their drift stays small: the white jitter's own per-track factor in [1/15, 15]
+  tracker_jitter_spread: 15.0
+  # pedestrians: a standing one's heading holds (AV2 median 4e-5 rad per step), a walking one's
+  # wanders, a few widely: 4e-5 rad per step times a per-track factor in [1/2000, 2000]
+  tracker_pedestrian_heading_jitter_rad: 0.00004
+  tracker_pedestrian_heading_jitter_spread: 2000.0
   # pedestrians walking along the sidewalks (AV2's walk at ~1.2 m/s beside the roads): 3 per 100 m,
   # 1.3 m/s (std 0.3, at least 1.2), a 3 cm sway with a 2 s period (gait; curvature and yaw rate)
   sidewalk_walkers_per_100m: 3.0
@@ -49,3 +59,6 @@ generator:
   sidewalk_walker_min_speed_mps: 1.2
   sidewalk_walker_sway_m: 0.03
   sidewalk_walker_sway_period_s: 2.0
+  # one walker in ten turns off the sidewalk, away from the road (AV2's pedestrian histories turn:
+  # 8 % of their steps lie > 25 deg off the current heading)
+  sidewalk_walker_turn_prob: 0.1

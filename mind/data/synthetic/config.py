@@ -31,7 +31,8 @@ class SyntheticConfig:
     are pedestrians walking along that sidewalk row (:func:`mind.data.synthetic.scenery.place_walkers`)
     at ``sidewalk_walker_speed_mps`` (per-walker std ``sidewalk_walker_speed_std_mps``, at least
     ``sidewalk_walker_min_speed_mps``), swaying
-    sideways by ``sidewalk_walker_sway_m`` (amplitude) with period ``sidewalk_walker_sway_period_s``.
+    sideways by ``sidewalk_walker_sway_m`` (amplitude) with period ``sidewalk_walker_sway_period_s``;
+    with ``sidewalk_walker_turn_prob`` a walker turns off the sidewalk, away from the road.
 
     Partial tracks: each track but the ego's and the focal one is, with ``partial_track_prob``,
     observed only in one window of at least ``partial_track_min_s`` (objects entering or leaving
@@ -50,7 +51,12 @@ class SyntheticConfig:
     at any speed whose per-step increments have std ``tracker_heading_jitter_rad`` (rad; per track
     scaled by a log-uniform factor in ``[1 / tracker_heading_jitter_spread,
     tracker_heading_jitter_spread]``), and ``tracker_cyclist_noise_scale`` (dimensionless)
-    multiplying the position jitter and drift of cyclist and motorcyclist tracks.
+    multiplying the position jitter and drift of cyclist and motorcyclist tracks;
+    ``tracker_heading_jitter_moving_rad`` (rad; ``None``: the same at any speed) that walk's std at
+    ``tracker_velocity_noise_full_mps`` and above (linear in speed from the one at rest),
+    ``tracker_jitter_spread`` (a factor >= 1) an extra per-track log-uniform factor of the white
+    jitter alone, and ``tracker_pedestrian_heading_jitter_rad`` / ``_spread`` (rad per step /
+    factor; ``None``: pedestrians share the general heading walk) the pedestrians' own heading walk.
     ``lane_width_offset_m`` is added to every drawn lane width (intersection, street, highway).
     """
 
@@ -89,6 +95,7 @@ class SyntheticConfig:
     sidewalk_walker_min_speed_mps: float = 0.3
     sidewalk_walker_sway_m: float = 0.0
     sidewalk_walker_sway_period_s: float = 6.0
+    sidewalk_walker_turn_prob: float = 0.0
     scenery_radius_m: float = 80.0
     curb_gap_m: float = 0.3
     view_range_m: float = 100.0
@@ -108,6 +115,10 @@ class SyntheticConfig:
     tracker_heading_jitter_rad: float = 0.0
     tracker_heading_jitter_spread: float = 1.0
     tracker_cyclist_noise_scale: float = 1.0
+    tracker_heading_jitter_moving_rad: float | None = None
+    tracker_jitter_spread: float = 1.0
+    tracker_pedestrian_heading_jitter_rad: float | None = None
+    tracker_pedestrian_heading_jitter_spread: float = 1.0
 
     def __post_init__(self) -> None:
         check_numeric_fields(self, "SyntheticConfig")
@@ -117,7 +128,7 @@ class SyntheticConfig:
             if name == "lane_width_offset_m":
                 continue
             value = getattr(self, name)
-            if value < 0:
+            if value is not None and value < 0:
                 raise ValueError(f"SyntheticConfig.{name}: must be >= 0, got {value}")
         for lo, hi in (
             ("intersection_min_vehicles", "intersection_max_vehicles"),
@@ -138,7 +149,7 @@ class SyntheticConfig:
         if self.street_max_agents > 20:
             raise ValueError("SyntheticConfig.street_max_agents: at most 20 fit the street")
         for name in ("cyclist_prob", "ramp_prob", "lane_change_intent_prob", "partial_track_prob",
-                     "tracker_heading_flip_prob"):
+                     "tracker_heading_flip_prob", "sidewalk_walker_turn_prob"):
             if getattr(self, name) > 1:
                 raise ValueError(f"SyntheticConfig.{name}: a probability, got {getattr(self, name)}")
         total = self.style_prob_timid + self.style_prob_normal + self.style_prob_aggressive
@@ -155,7 +166,8 @@ class SyntheticConfig:
                      "sidewalk_walker_sway_period_s"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"SyntheticConfig.{name}: must be > 0, got {getattr(self, name)}")
-        for name in ("tracker_track_spread", "tracker_heading_jitter_spread"):
+        for name in ("tracker_track_spread", "tracker_heading_jitter_spread", "tracker_jitter_spread",
+                     "tracker_pedestrian_heading_jitter_spread"):
             if getattr(self, name) < 1:
                 raise ValueError(f"SyntheticConfig.{name}: a factor >= 1, got {getattr(self, name)}")
         # one curb slot (SLOT_M in scenery) holds at most one parked vehicle or static object

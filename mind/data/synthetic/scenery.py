@@ -30,6 +30,8 @@ logger = logging.getLogger(__name__)
 
 #: Curb slot length per parked box (m): a 4.6 m car and its gaps.
 SLOT_M: Final[float] = 6.5
+#: Radius (m) of a walker's quarter turn off the sidewalk, away from the road.
+WALKER_TURN_RADIUS_M: Final[float] = 1.0
 #: Slot length per standing pedestrian on the sidewalk (m).
 PED_SLOT_M: Final[float] = 3.0
 #: Lateral distance of the sidewalk row beyond the curb row's outer side (m).
@@ -233,7 +235,9 @@ def place_walkers(lanes: LaneGraph, xy: np.ndarray, heading: np.ndarray, valid: 
     ``sidewalk_walkers_per_100m * WALKER_SLOT_M / 100``; each walks with or against the lane at a
     speed drawn from ``N(sidewalk_walker_speed_mps, sidewalk_walker_speed_std_mps)`` (at least
     ``sidewalk_walker_min_speed_mps``), swaying sideways by ``sidewalk_walker_sway_m`` (amplitude, m) with period
-    ``sidewalk_walker_sway_period_s``. A walker is valid while on its sidewalk edge; it is kept when
+    ``sidewalk_walker_sway_period_s``; with ``sidewalk_walker_turn_prob`` it turns off the sidewalk,
+    away from the road, at a random time (a quarter circle of :data:`WALKER_TURN_RADIUS_M`, then
+    straight on: into a doorway, a plaza, a driveway). A walker is valid while on its sidewalk edge; it is kept when
     it lies within ``scenery_radius_m`` of the ego's path, its box stays clear of every lane at
     every step, it is valid at least :data:`MIN_WALKER_STEPS` steps, and it never overlaps any row
     of ``xy`` (agents and scenery) nor an earlier kept walker.
@@ -272,6 +276,16 @@ def place_walkers(lanes: LaneGraph, xy: np.ndarray, heading: np.ndarray, valid: 
     t0 = rng.uniform(0.0, t[-1], w)
     ds = direction[:, None] * speed[:, None] * (t[None] - t0[:, None])  # [W, T]
     lateral = cfg.sidewalk_walker_sway_m * np.sin(2.0 * np.pi * t[None] / cfg.sidewalk_walker_sway_period_s + phase[:, None])
+    if cfg.sidewalk_walker_turn_prob > 0:  # drawn last: the streams above are unchanged without it
+        turns = rng.random(w) < cfg.sidewalk_walker_turn_prob
+        t_turn = rng.uniform(0.0, t[-1], w)
+        walked = speed[:, None] * np.clip(t[None] - t_turn[:, None], 0.0, None)  # [W, T] m since the turn
+        theta = np.minimum(walked / WALKER_TURN_RADIUS_M, 0.5 * np.pi)  # a quarter circle away from the road
+        along = direction[:, None] * (speed * (t_turn - t0))[:, None] + direction[:, None] * WALKER_TURN_RADIUS_M * np.sin(theta)
+        away = WALKER_TURN_RADIUS_M * (1.0 - np.cos(theta)) + np.maximum(walked - 0.5 * np.pi * WALKER_TURN_RADIUS_M, 0.0)
+        after = turns[:, None] & (t[None] > t_turn[:, None])
+        ds = np.where(after, along, ds)
+        lateral = lateral + np.where(after, away, 0.0)
     pos, on_edge = _sidewalk_paths(lanes, offset, s0, lane_row, ds, lateral)
     # the direction of motion from the path itself (central differences; ends one-sided)
     d = np.gradient(pos, dt_s, axis=1)  # [W, T, 2]

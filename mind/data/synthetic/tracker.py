@@ -28,6 +28,17 @@ the clean ground truth, so the prediction targets are unchanged. It works on any
   tracks' by ~0.1, and wanders off over the history): a random walk taken backwards from the
   current step whose increments have std ``tracker_heading_jitter_rad`` times a per-track
   log-uniform factor in ``[1 / s_h, s_h]``, ``s_h = tracker_heading_jitter_spread``;
+* with ``tracker_heading_jitter_moving_rad`` set, that heading walk's per-step std rises linearly
+  from ``tracker_heading_jitter_rad`` at rest to it at ``tracker_velocity_noise_full_mps`` (AV2: a
+  parked car's heading holds to ~3e-4 rad per step, a moving object's wanders more);
+* the white jitter of a track has an extra log-uniform factor in ``[1 / s_j, s_j]``,
+  ``s_j = tracker_jitter_spread`` (AV2's slow objects: a few tracks jitter by several cm while
+  their drift stays small);
+* pedestrians, when ``tracker_pedestrian_heading_jitter_rad`` is set, get their own heading
+  random walk (per-step std that value times a per-track log-uniform factor in ``[1 / s_p, s_p]``,
+  ``s_p = tracker_pedestrian_heading_jitter_spread``, scaled down linearly below :data:`SLOW_MPS`)
+  instead of the general one: AV2 holds a standing pedestrian's heading nearly constant while a
+  walking one's wanders by tenths of a radian over the history;
 * cyclists and motorcyclists (small, few lidar returns) get their position jitter and drift
   multiplied by ``tracker_cyclist_noise_scale``.
 """
@@ -56,7 +67,8 @@ CYCLIST_TYPES: Final[tuple[ObjectType, ...]] = (ObjectType.CYCLIST, ObjectType.M
 def tracker_noise_enabled(cfg: SyntheticConfig) -> bool:
     """Whether ``cfg`` asks for any tracker noise."""
     return (cfg.tracker_position_jitter_m + cfg.tracker_drift_speed_mps + cfg.tracker_velocity_noise_mps
-            + cfg.tracker_heading_drift_rad + cfg.tracker_heading_flip_prob + cfg.tracker_heading_jitter_rad) > 0
+            + cfg.tracker_heading_drift_rad + cfg.tracker_heading_flip_prob + cfg.tracker_heading_jitter_rad
+            + (cfg.tracker_pedestrian_heading_jitter_rad or 0.0)) > 0
 
 
 def _ar1(rng: np.random.Generator, shape: tuple[int, ...], rho: float) -> np.ndarray:
@@ -93,7 +105,8 @@ def apply_tracker_noise(scenario: Scenario, cfg: SyntheticConfig, rng: np.random
     drift_v = cfg.tracker_drift_speed_mps * _ar1(rng, (a, h, 2), rho)  # [A, h, 2] m/s
     # e(t) = -sum_{k > t} u_k dt: zero at the current step (h - 1), wandering off backwards
     drift = -np.concatenate([np.cumsum(drift_v[:, :0:-1], axis=1)[:, ::-1], np.zeros((a, 1, 2))], axis=1) * DT_S
-    dpos = scale * (cfg.tracker_position_jitter_m * rng.standard_normal((a, h, 2)) + drift)
+    white = cfg.tracker_position_jitter_m * rng.standard_normal((a, h, 2))
+    dpos = scale * (white + drift)
     speed = np.linalg.norm(t.velocities[:, :h], axis=-1, keepdims=True)
     ramp = np.minimum(1.0, speed / cfg.tracker_velocity_noise_full_mps)  # [A, h, 1]: 0 when stopped
     rho_v = float(np.exp(-DT_S / cfg.tracker_velocity_noise_time_s))
@@ -107,10 +120,26 @@ def apply_tracker_noise(scenario: Scenario, cfg: SyntheticConfig, rng: np.random
     if cfg.tracker_heading_jitter_rad > 0:  # drawn last: the streams above are unchanged without it
         spread_h = np.log(cfg.tracker_heading_jitter_spread)
         amp = cfg.tracker_heading_jitter_rad * np.exp(rng.uniform(-spread_h, spread_h, (a, 1)))
+        if cfg.tracker_heading_jitter_moving_rad is not None:  # more on moving tracks (the same draws)
+            amp = amp * (1.0 + (cfg.tracker_heading_jitter_moving_rad / cfg.tracker_heading_jitter_rad - 1.0)
+                         * ramp[..., 0])  # [A, h]
         walk = amp * rng.standard_normal((a, h))  # per-step heading increments (rad)
         walk[np.isin(np.asarray(t.object_types), [int(x) for x in STATIC_TYPES])] = 0.0  # AV2: constant
+        if cfg.tracker_pedestrian_heading_jitter_rad is not None:
+            walk[np.asarray(t.object_types) == int(ObjectType.PEDESTRIAN)] = 0.0  # their own walk below
         # a random walk taken backwards from the current step (zero there), like the position drift
         dhead = dhead - np.concatenate([np.cumsum(walk[:, :0:-1], axis=1)[:, ::-1], np.zeros((a, 1))], axis=1)
+    if cfg.tracker_jitter_spread > 1.0:  # drawn after the streams above: they are unchanged without it
+        spread_j = np.log(cfg.tracker_jitter_spread)
+        extra = np.exp(rng.uniform(-spread_j, spread_j, (a, 1, 1)))  # the white jitter's own per-track factor
+        dpos = dpos + scale * (extra - 1.0) * white
+    if cfg.tracker_pedestrian_heading_jitter_rad is not None:  # pedestrians' own heading random walk
+        ped = np.asarray(t.object_types) == int(ObjectType.PEDESTRIAN)
+        spread_p = np.log(cfg.tracker_pedestrian_heading_jitter_spread)
+        amp_p = cfg.tracker_pedestrian_heading_jitter_rad * np.exp(rng.uniform(-spread_p, spread_p, (a, 1)))
+        walking = np.minimum(1.0, speed[..., 0] / SLOW_MPS)  # a standing pedestrian holds its heading
+        walk_p = np.where(ped[:, None], amp_p * walking * rng.standard_normal((a, h)), 0.0)
+        dhead = dhead - np.concatenate([np.cumsum(walk_p[:, :0:-1], axis=1)[:, ::-1], np.zeros((a, 1))], axis=1)
     if cfg.tracker_cyclist_noise_scale != 1.0:
         k = np.where(np.isin(np.asarray(t.object_types), [int(x) for x in CYCLIST_TYPES]),
                      cfg.tracker_cyclist_noise_scale, 1.0)[:, None]  # [A, 1]
