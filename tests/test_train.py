@@ -109,6 +109,7 @@ def test_interrupt_and_resume_equals_the_uninterrupted_run(
     straight, tmp_path: Path, stop: int, signum: int, loader_state: dict[str, int]
 ) -> None:
     reference, cache = straight
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}  # pytest's (SIG_IGN in a background job)
     with pytest.raises(RunInterrupted) as info:
         _run(tmp_path, cache, [f"+callbacks.stop._target_={__name__}.SignalAtStep", f"+callbacks.stop.step={stop}",
                                f"+callbacks.stop.signum={int(signum)}"])
@@ -118,7 +119,7 @@ def test_interrupt_and_resume_equals_the_uninterrupted_run(
     saved = _final(tmp_path)  # written at the interrupt: no step-based save before step 1000
     assert saved["global_step"] == stop
     assert saved["loops"]["fit_loop"]["state_dict"]["combined_loader"] == [loader_state]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers given back (pytest: the default)
+    assert {s: signal.getsignal(s) for s in handlers} == handlers  # the handlers given back
 
     _run(tmp_path, cache, [f"ckpt_path={tmp_path / 'checkpoints' / 'last.ckpt'}"])
     assert json.loads((tmp_path / "record.json").read_text())["status"] == "complete"
