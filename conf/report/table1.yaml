@@ -30,6 +30,8 @@ columns:
   - {key: mr, metric: overall/actor_mr6, header: actorMR6, fmt: .2f}
   - {key: cr, metric: overall/actor_cr6, header: actorCR6, fmt: .3f}
   - {key: brier, metric: overall/avg_brier_min_fde6, header: avgBrierMinFDE6 (m), fmt: .2f}
+  # share of predicted mean steps a road user could drive (mind.metrics.prediction.plausible_steps)
+  - {key: plausible, metric: overall/plausible_share, header: plausible steps, fmt: .3f}
 paper:
   av2_test/fjmp: {ade: 0.81, fde: 1.89, mr: 0.23, cr: 0.01}
   av2_test/ffinet: {ade: 0.77, fde: 1.77, mr: 0.24, cr: 0.02}

@@ -6,7 +6,11 @@ For each scenario the K predicted *worlds* (joint futures of all scored actors) 
 - ``minADE`` / ``minFDE``: the lowest world ADE / FDE over K (world = mean over actors);
 - ``actorMR``: in the world with the lowest FDE, the actors whose final error exceeds 2 m;
 - ``actorCR``: in that same world, the actors that come within 1 m of another predicted actor;
-- ``brierMinFDE``: the lowest probability-weighted world FDE.
+- ``brierMinFDE``: the lowest probability-weighted world FDE;
+- ``plausible``: the share of predicted mean steps (all K worlds, all scored actors) that a real
+  road user could drive (:func:`plausible_steps`): longitudinal acceleration within
+  :data:`MAX_LON_ACCEL_MPS2`, path curvature within the type's :data:`MAX_CURVATURE_PER_M`, and
+  no path that turns further than :data:`MAX_TURN_RAD` from its first heading (a loop).
 
 Scenario-level values are kept (:class:`ScenarioPredictionMetrics`); the dataset aggregate
 (:func:`aggregate`) averages ADE/FDE/Brier over scenarios and MR/CR over all actors, as the AV2
@@ -15,14 +19,29 @@ multi-world leaderboard does.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
+from typing import Final
 
 import numpy as np
 from av2.datasets.motion_forecasting.eval import metrics as av2_metrics
 
+from mind.types import DT_S, ObjectType
+
 MISS_THRESHOLD_M = 2.0
 COLLISION_THRESHOLD_M = 1.0
+#: Largest plausible |longitudinal acceleration| of a predicted mean step (m/s^2).
+MAX_LON_ACCEL_MPS2: Final[float] = 8.0
+#: Largest plausible path curvature per type (1/m): a car or bus turns no tighter than a 4 m
+#: radius, a two-wheeler than 2 m; a pedestrian may turn on the spot (no limit).
+MAX_CURVATURE_PER_M: Final[dict[ObjectType, float]] = {
+    ObjectType.VEHICLE: 0.25, ObjectType.BUS: 0.25, ObjectType.MOTORCYCLIST: 0.5, ObjectType.CYCLIST: 0.5,
+}
+#: A mean path whose heading turns further than this from its first moving heading loops (rad).
+MAX_TURN_RAD: Final[float] = 1.5 * math.pi
+#: Displacements shorter than this (m per step) carry no heading (curvature and turning skip them).
+MOVING_STEP_M: Final[float] = 0.1
 
 
 @dataclass(frozen=True)
@@ -38,6 +57,51 @@ class ScenarioPredictionMetrics:
     num_missed: int
     num_collided: int
     best_world: int
+    num_steps: int = 0  # predicted mean steps checked for plausibility (M x K x F; 0: not checked)
+    num_plausible: int = 0
+
+
+def plausible_steps(means: np.ndarray, v0: np.ndarray, types: np.ndarray, dt_s: float = DT_S) -> np.ndarray:
+    """Which predicted mean steps a real road user could drive.
+
+    Args:
+        means: float ``[M, K, F, 2]`` mean positions in each actor's local frame (the actor at the
+            origin at the current step; any rigid frame per actor works: the checks are
+            frame-invariant given ``v0`` in the same frame).
+        v0: float ``[M, 2]`` the actors' current velocities in that frame (m/s).
+        types: int ``[M]`` :class:`~mind.types.ObjectType` codes.
+        dt_s: step length (s).
+    Returns:
+        bool ``[M, K, F]``: step ``t`` is plausible when the longitudinal acceleration into it
+        is within :data:`MAX_LON_ACCEL_MPS2` (the whole acceleration when the actor is nearly
+        stopped), the curvature between its displacement and the next one is within the type's
+        :data:`MAX_CURVATURE_PER_M` (where both displacements are at least
+        :data:`MOVING_STEP_M`), and the path never turns further than :data:`MAX_TURN_RAD`
+        from its first moving heading.
+    """
+    means = np.asarray(means, dtype=np.float64)
+    m, k, f, _ = means.shape
+    p = np.concatenate([np.zeros((m, k, 1, 2)), means], axis=2)
+    step = np.diff(p, axis=2)  # [M, K, F, 2] displacements
+    v = step / dt_s
+    v_prev = np.concatenate([np.broadcast_to(np.asarray(v0, np.float64)[:, None, None], (m, k, 1, 2)), v[:, :, :-1]],
+                            axis=2)
+    acc = (v - v_prev) / dt_s
+    mid = 0.5 * (v + v_prev)
+    speed = np.linalg.norm(mid, axis=-1)
+    lon = np.where(speed > 0.5, (acc * mid).sum(-1) / np.maximum(speed, 1e-9), np.linalg.norm(acc, axis=-1))
+    ok = np.abs(lon) <= MAX_LON_ACCEL_MPS2
+    length = np.linalg.norm(step, axis=-1)  # [M, K, F]
+    heading = np.arctan2(step[..., 1], step[..., 0])
+    moving = length >= MOVING_STEP_M
+    both = moving[..., 1:] & moving[..., :-1]
+    turn = np.where(both, np.angle(np.exp(1j * (heading[..., 1:] - heading[..., :-1]))), 0.0)  # [M, K, F-1]
+    curvature = np.abs(turn) / np.maximum(0.5 * (length[..., 1:] + length[..., :-1]), 1e-9)
+    limit = np.array([MAX_CURVATURE_PER_M.get(ObjectType(int(t)), np.inf) if int(t) in ObjectType._value2member_map_
+                      else np.inf for t in np.asarray(types).reshape(-1)])[:, None, None]
+    ok[..., :-1] &= curvature <= limit
+    loops = np.abs(np.cumsum(turn, axis=-1)).max(axis=-1, initial=0.0) > MAX_TURN_RAD  # [M, K]
+    return ok & ~loops[..., None]
 
 
 def scenario_metrics(
@@ -46,6 +110,7 @@ def scenario_metrics(
     forecasts: np.ndarray,
     gt: np.ndarray,
     probs: np.ndarray,
+    plausible: np.ndarray | None = None,
 ) -> ScenarioPredictionMetrics:
     """Score one scenario.
 
@@ -54,6 +119,7 @@ def scenario_metrics(
             M scored actors in K worlds.
         gt: float ``[M, N, 2]`` ground truth in the same frame.
         probs: float ``[K]`` world probabilities (normalised here).
+        plausible: optional bool ``[M, K, N]`` from :func:`plausible_steps`.
     """
     forecasts = np.asarray(forecasts, dtype=np.float64)
     gt = np.asarray(gt, dtype=np.float64)
@@ -85,6 +151,8 @@ def scenario_metrics(
         num_missed=int(misses[:, best].sum()),
         num_collided=int(collisions[:, best].sum()),
         best_world=best,
+        num_steps=0 if plausible is None else int(np.size(plausible)),
+        num_plausible=0 if plausible is None else int(np.count_nonzero(plausible)),
     )
 
 
@@ -99,13 +167,14 @@ class PredictionSummary:
     actor_mr6: float
     actor_cr6: float
     avg_brier_min_fde6: float
+    plausible_share: float = float("nan")  # of the checked predicted mean steps (nan: none checked)
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
 
 
 def aggregate(records: Sequence[ScenarioPredictionMetrics]) -> PredictionSummary:
-    """Average scenario metrics (ADE/FDE/Brier per scenario, MR/CR per actor)."""
+    """Average scenario metrics (ADE/FDE/Brier per scenario, MR/CR per actor, plausibility per step)."""
     if not records:
         raise ValueError("no scenario metrics to aggregate")
     actors = np.array([r.num_actors for r in records], dtype=np.float64)
@@ -117,4 +186,6 @@ def aggregate(records: Sequence[ScenarioPredictionMetrics]) -> PredictionSummary
         actor_mr6=float(sum(r.num_missed for r in records) / actors.sum()),
         actor_cr6=float(sum(r.num_collided for r in records) / actors.sum()),
         avg_brier_min_fde6=float(np.mean([r.brier_min_fde for r in records])),
+        plausible_share=(float(sum(r.num_plausible for r in records) / steps)
+                         if (steps := sum(r.num_steps for r in records)) else float("nan")),
     )

@@ -27,7 +27,7 @@ from omegaconf import DictConfig
 from tqdm import tqdm
 
 from mind.data.batch import SceneInputs
-from mind.metrics.prediction import ScenarioPredictionMetrics, aggregate, scenario_metrics
+from mind.metrics.prediction import ScenarioPredictionMetrics, aggregate, plausible_steps, scenario_metrics
 from mind.model.outputs import JointPrediction
 from mind.report.records import atomic_write_text
 from mind.types import ScenarioKind
@@ -59,6 +59,10 @@ def score_batch(batch: SceneInputs, pred: JointPrediction, scene_ids: Sequence[s
     means = scene_pred.means.detach().cpu().numpy()  # [B, K, A, F, 2]
     gt_np = gt.detach().cpu().numpy()
     eval_mask = (batch.scored_mask & batch.agent_mask & batch.fut_valid.all(-1)).cpu().numpy()
+    local = pred.means.detach().cpu().numpy()  # [B, K, A, F, 2] each agent's local frame
+    last = batch.agent_hist[:, :, -1].detach().cpu().numpy()  # [B, A, C]
+    v0 = last[..., 4:6] * (last[..., 6:7] > 0.5)  # current local-frame velocity (m/s)
+    types = batch.agent_type.cpu().numpy()
     out = []
     for b in range(batch.batch_size):  # per-scene scoring through av2's per-world functions
         idx = np.flatnonzero(eval_mask[b])
@@ -66,7 +70,8 @@ def score_batch(batch: SceneInputs, pred: JointPrediction, scene_ids: Sequence[s
             continue
         forecasts = np.transpose(means[b][:, idx], (1, 0, 2, 3))  # [M, K, F, 2]
         kind = _KINDS[int(batch.kind[b])].value
-        out.append(scenario_metrics(str(scene_ids[b]), kind, forecasts, gt_np[b, idx], probs[b]))
+        plausible = plausible_steps(np.transpose(local[b][:, idx], (1, 0, 2, 3)), v0[b, idx], types[b, idx])
+        out.append(scenario_metrics(str(scene_ids[b]), kind, forecasts, gt_np[b, idx], probs[b], plausible))
     return out
 
 

@@ -45,3 +45,66 @@ def test_bad_shapes_raise_clearly():
         f = np.zeros((1, 6, 60, 2))
         f[0, 0, 0, 0] = np.nan
         scenario_metrics("s", "street", f, np.zeros((1, 60, 2)), np.ones(6) / 6)
+
+
+def _circle(radius: float, speed: float, steps: int = 60, dt: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """Mean positions ``[F, 2]`` of a left circle from the origin heading +x, and the start velocity."""
+    ang = speed * dt * np.arange(1, steps + 1) / radius
+    return np.stack([radius * np.sin(ang), radius * (1 - np.cos(ang))], -1), np.array([speed, 0.0])
+
+
+def test_plausible_steps_accept_driving_and_reject_what_no_road_user_does():
+    from mind.metrics.prediction import plausible_steps
+    from mind.types import ObjectType
+
+    t = 0.1 * np.arange(1, 61)
+    veh, ped, cyc = int(ObjectType.VEHICLE), int(ObjectType.PEDESTRIAN), int(ObjectType.CYCLIST)
+    straight = np.stack([10.0 * t, np.zeros_like(t)], -1)
+    ok = plausible_steps(straight[None, None], np.array([[10.0, 0.0]]), np.array([veh]))
+    assert ok.shape == (1, 1, 60) and ok.all()
+    # braking from 10 m/s: at 5 m/s^2 plausible, at 10 m/s^2 not (while it brakes)
+    for decel, expect in ((5.0, True), (10.0, False)):
+        v = np.clip(10.0 - decel * t, 0.0, None)
+        x = np.cumsum(v * 0.1)
+        res = plausible_steps(np.stack([x, 0 * x], -1)[None, None], np.array([[10.0, 0.0]]), np.array([veh]))[0, 0]
+        assert res[:5].all() == expect
+    # a jump from standing to 10 m/s in one step
+    assert not plausible_steps(straight[None, None], np.zeros((1, 2)), np.array([veh]))[0, 0, 0]
+    # curvature by type: a 10 m radius is fine for a car; 2 m is too tight for a car, not for a pedestrian
+    wide, v0 = _circle(10.0, 5.0, steps=30)
+    wide = np.concatenate([wide, np.repeat(wide[-1:], 30, 0) + np.outer(np.arange(1, 31) * 0.5, [0, 1])])  # then go on
+    tight, v1 = _circle(2.0, 1.5, steps=30)
+    tight = np.concatenate([tight, np.repeat(tight[-1:], 30, 0)])  # then stop
+    assert plausible_steps(wide[None, None], v0[None], np.array([veh]))[0, 0, :25].all()
+    assert not plausible_steps(tight[None, None], v1[None], np.array([veh]))[0, 0, :25].any()
+    assert plausible_steps(tight[None, None], v1[None], np.array([ped]))[0, 0, :25].all()
+    three, v3 = _circle(3.0, 1.5, steps=30)
+    three = np.concatenate([three, np.repeat(three[-1:], 30, 0)])
+    assert plausible_steps(three[None, None], v3[None], np.array([cyc]))[0, 0, :25].all()
+    # a loop: 6 rad of turning along a gentle circle is implausible at every step; 3 rad is a U-turn
+    loop, vl = _circle(8.0, 8.0)
+    uturn, vu = _circle(8.0, 4.0)
+    assert not plausible_steps(loop[None, None], vl[None], np.array([veh])).any()
+    assert plausible_steps(uturn[None, None], vu[None], np.array([veh])).all()
+    # frame-invariant: the same paths rotated
+    c, s = np.cos(1.1), np.sin(1.1)
+    rot = np.array([[c, -s], [s, c]])
+    for path, v in ((loop, vl), (tight, v1), (straight, np.array([10.0, 0.0]))):
+        a = plausible_steps(path[None, None], v[None], np.array([veh]))
+        b = plausible_steps((path @ rot.T)[None, None], (v @ rot.T)[None], np.array([veh]))
+        np.testing.assert_array_equal(a, b)
+
+
+def test_plausible_share_is_pooled_over_steps():
+    from mind.metrics.prediction import plausible_steps
+
+    forecasts = np.zeros((2, 6, 60, 2))
+    gt = np.zeros((2, 60, 2))
+    good = scenario_metrics("a", "street", forecasts, gt, np.ones(6) / 6, np.ones((2, 6, 60), bool))
+    half = scenario_metrics("b", "street", forecasts, gt, np.ones(6) / 6,
+                            np.arange(2 * 6 * 60).reshape(2, 6, 60) % 2 == 0)
+    assert (good.num_steps, good.num_plausible, half.num_plausible) == (720, 720, 360)
+    assert aggregate([good, half]).plausible_share == 0.75
+    assert np.isnan(aggregate([scenario_metrics("c", "street", forecasts, gt, np.ones(6) / 6)]).plausible_share)
+    # a standing actor predicted to stand is plausible
+    assert plausible_steps(np.zeros((1, 1, 60, 2)), np.zeros((1, 2)), np.array([0])).all()

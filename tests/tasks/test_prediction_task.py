@@ -45,6 +45,8 @@ def test_scene_frame_scores_equal_av2_on_map_frame(scenes):
         gt = t.positions[idx, sc.current_step + 1 :]
         assert rec.min_fde == pytest.approx(float(av2_metrics.compute_world_fde(forecasts, gt).min()), abs=1e-3)
         assert rec.min_ade == pytest.approx(float(av2_metrics.compute_world_ade(forecasts, gt).min()), abs=1e-3)
+        # constant velocity from the current velocity: every step drivable (K worlds x 60 steps per actor)
+        assert rec.num_steps == rec.num_actors * pred.num_modes * 60 and rec.num_plausible == rec.num_steps
 
 
 def test_summary_groups_by_kind_and_ego_ablation(scenes):
