@@ -208,8 +208,7 @@ class ScenePredictor(nn.Module):
         lanes = inputs.num_lanes
         agent_feat = self.agent_encoder((inputs.agent_hist * self.hist_scale).reshape(b * a, h, c)).view(b, a, -1)
         agent_feat = agent_feat + self.type_embedding(inputs.agent_type.clamp(0, len(ObjectType) - 1))
-        lane_feat = self.lane_encoder(inputs.lane_points * self.lane_scale, attrs=inputs.lane_attr)
-        lane_feat = lane_feat + self.lane_token
+        lane_feat = self.encode_lanes(inputs.lane_points, inputs.lane_attr) + self.lane_token
         tokens = torch.cat([agent_feat, lane_feat], dim=1)  # [B, N, D]
         key_mask = torch.cat([inputs.agent_mask, inputs.lane_mask], dim=1)
         n = a + lanes
@@ -225,6 +224,27 @@ class ScenePredictor(nn.Module):
         edge = self.rpe_encoder(rpe * self.rpe_scale)
         fused = self.fusion(tokens, edge, key_mask, neighbors)
         return fused[:, :a]
+
+    def encode_lanes(self, lane_points: torch.Tensor, lane_attr: torch.Tensor) -> torch.Tensor:
+        """Map-token features ``[B, L, D]`` from ``lane_points [B, L, P, 4]`` and ``lane_attr [B, L, *]``.
+
+        A lane token's points are in its own frame, so the same lane gives the same token in every
+        scene of a batch that shares a map (AIME's pseudo-observations of one depth, a closed-loop
+        episode's cycles). Each distinct token is encoded once (the encoder works token by token,
+        so this equals the per-scene encoding up to float rounding) when the batch repeats at least
+        a quarter of its tokens; a batch of distinct maps takes the plain path.
+        """
+        b, n_lanes = lane_points.shape[:2]
+        points = lane_points * self.lane_scale
+        if b > 1 and n_lanes > 0:
+            flat = torch.cat([points.reshape(b * n_lanes, -1), lane_attr.reshape(b * n_lanes, -1)], dim=-1)
+            unique, inverse = torch.unique(flat, dim=0, return_inverse=True)
+            if 4 * len(unique) <= 3 * len(flat):
+                p = points.shape[2]
+                feat = self.lane_encoder(unique[:, : p * points.shape[3]].view(len(unique), p, -1),
+                                         attrs=unique[:, p * points.shape[3]:])
+                return feat[inverse].view(b, n_lanes, -1)
+        return self.lane_encoder(points, attrs=lane_attr)
 
     def encode_route(self, inputs: SceneInputs) -> torch.Tensor:
         """Route command feature ``[B, D]`` from ``route_points [B, R, 2]`` (ego local frame)."""

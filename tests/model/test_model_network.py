@@ -127,3 +127,52 @@ def test_constant_velocity_baseline_extrapolates_straight_motion() -> None:
     torch.testing.assert_close(pred.means[0, 1, 1, :, 1], -0.5 * 4.0 * t)
     assert pred.means[0, :, 2].abs().max() == 0
     assert torch.linalg.eigvalsh(pred.covs).min() > 0 and pred.probs.shape == (1, 2)
+
+
+def _plain_lanes(net: ScenePredictor, x) -> torch.Tensor:
+    """The lane tokens encoded scene by scene (no sharing across the batch)."""
+    return torch.cat([net.lane_encoder(x.lane_points[i : i + 1] * net.lane_scale, attrs=x.lane_attr[i : i + 1])
+                      for i in range(x.batch_size)])
+
+
+def test_a_shared_map_is_encoded_once_and_equals_the_per_scene_encoding() -> None:
+    """Scenes sharing their map tokens (AIME's pseudo-observations): each distinct lane token is
+    encoded once; the tokens, and the whole prediction, equal the per-scene computation."""
+    net = _build(num_neighbors=5)
+    one = make_scene_inputs(batch=1, agents=6, lanes=8, seed=6, padding=False)
+    other = make_scene_inputs(batch=4, agents=6, lanes=8, seed=7, padding=False)
+    # four scenes with one scene's map (lane tokens and lane-lane poses) and other agents
+    rep = lambda t: t.expand(4, *t.shape[1:]).clone()  # noqa: E731
+    shared = other.replace(lane_points=rep(one.lane_points), lane_attr=rep(one.lane_attr), lane_pose=rep(one.lane_pose))
+    shared = shared.replace(rpe=relative_pose_encoding(torch.cat([shared.agent_pose, shared.lane_pose], 1),
+                                                       torch.cat([shared.agent_mask, shared.lane_mask], 1)))
+    calls: list[int] = []
+    hook = net.lane_encoder.register_forward_hook(lambda m, args, out: calls.append(out.reshape(-1, out.shape[-1]).shape[0]))
+    with torch.no_grad():
+        tokens = net.encode_lanes(shared.lane_points, shared.lane_attr)
+        assert calls == [8]  # 8 distinct tokens for 4 x 8
+        hook.remove()
+        torch.testing.assert_close(tokens, _plain_lanes(net, shared), atol=1e-6, rtol=0)
+        batched = net(shared)
+        singles = [net(shared.index(slice(i, i + 1))) for i in range(4)]
+    torch.testing.assert_close(batched.means, torch.cat([s.means for s in singles]), atol=1e-5, rtol=0)
+    torch.testing.assert_close(batched.logits, torch.cat([s.logits for s in singles]), atol=1e-5, rtol=0)
+    # distinct maps: the plain path, the same tokens
+    with torch.no_grad():
+        torch.testing.assert_close(net.encode_lanes(other.lane_points, other.lane_attr), _plain_lanes(net, other),
+                                   atol=1e-6, rtol=0)
+
+
+def test_shared_map_tokens_get_the_gradient_of_every_scene() -> None:
+    """Training through the shared encoding: the encoder's gradient equals the per-scene one."""
+    net = _build(num_neighbors=5).train()
+    one = make_scene_inputs(batch=1, agents=6, lanes=8, seed=6, padding=False)
+    pts, attr = one.lane_points.expand(3, -1, -1, -1).clone(), one.lane_attr.expand(3, -1, -1).clone()
+    weights = torch.arange(1.0, 4.0)[:, None, None]
+    grads = []
+    for encode in (lambda: net.encode_lanes(pts, attr), lambda: _plain_lanes(net, one.replace(lane_points=pts, lane_attr=attr))):
+        net.zero_grad()
+        (encode() * weights).sum().backward()
+        grads.append([p.grad.clone() for p in net.lane_encoder.parameters()])
+    for a, b in zip(*grads):
+        torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
