@@ -42,14 +42,16 @@ AV2 = Path(os.environ.get("MIND_AV2_SAMPLES", REPO.parent / "shared" / "av2_samp
 OUT = REPO / "results" / "benchmarks"
 
 
-def _predictor(ckpt: Path | None):
+def _predictor(ckpt: Path | None, compile: bool = False):
     if ckpt is not None:
         from mind.model.lit_module import load_predictor
 
-        return load_predictor(ckpt).eval(), f"checkpoint {ckpt}"
+        return load_predictor(ckpt, compile=compile).eval(), f"checkpoint {ckpt}" + (" (compiled)" if compile else "")
     torch.manual_seed(0)
     net = instantiate(compose_file(REPO / "conf" / "model" / "cpu.yaml").net).eval()
-    return net, "CPU-default network (conf/model/cpu.yaml), random weights"
+    if compile:
+        net.compile(dynamic=True)
+    return net, "CPU-default network (conf/model/cpu.yaml), random weights" + (" (compiled)" if compile else "")
 
 
 def _stats(values_s: list[float]) -> dict[str, float]:
@@ -67,6 +69,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--synthetic", type=int, default=3, help="synthetic intersection episodes")
     parser.add_argument("--bf-depth", type=int, default=2, help="BF-SRCH depth (paper: 5)")
     parser.add_argument("--threads", type=int, default=2, help="torch threads (2: both cores of the target machine; 1 when other jobs share it)")
+    parser.add_argument("--compile", action="store_true", help="torch.compile the network (load_predictor(compile=True))")
+    parser.add_argument("--warmup-cycles", type=int, default=0,
+                        help="untimed cycles per episode first (compiles every shape family; use with --compile)")
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("overrides", nargs="*", help="Hydra overrides for every planner (e.g. planner.tree.max_branch_nodes=8)")
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -74,7 +79,7 @@ def main(argv: list[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("mind.planning.ilqr").setLevel(logging.ERROR)
     torch.set_num_threads(args.threads)
-    predictor, net_label = _predictor(args.ckpt)
+    predictor, net_label = _predictor(args.ckpt, args.compile)
     episodes: list[tuple[str, EpisodeSpec]] = []
     if AV2.is_dir():
         episodes += [("av2", EpisodeSpec("av2", i, 0)) for i in ScenarioIndex(AV2).scenario_ids]
@@ -93,6 +98,17 @@ def main(argv: list[str] | None = None) -> None:
         planner = part(**kwargs)
         guards = {s: replace(guard, ego_offset_m=suites[s].config.ego_box_offset_m) for s in suites} if guard else {}
         per_group: dict[str, dict[str, list[float]]] = {}
+        warmup_s = 0.0
+        for group, spec in episodes if args.warmup_cycles > 0 else []:
+            scenario = ScenarioIndex(AV2).load_id(spec.scenario_id) if spec.source == "av2" else generate_scenario(spec.kind, spec.seed)
+            suite = suites[spec.source]
+            h = suite.config.handover_time_s
+            suite = replace(suite, config=replace(suite.config, episode_length_s=round(h + args.warmup_cycles * 0.1, 1)))
+            t0 = time.perf_counter()
+            simulate(spec, scenario, EmergencyBrakeGuard(planner, guards[spec.source]) if guard else planner, suite)
+            warmup_s += time.perf_counter() - t0
+        if args.warmup_cycles > 0:
+            log.info("%s: warm-up (%d cycles per episode) %.1f s", name, args.warmup_cycles, warmup_s)
         for group, spec in episodes:
             scenario = ScenarioIndex(AV2).load_id(spec.scenario_id) if spec.source == "av2" else generate_scenario(spec.kind, spec.seed)
             suite = suites[spec.source]
@@ -108,9 +124,10 @@ def main(argv: list[str] | None = None) -> None:
             log.info("%s %s: %d cycles in %.1f s", name, scenario.scenario_id[:12], len(outcome.episode.plans),
                      time.perf_counter() - t0)
         for group, acc in per_group.items():
-            rows.append({"planner": name, "scenes": group, "cycles": len(acc["total"]),
+            rows.append({"planner": name, "scenes": group, "cycles": len(acc["total"]), "warmup_s": warmup_s,
                          "total": _stats(acc["total"]), **{s: _stats(acc[s]) for s in (*STAGES, STAGE_GUARD)}})
     meta = {"network": net_label, "threads": args.threads, "cycles_per_episode": args.cycles,
+            "warmup_cycles": args.warmup_cycles,
             "bf_srch_depth": args.bf_depth, "machine": platform.processor() or platform.machine(),
             "torch": torch.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
     args.out.mkdir(parents=True, exist_ok=True)
@@ -119,7 +136,10 @@ def main(argv: list[str] | None = None) -> None:
         "# Closed-loop planning latency per cycle",
         "",
         f"- command: `python -m benchmarks.bench_closed_loop {' '.join(argv)}`".rstrip(),
-        f"- network: {net_label}; torch threads: {args.threads}; {args.cycles} cycles per episode; BF-SRCH depth {args.bf_depth}",
+        f"- network: {net_label}; torch threads: {args.threads}; {args.cycles} cycles per episode; BF-SRCH depth {args.bf_depth}"
+        + (f"; {args.warmup_cycles} untimed warm-up cycles per episode first (per planner: "
+           + ", ".join(f"{r['planner']} {r['warmup_s']:.0f} s" for r in rows if r["scenes"] == rows[0]["scenes"]) + ")"
+           if args.warmup_cycles > 0 else ""),
         f"- machine: {meta['machine']}, torch {meta['torch']}, {meta['date']}",
         "- target: MIND (aime) median <= 300 ms per cycle on 2 CPU cores with the CPU-default network",
         "",

@@ -368,6 +368,7 @@ def load_predictor(
     ckpt_path: str | Path,
     map_location: str | torch.device = "cpu",
     expected_net: Mapping[str, Any] | None = None,
+    compile: bool = False,
 ) -> ScenePredictor:
     """Build the network stored in a training checkpoint, load its weights, set eval mode.
 
@@ -376,6 +377,10 @@ def load_predictor(
         map_location: device for the weights.
         expected_net: optional network ``_target_`` config the caller requires; a checkpoint
             whose weights do not fit it raises :class:`CheckpointMismatchError`.
+        compile: compile the network's forward in place (``nn.Module.compile``, inductor, dynamic
+            shapes): the first calls of each new shape family compile (about a minute on two CPU
+            cores), later ones run faster (``benchmarks/bench_closed_loop.py --compile``); the
+            outputs equal the eager ones to float rounding.
     """
     ckpt = load_checkpoint_file(ckpt_path, map_location)
     stored = ckpt["hyper_parameters"]["net"]
@@ -384,7 +389,10 @@ def load_predictor(
     net: ScenePredictor = instantiate(net_cfg)
     check_state_dict(net.state_dict(), state, ckpt_path, stored, net_cfg)
     net.load_state_dict(state)
-    return net.to(map_location).eval()
+    net = net.to(map_location).eval()
+    if compile:
+        net.compile(dynamic=True)
+    return net
 
 
 def render_prediction(inputs: SceneInputs, pred: JointPrediction, index: int = 0) -> np.ndarray:

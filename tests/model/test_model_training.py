@@ -158,3 +158,17 @@ def test_render_prediction_draws_an_image(trained) -> None:
         img = render_prediction(x, module.net.eval()(x))
     assert img.dtype.name == "uint8" and img.ndim == 3 and img.shape[2] == 3
     assert (img < 200).any() and (img == 255).any()  # something drawn on a white background
+
+
+@pytest.mark.slow
+def test_compiled_predictor_equals_the_eager_one(trained) -> None:
+    """``load_predictor(compile=True)``: the same network class and weights, outputs equal to float
+    rounding over two shape families (batch 2 and batch 3 with other agent and lane counts)."""
+    _, ckpt = trained
+    eager, compiled = load_predictor(ckpt), load_predictor(ckpt, compile=True)
+    assert isinstance(compiled, type(eager))
+    for x in (make_scene_inputs(batch=2, agents=5, lanes=6, seed=11), make_scene_inputs(batch=3, agents=7, lanes=9, seed=12)):
+        with torch.inference_mode():
+            ref, out = eager(x), compiled(x)
+        torch.testing.assert_close(out.means, ref.means, atol=1e-4, rtol=1e-4)
+        torch.testing.assert_close(out.logits, ref.logits, atol=1e-4, rtol=1e-4)
