@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> None:
         guards = {s: replace(guard, ego_offset_m=suites[s].config.ego_box_offset_m) for s in suites} if guard else {}
         per_group: dict[str, dict[str, list[float]]] = {}
         warmup_s = 0.0
-        for group, spec in episodes if args.warmup_cycles > 0 else []:
+        for _group, spec in episodes if args.warmup_cycles > 0 else []:
             scenario = ScenarioIndex(AV2).load_id(spec.scenario_id) if spec.source == "av2" else generate_scenario(spec.kind, spec.seed)
             suite = suites[spec.source]
             h = suite.config.handover_time_s
