@@ -36,6 +36,7 @@ import lightning as L
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
+from tqdm.auto import tqdm
 
 from mind.data.batch import SceneInputs
 from mind.data.cache import CACHE_FORMAT_VERSION, CacheEntry, FeatureCache, SkippedScene, config_hash
@@ -224,9 +225,9 @@ class SceneDataModule(L.LightningDataModule):
     def prepare_data(self) -> None:
         """Fill the cache for every split whose manifest is missing."""
         for split in SPLITS:
-            self._prepare_split(split)
+            self.prepare_split(split)
 
-    def _prepare_split(self, split: str) -> list[CacheEntry]:
+    def prepare_split(self, split: str) -> list[CacheEntry]:
         """Cached entries of ``split``, building the scenes that are not cached with the current
         source identity of their files; fills ``last_prepare`` and ``skipped_scenes``."""
         name, jobs = self._split_plan(split)
@@ -277,11 +278,14 @@ class SceneDataModule(L.LightningDataModule):
                 self.source, split, len(retried), ", ".join(retried[:5]) + (", ..." if len(retried) > 5 else ""),
             )
         logger.info("preparing %s split %s: %d scenes to build, %d cached (%s)", self.source, split, len(todo), len(results), self.cache.dir)
+        bar = {"total": len(todo), "desc": f"{self.source} {split}", "unit": "scene", "disable": len(todo) < 2,
+               "leave": False}
         if self.prepare_workers > 0 and len(todo) > 1:
             with ProcessPoolExecutor(self.prepare_workers, mp_context=get_context("spawn")) as pool:
-                outcomes = list(pool.map(run_scene_job, todo, chunksize=max(1, len(todo) // (8 * self.prepare_workers))))
+                chunk = max(1, min(64, len(todo) // (8 * self.prepare_workers)))
+                outcomes = list(tqdm(pool.map(run_scene_job, todo, chunksize=chunk), **bar))
         else:
-            outcomes = [run_scene_job(j) for j in todo]
+            outcomes = [run_scene_job(j) for j in tqdm(todo, **bar)]
         for job, (entry, reason) in zip(todo, outcomes):
             if entry is None:
                 kept_skips[job.scene_key] = SkippedScene(job.scene_key, job.source, reason)
@@ -304,7 +308,7 @@ class SceneDataModule(L.LightningDataModule):
 
     def setup(self, stage: str | None = None) -> None:
         for split in _STAGE_SPLITS.get(stage, SPLITS):
-            entries = self._prepare_split(split)
+            entries = self.prepare_split(split)
             if self.kind is not None:
                 entries = [e for e in entries if e.kind == self.kind]
             if not entries:
