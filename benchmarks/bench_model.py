@@ -38,10 +38,11 @@ OUT = REPO / "results" / "benchmarks"
 NUM_AGENTS, NUM_LANES, HIST, FUT, POINTS, ROUTE = 50, 150, 50, 60, 20, 20
 
 
-def random_scene_batch(batch: int, seed: int = 0) -> SceneInputs:
-    """Scenes of 50 agents / 150 lanes with valid masks and an RPE computed from random poses."""
+def random_scene_batch(batch: int, seed: int = 0, agents: int = NUM_AGENTS, lanes: int = NUM_LANES) -> SceneInputs:
+    """Scenes of ``agents`` agents / ``lanes`` lanes (default 50 / 150) with valid masks and an RPE
+    computed from random poses."""
     g = torch.Generator().manual_seed(seed)
-    b, a, ln = batch, NUM_AGENTS, NUM_LANES
+    b, a, ln = batch, agents, lanes
     pose = torch.cat([torch.rand(b, a + ln, 2, generator=g) * 200 - 100,
                       torch.rand(b, a + ln, 1, generator=g) * 2 * math.pi - math.pi], -1)
     pose[:, 0] = 0.0
