@@ -5,6 +5,7 @@
 # and only those at <= 5 m/s.
 # avgSpd (m/s, higher is better), maxAbsAcc and rmsAcc (m/s^2, lower is better) per episode;
 # the collision shares (any contact; contacts the ego caused) and the median planning latency are ours only.
+# interval: true shows each cell's 95 % interval over its episodes (Wilson / bootstrap, mind.metrics.intervals).
 name: table3
 title: "Table III: closed-loop planning"
 reference: "MIND paper, Table III (AV2 validation scenarios I-III)"
@@ -17,11 +18,11 @@ rows:
     source: planner
     labels: ${planner_labels:planner}   # each planner variant's name (mind/report/labels.py)
 columns:
-  - {key: avg_spd, metric: sim/avg_speed_mps, header: avgSpd (m/s), fmt: .2f}
+  - {key: avg_spd, metric: sim/avg_speed_mps, header: avgSpd (m/s), fmt: .2f, interval: true}
   - {key: max_abs_acc, metric: sim/max_abs_acc_mps2, header: maxAbsAcc (m/s^2), fmt: .2f}
-  - {key: rms_acc, metric: sim/rms_acc_mps2, header: rmsAcc (m/s^2), fmt: .2f}
-  - {key: collisions, metric: sim/collisions, header: Collision share, fmt: .2f}
-  - {key: at_fault, metric: sim/at_fault_collision, header: At-fault collision share, fmt: .2f}
+  - {key: rms_acc, metric: sim/rms_acc_mps2, header: rmsAcc (m/s^2), fmt: .2f, interval: true}
+  - {key: collisions, metric: sim/collisions, header: Collision share, fmt: .2f, interval: true}
+  - {key: at_fault, metric: sim/at_fault_collision, header: At-fault collision share, fmt: .2f, interval: true}
   - {key: latency, metric: sim/latency_median_s, header: Median plan (ms), fmt: .0f, scale: 1000}
 paper:
   scen1/mb_cp: {avg_spd: 4.00, max_abs_acc: 1.53, rms_acc: 0.75}

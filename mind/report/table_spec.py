@@ -66,6 +66,9 @@ class ColumnSpec:
         scale: our value is multiplied by this before display and CSV (fraction -> percent: 100).
         relative_to: when set, our value is divided by the value of the row that has these row-key
             values and the same others (``{method: ss}``: cost relative to single shot).
+        interval: show the 95 % interval ``[lo, hi]`` beside our value, from the job metrics
+            ``<metric>_ci95_lo`` / ``<metric>_ci95_hi`` (scaled like the value; a row of several
+            jobs shows the aggregate of their bounds).
     """
 
     key: str
@@ -74,6 +77,11 @@ class ColumnSpec:
     fmt: str = ".2f"
     scale: float = 1.0
     relative_to: Mapping[str, str] | None = None
+    interval: bool = False
+
+    @property
+    def interval_metrics(self) -> tuple[str, str]:
+        return f"{self.metric}_ci95_lo", f"{self.metric}_ci95_hi"
 
 
 @dataclass(frozen=True)

@@ -97,7 +97,8 @@ def build_table(spec: TableSpec, frame: pd.DataFrame) -> TableResult:
                 sorted(known_metrics),
             )
 
-    wanted = complete[complete["metric"].isin([c.metric for c in spec.columns])]
+    metrics = [m for c in spec.columns for m in (c.metric, *(c.interval_metrics if c.interval else ()))]
+    wanted = complete[complete["metric"].isin(metrics)]
     grouped = wanted.groupby([*names, "metric"], sort=False)["value"].agg(spec.aggregate)
     ours: dict[tuple[str, ...], dict[str, float]] = {}
     for index, value in grouped.items():
@@ -119,6 +120,10 @@ def build_table(spec: TableSpec, frame: pd.DataFrame) -> TableResult:
                 base = tuple(col.relative_to.get(n, v) for n, v in zip(names, row))
                 value = value / ours.get(base, {}).get(col.metric, math.nan)
             entry[col.key] = value * col.scale if math.isfinite(value) else math.nan
+            if col.interval:
+                for bound, metric in zip(("ci95_lo", "ci95_hi"), col.interval_metrics):
+                    b = ours.get(row, {}).get(metric, math.nan)
+                    entry[f"{col.key}_{bound}"] = b * col.scale if math.isfinite(b) else math.nan
             paper = spec.paper.get(row, {}).get(col.key)
             entry[f"{col.key}_paper"] = math.nan if paper is None else paper
         total, done = counts.get(row, (0, 0))
@@ -127,7 +132,9 @@ def build_table(spec: TableSpec, frame: pd.DataFrame) -> TableResult:
             "not_run" if total == 0 else COMPLETE if done == total else "failed" if done == 0 else "partial"
         )
         records.append(entry)
-    columns = [*names, *(k for c in spec.columns for k in (c.key, f"{c.key}_paper"))]
+    columns = [*names, *(k for c in spec.columns
+                         for k in (c.key, *((f"{c.key}_ci95_lo", f"{c.key}_ci95_hi") if c.interval else ()),
+                                   f"{c.key}_paper"))]
     table = pd.DataFrame(records, columns=[*columns, "jobs_complete", "jobs_total", "status"])
     failed = jobs[jobs["status"] != COMPLETE].reset_index(drop=True)
     return TableResult(spec=spec, table=table, failed_jobs=failed)
@@ -186,6 +193,9 @@ def render_markdown(result: TableResult, provenance: TableProvenance) -> str:
     lines.append(
         f"- ours: {spec.aggregate} over the complete jobs of each row; {NOT_RUN} = not run / not reported"
     )
+    if any(c.interval for c in spec.columns):
+        lines.append("- [lo, hi]: 95 % intervals of each cell over its episodes (Wilson for shares, percentile "
+                     "bootstrap for means; `mind.metrics.intervals`)")
     lines.append("")
     header = [spec.rows[i].name for i in range(len(spec.rows))]
     for col in spec.columns:
@@ -214,7 +224,14 @@ def render_csv(result: TableResult) -> str:
 
 
 def _our_cell(row: pd.Series, col: ColumnSpec) -> str:
-    return FAILED if row["status"] == "failed" else _number(row[col.key], col.fmt)
+    if row["status"] == "failed":
+        return FAILED
+    cell = _number(row[col.key], col.fmt)
+    if col.interval and cell != NOT_RUN:
+        lo, hi = row[f"{col.key}_ci95_lo"], row[f"{col.key}_ci95_hi"]
+        if math.isfinite(lo) and math.isfinite(hi):
+            cell += f" [{format(float(lo), col.fmt)}, {format(float(hi), col.fmt)}]"
+    return cell
 
 
 def _number(value: Any, fmt: str) -> str:

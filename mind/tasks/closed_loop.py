@@ -36,7 +36,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 import pandas as pd
@@ -48,6 +48,7 @@ from mind.core.interfaces import Observation, Planner, PlanOutput
 from mind.data.index import ScenarioIndex
 from mind.data.scenario import Scenario
 from mind.metrics.driving import episode_metrics
+from mind.metrics.intervals import bootstrap_mean_interval, wilson_interval
 from mind.planning.planners import STAGES
 from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard
 from mind.report.records import atomic_write_text
@@ -336,10 +337,15 @@ def simulate(spec: EpisodeSpec, scenario: Scenario, planner: Planner, suite: Sim
     return EpisodeOutcome(spec, scenario, episode, metrics, rec.stage_s)
 
 
+#: Per-episode means that get a bootstrap interval (``sim/<name>_ci95_lo`` / ``_hi``).
+INTERVAL_MEANS: Final[tuple[str, ...]] = ("avg_speed_mps", "rms_acc_mps2", "max_abs_acc_mps2")
+
+
 def summarise(outcomes: list[EpisodeOutcome]) -> dict[str, float]:
     """Mean of every driving metric over the episodes as ``sim/<name>``, plus ``sim/collisions``
-    (share of episodes with a collision), median stage times ``sim/<stage>_ms`` and ``sim/score``
-    (module docstring)."""
+    (share of episodes with a collision), 95 % intervals ``sim/<name>_ci95_lo`` / ``_hi`` of the
+    collision shares (Wilson) and of :data:`INTERVAL_MEANS` (bootstrap), median stage times
+    ``sim/<stage>_ms`` and ``sim/score`` (module docstring)."""
     keys = outcomes[0].metrics.keys()
     out: dict[str, float] = {}
     for k in keys:
@@ -347,6 +353,13 @@ def summarise(outcomes: list[EpisodeOutcome]) -> dict[str, float]:
         finite = vals[np.isfinite(vals)]
         out[f"sim/{k}"] = float(finite.mean()) if len(finite) else math.nan
     out["sim/collisions"] = float(np.mean([bool(o.metrics["collision"]) for o in outcomes]))
+    # 95 % intervals: Wilson for the shares, percentile bootstrap for the means (mind.metrics.intervals)
+    for key, share in (("collisions", "collision"), ("at_fault_collision", "at_fault_collision")):
+        k = sum(bool(o.metrics[share]) for o in outcomes)
+        out[f"sim/{key}_ci95_lo"], out[f"sim/{key}_ci95_hi"] = wilson_interval(k, len(outcomes))
+    for key in INTERVAL_MEANS:
+        vals = np.array([o.metrics[key] for o in outcomes], dtype=np.float64)
+        out[f"sim/{key}_ci95_lo"], out[f"sim/{key}_ci95_hi"] = bootstrap_mean_interval(vals)
     for stage in STAGES:
         vals = np.concatenate([np.asarray(o.stage_s.get(stage, []), dtype=np.float64) for o in outcomes])
         out[f"sim/{stage}_ms"] = float(np.median(vals) * 1e3) if len(vals) else math.nan

@@ -382,3 +382,20 @@ def test_run_task_reruns_a_reused_job_dir_with_another_config(tmp_path: Path, mo
     assert runner.run_task(OmegaConf.create({"x": 1}), fn, "toy", out_dir=tmp_path) == {"x": 1}
     assert runner.run_task(OmegaConf.create({"x": 2}), fn, "toy", out_dir=tmp_path) == {"x": 2}
     assert calls == [1, 2]
+
+
+def test_interval_columns_show_the_jobs_bounds(tmp_path: Path) -> None:
+    s = tmp_path / "s"
+    make_job(s, "0", ["planner=aime", "data.kind=street"],
+             metrics={"tree": {"coverage": 0.9, "coverage_ci95_lo": 0.85, "coverage_ci95_hi": 0.94, "wall_time_s": 1.0}})
+    make_job(s, "1", ["planner=ss", "data.kind=street"], metrics={"tree": {"coverage": 0.8, "wall_time_s": 1.0}})
+    cols = [{**SPEC["columns"][0], "interval": True}, SPEC["columns"][1]]
+    spec = TableSpec.from_mapping({**SPEC, "columns": cols, "paper": {}})
+    result = build_table(spec, collect_records(s, keys=["data.kind", "planner"]))
+    row = result.table.set_index("method").loc["aime"]
+    assert (row["cov_ci95_lo"], row["cov_ci95_hi"]) == pytest.approx((85.0, 94.0))  # scaled like the value
+    paths = write_table(spec, s, tmp_path / "results", command="python evaluate.py -m experiment=demo")
+    md = paths.markdown.read_text()
+    assert "| 90.0 [85.0, 94.0] |" in md and "95 % intervals" in md
+    assert "| 80.0 |" in md  # a job without bounds: the value alone
+    assert list(pd.read_csv(paths.csv).columns)[2:5] == ["cov", "cov_ci95_lo", "cov_ci95_hi"]

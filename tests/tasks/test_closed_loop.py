@@ -42,6 +42,10 @@ def test_av2_episode_via_evaluate(av2_samples_dir, tmp_path):
     assert metrics["sim/avg_speed_mps"] > 0.5  # the logged ego enters at ~4.7 m/s
     for key in ("sim/max_abs_acc_mps2", "sim/rms_acc_mps2", "sim/collisions", "sim/tree_building_ms"):
         assert key in metrics and metrics[key] == metrics[key]  # present and not NaN
+    # one episode: the Wilson interval of 0 or 1 collision in 1 trial; no bootstrap interval of one value
+    lo, hi = metrics["sim/collisions_ci95_lo"], metrics["sim/collisions_ci95_hi"]
+    assert 0.0 <= lo <= metrics["sim/collisions"] <= hi <= 1.0 and hi - lo > 0.5
+    assert metrics["sim/avg_speed_mps_ci95_lo"] != metrics["sim/avg_speed_mps_ci95_lo"]  # NaN
 
 
 def test_synthetic_episode_renders(tmp_path):
