@@ -170,7 +170,8 @@ class TableSpec:
                 for i, r in enumerate(_as_list(data["rows"], "rows"))
             )
             columns = tuple(
-                _build(ColumnSpec, c, f"columns[{i}]", convert={"relative_to": _str_mapping, "scale": float})
+                _build(ColumnSpec, c, f"columns[{i}]",
+                       convert={"relative_to": _str_mapping, "scale": float, "interval": _strict_bool})
                 for i, c in enumerate(_as_list(data["columns"], "columns"))
             )
             paper: dict[tuple[str, ...], dict[str, float | None]] = {}
@@ -244,6 +245,12 @@ def _paper_number(value: Any, where: str) -> float | None:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise TableSpecError(f"{where}: {value!r} is not a number (use null where the paper has none)")
     return float(value)
+
+
+def _strict_bool(value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ValueError(f"expected true or false, got {value!r}")
+    return value
 
 
 def _build(cls: type, data: Any, where: str, convert: Mapping[str, Any]) -> Any:

@@ -399,3 +399,7 @@ def test_interval_columns_show_the_jobs_bounds(tmp_path: Path) -> None:
     assert "| 90.0 [85.0, 94.0] |" in md and "95 % intervals" in md
     assert "| 80.0 |" in md  # a job without bounds: the value alone
     assert list(pd.read_csv(paths.csv).columns)[2:5] == ["cov", "cov_ci95_lo", "cov_ci95_hi"]
+    off = TableSpec.from_mapping({**SPEC, "columns": [{**SPEC["columns"][0], "interval": False}], "paper": {}})
+    assert not off.columns[0].interval
+    with pytest.raises(TableSpecError, match=r"columns\[0\]\.interval: expected true or false"):
+        TableSpec.from_mapping({**SPEC, "columns": [{**SPEC["columns"][0], "interval": "yes"}], "paper": {}})
