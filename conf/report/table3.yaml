@@ -24,6 +24,11 @@ columns:
   - {key: collisions, metric: sim/collisions, header: Collision share, fmt: .2f, interval: true}
   - {key: at_fault, metric: sim/at_fault_collision, header: At-fault collision share, fmt: .2f, interval: true}
   - {key: latency, metric: sim/latency_median_s, header: Median plan (ms), fmt: .0f, scale: 1000}
+# MIND against each baseline on the episodes both ran (same scenario and seed; mind.report.tables.paired_comparisons)
+paired:
+  by: method
+  reference: aime
+  metrics: {collision: share, avg_speed_mps: mean, rms_acc_mps2: mean}
 paper:
   scen1/mb_cp: {avg_spd: 4.00, max_abs_acc: 1.53, rms_acc: 0.75}
   scen1/nn_cp: {avg_spd: 3.42, max_abs_acc: 1.65, rms_acc: 0.84}

@@ -84,6 +84,37 @@ class ColumnSpec:
         return f"{self.metric}_ci95_lo", f"{self.metric}_ci95_hi"
 
 
+PAIRED_KINDS: tuple[str, ...] = ("share", "mean")
+
+
+@dataclass(frozen=True)
+class PairedSpec:
+    """A paired comparison below the table: one value of a row key against each other value, on the
+    episodes both ran (the same ``keys`` in each job's ``file``).
+
+    Attributes:
+        by: the row key whose values are compared (``method``).
+        reference: the value compared with every other one (``aime``).
+        metrics: column of ``file`` -> ``share`` (a 0/1 outcome: exact McNemar test) or ``mean``
+            (Wilcoxon signed-rank test); :mod:`mind.metrics.intervals`.
+        keys: the columns that identify an episode in both jobs.
+        file: the per-episode table each job writes.
+    """
+
+    by: str
+    reference: str
+    metrics: Mapping[str, str]
+    keys: tuple[str, ...] = ("scenario_id", "seed")
+    file: str = "episodes.csv"
+
+    def __post_init__(self) -> None:
+        bad = {k: v for k, v in self.metrics.items() if v not in PAIRED_KINDS}
+        if not self.metrics or bad:
+            raise TableSpecError(f"paired.metrics: column -> one of {PAIRED_KINDS}, got {dict(self.metrics)}")
+        if not self.keys:
+            raise TableSpecError("paired.keys: at least one episode key column is needed")
+
+
 @dataclass(frozen=True)
 class TableSpec:
     """A paper table: rows, metric columns and the paper's reference values.
@@ -98,6 +129,7 @@ class TableSpec:
             the table even when no job ran them.
         reference: where the paper's numbers come from (shown in the header).
         aggregate: how the complete jobs of one row combine: ``mean`` or ``median``.
+        paired: optional :class:`PairedSpec` (a section below the table).
     """
 
     name: str
@@ -107,6 +139,7 @@ class TableSpec:
     paper: Mapping[tuple[str, ...], Mapping[str, float | None]] = field(default_factory=dict)
     reference: str = ""
     aggregate: str = "mean"
+    paired: PairedSpec | None = None
 
     def __post_init__(self) -> None:
         if not self.name or not all(c.isalnum() or c in "_-" for c in self.name):
@@ -145,6 +178,8 @@ class TableSpec:
                 raise TableSpecError(f"{where}: {sorted(unknown)} are not column keys ({sorted(col_keys)})")
         if self.aggregate not in _AGGREGATES:
             raise TableSpecError(f"aggregate: {self.aggregate!r} is not one of {_AGGREGATES}")
+        if self.paired is not None and self.paired.by not in row_names:
+            raise TableSpecError(f"paired.by: {self.paired.by!r} is not a row key (rows: {row_names})")
 
     @property
     def row_names(self) -> tuple[str, ...]:
@@ -158,7 +193,7 @@ class TableSpec:
         if not isinstance(data, Mapping):
             raise TableSpecError(f"{source}: a table spec must be a mapping, got {type(data).__name__}")
         try:
-            known = {"name", "title", "rows", "columns", "paper", "reference", "aggregate"}
+            known = {"name", "title", "rows", "columns", "paper", "reference", "aggregate", "paired"}
             unknown = set(data) - known
             if unknown:
                 raise TableSpecError(f"{sorted(unknown)}: unknown keys (expected some of {sorted(known)})")
@@ -189,6 +224,9 @@ class TableSpec:
                 paper=paper,
                 reference=str(data.get("reference", "")),
                 aggregate=str(data.get("aggregate", "mean")),
+                paired=None if data.get("paired") is None else _build(
+                    PairedSpec, data["paired"], "paired",
+                    convert={"metrics": _str_mapping, "keys": lambda v: tuple(str(x) for x in _as_list(v, "paired.keys"))}),
             )
         except TableSpecError as err:
             raise TableSpecError(f"{source}: {err}") from None

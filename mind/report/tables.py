@@ -34,8 +34,10 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
+from mind.metrics.intervals import paired_mean_test, paired_share_test
 from mind.report.commit_guard import UncommittedChangesError, check_committed_table
 from mind.report.records import REPO_ROOT, git_info
 from mind.report.sweep_records import COMPLETE, FAILED, collect_records, read_json
@@ -65,6 +67,7 @@ class TableResult:
     table: pd.DataFrame
     failed_jobs: pd.DataFrame
     revisions: tuple[str, ...] = ()
+    paired: pd.DataFrame | None = None  # paired_comparisons(), when the spec asks for one
 
     @property
     def num_jobs(self) -> int:
@@ -216,7 +219,75 @@ def render_markdown(result: TableResult, provenance: TableProvenance) -> str:
             keys = ", ".join(f"{k.name}={k.label(str(job[k.name]))}" for k in spec.rows)
             error = " ".join(str(job["error"] or job["status"]).split())[:300]
             lines.append(f"- `{job['job']}` ({keys}): {job['status']}: {error}")
+    lines += _render_paired(result)
     return "\n".join(lines) + "\n"
+
+
+def paired_comparisons(spec: TableSpec, frame: pd.DataFrame, sweep_dir: str | os.PathLike) -> pd.DataFrame:
+    """The :class:`~mind.report.table_spec.PairedSpec` section: for every value of the other row keys
+    and every value of ``paired.by`` but the reference, the episodes both ran (inner join on
+    ``paired.keys`` of the complete jobs' ``paired.file``) and per metric the reference's and the
+    other's mean and the paired test's p-value (``<metric>_ref``, ``<metric>_other``, ``<metric>_p``).
+    Jobs without the file are left out."""
+    ps = spec.paired
+    if ps is None:
+        raise ValueError(f"table {spec.name}: no paired comparison in the spec")
+    names = list(spec.row_names)
+    jobs = frame.rename(columns={r.source: r.name for r in spec.rows})
+    jobs = jobs[jobs["status"] == COMPLETE].drop_duplicates("job")[["job", *names]]
+    episodes: dict[tuple[str, ...], list[pd.DataFrame]] = {}
+    for _, job in jobs.iterrows():
+        path = Path(sweep_dir) / str(job["job"]) / ps.file
+        if path.is_file():
+            episodes.setdefault(tuple(str(job[n]) for n in names), []).append(pd.read_csv(path))
+    tables = {row: pd.concat(parts, ignore_index=True) for row, parts in episodes.items()}
+    by = names.index(ps.by)
+    out = []
+    for row, ref in tables.items():
+        if row[by] != ps.reference:
+            continue
+        for other_row, other in tables.items():
+            same_group = all(a == b for i, (a, b) in enumerate(zip(row, other_row)) if i != by)
+            if not same_group or other_row[by] == ps.reference:
+                continue
+            pairs = ref.merge(other, on=list(ps.keys), suffixes=("_ref", "_other"))
+            entry: dict[str, Any] = dict(zip(names, other_row))
+            entry["pairs"] = len(pairs)
+            for metric, kind in ps.metrics.items():
+                a, b = pairs[f"{metric}_ref"].to_numpy(), pairs[f"{metric}_other"].to_numpy()
+                entry[f"{metric}_ref"] = float(np.mean(a)) if len(a) else math.nan
+                entry[f"{metric}_other"] = float(np.mean(b)) if len(b) else math.nan
+                if kind == "share":
+                    entry[f"{metric}_p"] = paired_share_test(a.astype(bool), b.astype(bool)) if len(a) else math.nan
+                else:
+                    entry[f"{metric}_p"] = paired_mean_test(a.astype(float), b.astype(float))
+            out.append(entry)
+    columns = [*names, "pairs", *(f"{m}_{s}" for m in ps.metrics for s in ("ref", "other", "p"))]
+    order = [i for i in range(len(names)) if i != by] + [by]
+    out.sort(key=lambda e: tuple(spec.rows[i].rank(e[names[i]]) for i in order))
+    return pd.DataFrame(out, columns=columns)
+
+
+def _render_paired(result: TableResult) -> list[str]:
+    ps, df = result.spec.paired, result.paired
+    if ps is None or df is None:
+        return []
+    by = next(r for r in result.spec.rows if r.name == ps.by)
+    others = [r for r in result.spec.rows if r.name != ps.by]
+    lines = ["", f"Paired comparison on the same episodes: {by.label(ps.reference)} against each other {ps.by} "
+             f"(reference vs other, two-sided p: exact McNemar for shares, Wilcoxon signed-rank for means):", ""]
+    header = [r.name for r in others] + [ps.by, "pairs"] + [f"{m} ({k})" for m, k in ps.metrics.items()]
+    lines += [_md_row(header), _md_row(["---"] * (len(others) + 1) + ["---:"] * (1 + len(ps.metrics)))]
+    for _, row in df.iterrows():
+        cells = [r.label(str(row[r.name])) for r in others] + [by.label(str(row[ps.by])), str(int(row["pairs"]))]
+        for m in ps.metrics:
+            p = row[f"{m}_p"]
+            cells.append(f"{_number(row[f'{m}_ref'], '.3f')} vs {_number(row[f'{m}_other'], '.3f')} "
+                         f"(p = {_number(p, '.3g')})")
+        lines.append(_md_row(cells))
+    if not len(df):
+        lines.append("(no pairs: no complete job wrote " + ps.file + ")")
+    return lines
 
 
 def render_csv(result: TableResult) -> str:
@@ -264,7 +335,8 @@ def write_table(
     frame = collect_records(sweep_dir, keys=[r.source for r in spec.rows])
     result = build_table(spec, frame)
     revisions = _job_revisions(Path(sweep_dir), frame["job"].unique())
-    result = replace(result, revisions=revisions)
+    result = replace(result, revisions=revisions,
+                     paired=paired_comparisons(spec, frame, sweep_dir) if spec.paired is not None else None)
     provenance = TableProvenance.current(Path(sweep_dir).resolve(), command, note=note)
     paths = write_table_files(
         results_dir, spec.name, csv=render_csv(result), markdown=render_markdown(result, provenance)

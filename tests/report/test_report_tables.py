@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from omegaconf import OmegaConf
@@ -403,3 +404,28 @@ def test_interval_columns_show_the_jobs_bounds(tmp_path: Path) -> None:
     assert not off.columns[0].interval
     with pytest.raises(TableSpecError, match=r"columns\[0\]\.interval: expected true or false"):
         TableSpec.from_mapping({**SPEC, "columns": [{**SPEC["columns"][0], "interval": "yes"}], "paper": {}})
+
+
+def test_paired_comparison_on_the_episodes_both_ran(tmp_path: Path) -> None:
+    s = tmp_path / "s"
+    seeds = np.arange(40)
+    outcomes = {"aime": (seeds < 2, 7.0 + 0.01 * seeds), "nn_cp": (seeds < 10, 6.0 + 0.01 * seeds)}
+    for i, (planner, (collided, speed)) in enumerate(outcomes.items()):
+        job = make_job(s, str(i), [f"planner={planner}", "data.kind=street"],
+                       metrics={"tree": {"coverage": 0.9, "wall_time_s": 1.0}})
+        keep = seeds if planner == "aime" else seeds[:30]  # the baseline ran 30 of the 40 seeds
+        pd.DataFrame({"scenario_id": "x", "seed": keep, "collision": collided[keep].astype(float),
+                      "avg_speed_mps": speed[keep]}).to_csv(job / "episodes.csv", index=False)
+    spec = TableSpec.from_mapping({
+        **SPEC, "paper": {}, "rows": [SPEC["rows"][0], {"name": "method", "source": "planner",
+                                                        "labels": {"aime": "MIND", "nn_cp": "NN+CP"}}],
+        "paired": {"by": "method", "reference": "aime", "metrics": {"collision": "share", "avg_speed_mps": "mean"}}})
+    paths = write_table(spec, s, tmp_path / "results", command="python evaluate.py -m experiment=demo")
+    md = paths.markdown.read_text()
+    assert "Paired comparison on the same episodes: MIND against each other method" in md
+    # 30 common seeds: MIND collides on 2, NN+CP on 10 (8 discordant, all NN+CP's): p = 2 * 0.5^8
+    assert f"| Street | NN+CP | 30 | 0.067 vs 0.333 (p = {2 * 0.5**8:.3g}) |" in md
+    with pytest.raises(TableSpecError, match="paired.by"):
+        TableSpec.from_mapping({**SPEC, "paired": {"by": "planner", "reference": "aime", "metrics": {"x": "mean"}}})
+    with pytest.raises(TableSpecError, match="paired.metrics"):
+        TableSpec.from_mapping({**SPEC, "paired": {"by": "method", "reference": "aime", "metrics": {"x": "median"}}})
