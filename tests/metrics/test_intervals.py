@@ -7,7 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from mind.metrics.intervals import bootstrap_mean_interval, paired_mean_test, paired_share_test, wilson_interval
+from mind.metrics.intervals import (
+    bootstrap_mean_interval,
+    paired_mean_test,
+    paired_share_test,
+    wilson_interval,
+)
 
 
 def test_wilson_interval_matches_the_closed_form():
