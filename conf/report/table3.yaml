@@ -1,8 +1,8 @@
 # Table III of the paper: closed-loop planning (conf/experiment/table3.yaml).
 #   python evaluate.py -m experiment=table3   (and the ablations, experiment=ablation_*)
-# Rows: Scen. I-III (AV2 samples, or their synthetic stand-ins when the samples are absent) and the
-# synthetic intersection suites (means over task.num_episodes episodes; ours only): all hand-overs,
-# and only those at <= 5 m/s.
+# Rows: three public MIND demo scenarios (AV2 samples, or their synthetic stand-ins when the samples
+# are absent), the synthetic intersection suites (means over task.num_episodes episodes; ours only):
+# all hand-overs, and only those at <= 5 m/s; then the paper's Scen. I-III numbers in rows of their own.
 # avgSpd (m/s, higher is better), maxAbsAcc and rmsAcc (m/s^2, lower is better) per episode;
 # the collision shares (any contact; contacts the ego caused) and the median planning latency are ours only.
 # interval: true shows each cell's 95 % interval over its episodes (Wilson / bootstrap, mind.metrics.intervals).
@@ -13,7 +13,17 @@ aggregate: mean
 rows:
   - name: scenario
     source: scenario
-    labels: {scen1: Scen. I, scen2: Scen. II, scen3: Scen. III, suite: Synthetic suite, suite_slow: Synthetic suite (slow hand-over)}
+    # the AV2 rows are three public MIND demo scenarios (AV2 val, ../shared/av2_samples); nothing shows
+    # they are the paper's Scen. I-III, whose numbers stand in their own rows below ours (paper_scen*)
+    labels:
+      scen1: Public MIND demo 24520ce8 (AV2 val)
+      scen2: Public MIND demo 624a047f (AV2 val)
+      scen3: Public MIND demo 08a8b0c9 (AV2 val)
+      suite: Synthetic suite
+      suite_slow: Synthetic suite (slow hand-over)
+      paper_scen1: "Paper: Scen. I (AV2 val, scene not released)"
+      paper_scen2: "Paper: Scen. II (AV2 val, scene not released)"
+      paper_scen3: "Paper: Scen. III (AV2 val, scene not released)"
   - name: method
     source: planner
     labels: ${planner_labels:planner}   # each planner variant's name (mind/report/labels.py)
@@ -30,12 +40,12 @@ paired:
   reference: aime
   metrics: {collision: share, avg_speed_mps: mean, rms_acc_mps2: mean}
 paper:
-  scen1/mb_cp: {avg_spd: 4.00, max_abs_acc: 1.53, rms_acc: 0.75}
-  scen1/nn_cp: {avg_spd: 3.42, max_abs_acc: 1.65, rms_acc: 0.84}
-  scen1/aime: {avg_spd: 4.25, max_abs_acc: 0.89, rms_acc: 0.59}
-  scen2/mb_cp: {avg_spd: 3.83, max_abs_acc: 1.01, rms_acc: 0.82}
-  scen2/nn_cp: {avg_spd: 3.25, max_abs_acc: 1.30, rms_acc: 0.98}
-  scen2/aime: {avg_spd: 4.14, max_abs_acc: 0.99, rms_acc: 0.76}
-  scen3/mb_cp: {avg_spd: 2.24, max_abs_acc: 1.22, rms_acc: 0.67}
-  scen3/nn_cp: {avg_spd: 2.42, max_abs_acc: 1.43, rms_acc: 0.74}
-  scen3/aime: {avg_spd: 2.63, max_abs_acc: 1.04, rms_acc: 0.66}
+  paper_scen1/mb_cp: {avg_spd: 4.00, max_abs_acc: 1.53, rms_acc: 0.75}
+  paper_scen1/nn_cp: {avg_spd: 3.42, max_abs_acc: 1.65, rms_acc: 0.84}
+  paper_scen1/aime: {avg_spd: 4.25, max_abs_acc: 0.89, rms_acc: 0.59}
+  paper_scen2/mb_cp: {avg_spd: 3.83, max_abs_acc: 1.01, rms_acc: 0.82}
+  paper_scen2/nn_cp: {avg_spd: 3.25, max_abs_acc: 1.30, rms_acc: 0.98}
+  paper_scen2/aime: {avg_spd: 4.14, max_abs_acc: 0.99, rms_acc: 0.76}
+  paper_scen3/mb_cp: {avg_spd: 2.24, max_abs_acc: 1.22, rms_acc: 0.67}
+  paper_scen3/nn_cp: {avg_spd: 2.42, max_abs_acc: 1.43, rms_acc: 0.74}
+  paper_scen3/aime: {avg_spd: 2.63, max_abs_acc: 1.04, rms_acc: 0.66}

@@ -361,12 +361,12 @@ def test_paper_specs_hold_the_design_numbers() -> None:
         "cost": 17.2,
     }
     assert t2.paper[("street", "bf_srch")]["cost"] == 2567.7
-    assert len(t3.paper) == 9 and t3.paper[("scen1", "aime")] == {
+    assert len(t3.paper) == 9 and t3.paper[("paper_scen1", "aime")] == {
         "avg_spd": 4.25,
         "max_abs_acc": 0.89,
         "rms_acc": 0.59,
     }
-    assert t3.paper[("scen3", "mb_cp")] == {"avg_spd": 2.24, "max_abs_acc": 1.22, "rms_acc": 0.67}
+    assert t3.paper[("paper_scen3", "mb_cp")] == {"avg_spd": 2.24, "max_abs_acc": 1.22, "rms_acc": 0.67}
     assert [c.key for c in t2.columns if c.relative_to] == ["cost"]
 
 
