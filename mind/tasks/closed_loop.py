@@ -23,7 +23,12 @@ suite), ``sim/collisions`` (share of episodes with a collision), median planning
 plus ``scenario``, ``planner``, ``source`` and ``scenario_ids``; ``episodes.csv`` holds one row per
 episode (``scenario_id``, ``seed``, ``source``, ``kind`` and every driving metric). With
 ``render=true`` also ``episode.gif`` (map, agents, 2-sigma ellipses, scenario and trajectory trees)
-and ``speed_accel.png`` (the first episode of a suite).
+and ``speed_accel.png`` (the first episode of a suite). ``sim/<name>_ci95_lo`` / ``_hi`` are 95 %
+intervals of the collision shares (Wilson) and of avgSpd, rmsAcc, maxAbsAcc (bootstrap).
+
+While the job runs, ``episodes.partial.jsonl`` (:class:`EpisodeLog`) gets one line per finished
+episode; a killed job run again with the same config and code revision simulates only the episodes
+after the last finished one (the log is removed when the job completes).
 """
 
 from __future__ import annotations
@@ -31,9 +36,11 @@ from __future__ import annotations
 import copy
 import functools
 import inspect
+import json
 import logging
 import math
-from collections.abc import Callable, Mapping
+import os
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Final
@@ -325,6 +332,95 @@ class EpisodeOutcome:
     stage_s: dict[str, list[float]]
 
 
+    def record(self) -> EpisodeRecord:
+        return EpisodeRecord(self.spec, self.scenario.scenario_id, dict(self.metrics),
+                             {k: [float(v) for v in vals] for k, vals in self.stage_s.items()},
+                             [float(v) for v in self.episode.plan_latency_s])
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """What a finished episode leaves for its job's summary: its spec, scenario id, driving metrics,
+    stage times (s) and planning latencies (s). One JSON line each in ``episodes.partial.jsonl``
+    (:class:`EpisodeLog`), so a killed job resumes after its last finished episode."""
+
+    spec: EpisodeSpec
+    scenario_id: str
+    metrics: dict[str, float]
+    stage_s: dict[str, list[float]]
+    plan_latency_s: list[float]
+
+    def to_json(self) -> dict[str, Any]:
+        spec = {"source": self.spec.source, "scenario_id": self.spec.scenario_id, "seed": int(self.spec.seed),
+                "kind": self.spec.kind.value}
+        return {"spec": spec, "scenario_id": self.scenario_id, "metrics": self.metrics, "stage_s": self.stage_s,
+                "plan_latency_s": self.plan_latency_s}
+
+    @staticmethod
+    def from_json(data: Mapping[str, Any]) -> EpisodeRecord:
+        s = data["spec"]
+        spec = EpisodeSpec(str(s["source"]), s["scenario_id"], int(s["seed"]), ScenarioKind(s["kind"]))
+        return EpisodeRecord(spec, str(data["scenario_id"]), {k: float(v) for k, v in data["metrics"].items()},
+                             {k: [float(x) for x in v] for k, v in data["stage_s"].items()},
+                             [float(x) for x in data["plan_latency_s"]])
+
+
+class EpisodeLog:
+    """The finished episodes of a job, one JSON line each, appended (and flushed to disk) as each
+    episode ends. The first line holds a fingerprint of the job (its resolved config and the code
+    revision); a log with another fingerprint, or one whose episodes do not match the job's list
+    in order, is started afresh."""
+
+    def __init__(self, path: Path, fingerprint: str) -> None:
+        self.path, self.fingerprint = Path(path), fingerprint
+
+    def load(self, episodes: list[EpisodeSpec]) -> list[EpisodeRecord]:
+        """The leading episodes of ``episodes`` already finished (empty when there is no usable log)."""
+        if not self.path.is_file():
+            return []
+        lines = self.path.read_text().splitlines()
+        try:
+            head = json.loads(lines[0]) if lines else {}
+            if head.get("fingerprint") != self.fingerprint:
+                log.warning("%s: written by another config or revision; the episodes run again", self.path)
+                return []
+            done = []
+            for line in lines[1:]:
+                try:
+                    done.append(EpisodeRecord.from_json(json.loads(line)))
+                except (ValueError, KeyError, TypeError):  # a line cut by the kill: the episode runs again
+                    break
+        except (ValueError, KeyError, TypeError, AttributeError) as err:
+            log.warning("%s: unreadable (%s); the episodes run again", self.path, err)
+            return []
+        done = done[: len(episodes)]
+        if any(r.spec != e for r, e in zip(done, episodes)):
+            log.warning("%s: its episodes are not this job's; they run again", self.path)
+            return []
+        return done
+
+    def start(self, done: list[EpisodeRecord]) -> None:
+        """Rewrite the log with its header and ``done`` (drops a line cut by a kill)."""
+        lines = [json.dumps({"fingerprint": self.fingerprint}), *(json.dumps(r.to_json()) for r in done)]
+        atomic_write_text(self.path, "\n".join(lines) + "\n")
+
+    def append(self, record: EpisodeRecord) -> None:
+        with self.path.open("a") as f:
+            f.write(json.dumps(record.to_json()) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def job_fingerprint(cfg: DictConfig) -> str:
+    """Hash of what decides a closed-loop job's episodes: its resolved config and the code revision."""
+    from mind.data.cache import config_hash
+    from mind.report.records import git_info
+
+    container = OmegaConf.to_container(cfg, resolve=True)
+    container.pop("hydra", None)
+    return config_hash({"config": container, "revision": git_info().revision})
+
+
 def simulate(spec: EpisodeSpec, scenario: Scenario, planner: Planner, suite: SimSuite, progress: bool = False,
              keep_overlays: bool = False) -> EpisodeOutcome:
     """Run one episode with a fresh planner state and score it."""
@@ -337,11 +433,13 @@ def simulate(spec: EpisodeSpec, scenario: Scenario, planner: Planner, suite: Sim
     return EpisodeOutcome(spec, scenario, episode, metrics, rec.stage_s)
 
 
+#: The job's finished episodes, one JSON line each (:class:`EpisodeLog`); removed when the job completes.
+EPISODE_LOG: Final[str] = "episodes.partial.jsonl"
 #: Per-episode means that get a bootstrap interval (``sim/<name>_ci95_lo`` / ``_hi``).
 INTERVAL_MEANS: Final[tuple[str, ...]] = ("avg_speed_mps", "rms_acc_mps2", "max_abs_acc_mps2")
 
 
-def summarise(outcomes: list[EpisodeOutcome]) -> dict[str, float]:
+def summarise(outcomes: Sequence[EpisodeRecord]) -> dict[str, float]:
     """Mean of every driving metric over the episodes as ``sim/<name>``, plus ``sim/collisions``
     (share of episodes with a collision), 95 % intervals ``sim/<name>_ci95_lo`` / ``_hi`` of the
     collision shares (Wilson) and of :data:`INTERVAL_MEANS` (bootstrap), median stage times
@@ -363,7 +461,7 @@ def summarise(outcomes: list[EpisodeOutcome]) -> dict[str, float]:
     for stage in STAGES:
         vals = np.concatenate([np.asarray(o.stage_s.get(stage, []), dtype=np.float64) for o in outcomes])
         out[f"sim/{stage}_ms"] = float(np.median(vals) * 1e3) if len(vals) else math.nan
-    lat = np.concatenate([o.episode.plan_latency_s for o in outcomes])
+    lat = np.concatenate([np.asarray(o.plan_latency_s, dtype=np.float64) for o in outcomes])
     out["sim/latency_median_s"] = float(np.median(lat)) if len(lat) else math.nan
     out["sim/latency_p95_s"] = float(np.percentile(lat, 95)) if len(lat) else math.nan
     out["sim/num_episodes"] = float(len(outcomes))
@@ -372,9 +470,9 @@ def summarise(outcomes: list[EpisodeOutcome]) -> dict[str, float]:
     return out
 
 
-def episode_table(outcomes: list[EpisodeOutcome]) -> pd.DataFrame:
+def episode_table(outcomes: Sequence[EpisodeRecord]) -> pd.DataFrame:
     """One row per episode: ``scenario_id``, ``seed``, ``source``, ``kind`` and its driving metrics."""
-    rows = [{"scenario_id": o.scenario.scenario_id, "seed": o.spec.seed, "source": o.spec.source,
+    rows = [{"scenario_id": o.scenario_id, "seed": o.spec.seed, "source": o.spec.source,
              "kind": o.spec.kind.value, **o.metrics} for o in outcomes]
     return pd.DataFrame(rows)
 
@@ -406,9 +504,15 @@ def run_study(cfg: DictConfig, out_dir: Path, predictor: Any | None = None) -> d
     suites = {name: instantiate(cfg.sim[name]) for name in ("av2", "synthetic")}
     render = bool(cfg.get("render", False))
     root = cfg.data.get("root")
-    outcomes: list[EpisodeOutcome] = []
+    episodes_log = EpisodeLog(out_dir / EPISODE_LOG, job_fingerprint(cfg))
+    records = episodes_log.load(list(study.episodes))
+    if records:
+        log.info("resuming after %d of %d finished episodes (%s)", len(records), len(study.episodes), episodes_log.path)
+    episodes_log.start(records)
     planners: dict[str, Planner] = {}  # one per simulation suite: its ego footprint offset
     for i, spec in enumerate(study.episodes):  # episodes are independent closed loops
+        if i < len(records):
+            continue
         scenario = load_episode_scenario(spec, root)
         suite = suites[spec.source]
         if spec.source not in planners:
@@ -416,19 +520,21 @@ def run_study(cfg: DictConfig, out_dir: Path, predictor: Any | None = None) -> d
         planner = planners[spec.source]
         keep = render and i == 0
         outcome = simulate(spec, scenario, planner, suite, progress=bool(cfg.task.get("progress", False)), keep_overlays=keep)
-        outcomes.append(outcome)
+        records.append(outcome.record())
+        episodes_log.append(records[-1])
         m = outcome.metrics
         log.info("%s %s (%s): avgSpd %.2f, maxAbsAcc %.2f, rmsAcc %.2f, collision %s, median plan %.0f ms",
                  cfg.planner.get("name"), scenario.scenario_id, spec.source, m["avg_speed_mps"], m["max_abs_acc_mps2"],
                  m["rms_acc_mps2"], bool(m["collision"]), 1e3 * m["latency_median_s"])
         if keep:
             render_outcome(outcome, out_dir, suite)
-    atomic_write_text(out_dir / "episodes.csv", episode_table(outcomes).to_csv(index=False))
-    metrics: dict[str, Any] = summarise(outcomes)
+    atomic_write_text(out_dir / "episodes.csv", episode_table(records).to_csv(index=False))
+    metrics: dict[str, Any] = summarise(records)
     metrics["scenario"] = study.label
     metrics["planner"] = str(cfg.planner.get("name"))
     metrics["source"] = study.episodes[0].source
-    metrics["scenario_ids"] = [o.scenario.scenario_id for o in outcomes]
+    metrics["scenario_ids"] = [r.scenario_id for r in records]
+    episodes_log.path.unlink(missing_ok=True)  # the job is complete: episodes.csv and metrics hold it all
     return metrics
 
 

@@ -107,3 +107,40 @@ def test_table3_sweep_aggregates_into_a_table(av2_samples_dir, tmp_path):
     assert "Scen. III" in md and "MB+CP" in md and "2.24" in md  # our row beside the paper's
     csv = (results / "table3.csv").read_text()
     assert "scen3" in csv or "Scen. III" in csv
+
+
+def test_a_killed_job_resumes_after_its_last_finished_episode(tmp_path, monkeypatch):
+    """A suite job killed during its third episode: the rerun simulates only episodes 3-4 and ends
+    with the same episodes and driving metrics as an uninterrupted run."""
+    import mind.tasks.closed_loop as cl
+
+    args = ["planner=mb_cp", "data=synthetic", "scenario=suite", "task.num_episodes=4",
+            "sim.synthetic.config.episode_length_s=5.4", *FAST]
+    straight = run_study(compose_closed_loop(args, tmp_path / "a"), tmp_path / "a")
+    simulate, calls = cl.simulate, []
+
+    def killed_at_third(*a, **kw):
+        calls.append(a[0].seed)
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # the kill
+        return simulate(*a, **kw)
+
+    monkeypatch.setattr(cl, "simulate", killed_at_third)
+    with pytest.raises(KeyboardInterrupt):
+        run_study(compose_closed_loop(args, tmp_path / "b"), tmp_path / "b")
+    log_lines = (tmp_path / "b" / cl.EPISODE_LOG).read_text().splitlines()
+    assert len(log_lines) == 1 + 2  # header + the two finished episodes
+    calls.clear()
+    monkeypatch.setattr(cl, "simulate", lambda *a, **kw: (calls.append(a[0].seed), simulate(*a, **kw))[1])
+    resumed = run_study(compose_closed_loop(args, tmp_path / "b"), tmp_path / "b")
+    assert len(calls) == 2  # episodes 3 and 4 only
+    assert resumed["scenario_ids"] == straight["scenario_ids"]
+    for key in ("sim/avg_speed_mps", "sim/rms_acc_mps2", "sim/collisions", "sim/num_episodes"):
+        assert resumed[key] == pytest.approx(straight[key])
+    assert not (tmp_path / "b" / cl.EPISODE_LOG).exists()  # complete: the log is gone
+    # another config: the log is not reused
+    (tmp_path / "c").mkdir()
+    cl.EpisodeLog(tmp_path / "c" / cl.EPISODE_LOG, "other").start([])
+    calls.clear()
+    run_study(compose_closed_loop(args, tmp_path / "c"), tmp_path / "c")
+    assert len(calls) == 4
