@@ -1,39 +1,24 @@
 # @package _global_
-# Tune the AIME scenario-tree settings (planner.tree.beta, delta_rad, max_depth: the search space of
-# conf/hydra/sweeper/optuna_aime.yaml) in closed loop with Optuna's TPE sampler:
-#   python evaluate.py -m experiment=tune_aime                                  # 40 trials x 5 episodes
+# Tune MIND (AIME) with the procedure every planner shares (conf/tuning/closed_loop.yaml): the weight
+# space of hydra/sweeper/optuna_planner.yaml plus the scenario-tree knobs beta, delta and d_max,
+# 40 trials x 5 `tune` episodes, maximising sim/score.
+#   python evaluate.py -m experiment=tune_aime
 #   python evaluate.py -m experiment=tune_aime hydra.sweeper.n_trials=2 task.num_episodes=1 \
 #       sim.synthetic.config.episode_length_s=5.4                               # smoke run (5 cycles)
 #   python evaluate.py -m experiment=tune_aime logger=wandb                      # + one offline wandb run per trial
-# Each trial runs the MIND planner on task.num_episodes synthetic intersections with reactive agents
-# (alias `tune`: seeds 3,500,000 + seed + i, apart from Table III's suite at 3,000,000.. and from every
-# training / validation / test seed) and returns sim/score = avgSpd - 10 * collision share - rmsAcc
-# (mind/tasks/closed_loop.py), maximised.
 # Best values: <sweep dir>/optimization_results.yaml (best_params, best_value), also logged by the
 # sweeper at the end ("Best parameters: ..."); every trial's metrics.json / record.json is in
-# <sweep dir>/<job number>/.
+# <sweep dir>/<job number>/. The tree-only search: hydra/sweeper=optuna_aime.
 defaults:
-  - override /task: closed_loop
+  - /tuning: closed_loop
   - override /planner: aime
-  - override /data: synthetic
-  - override /hydra/sweeper: optuna_aime
   - _self_
 
 task_name: tune_aime
-scenario: tune
-objective: sim/score
-task:
-  num_episodes: 5
-  num_threads: 1
-  aliases:
-    tune: {suite: true, first_seed: 3500000, kind: intersection}
-
 hydra:
   sweeper:
-    direction: maximize
     study_name: tune_aime
-    n_trials: 40
-  sweep:
-    dir: multirun/tune_aime/${now:%Y-%m-%d}/${now:%H-%M-%S}
-    # trial number (the trial's parameters are in its .hydra/overrides.yaml)
-    subdir: ${hydra.job.num}
+    params:
+      planner.tree.beta: interval(3.0, 15.0)
+      planner.tree.delta_rad: interval(0.26, 1.05)
+      planner.tree.max_depth: int(interval(3, 6))

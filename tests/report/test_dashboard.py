@@ -139,13 +139,39 @@ def test_prediction_run_logs_metrics_and_scenarios_to_wandb_and_tensorboard(tmp_
     assert len(logged) == 1 and logged[0].value == pytest.approx(metrics["overall"]["avg_min_fde6"], rel=1e-6)
 
 
+TREE_KNOBS = ("planner.tree.beta", "planner.tree.delta_rad", "planner.tree.max_depth")
+SHARED_WEIGHTS = ("planner.optim.ilqr.costs.decision", "planner.optim.ilqr.costs.collision",
+                  "planner.optim.ilqr.costs.collision_margin_m", "planner.optim.reward.lambda_safe",
+                  "planner.optim.reward.lambda_eff")
+
+
+def test_every_planner_is_tuned_with_the_same_procedure() -> None:
+    """experiment=tune_<planner>: one sampler, trial budget, objective, seeds and weight space; only
+    the planner's own structural knobs differ."""
+    cfgs = {}
+    for planner in ("aime", "nn_cp", "mb_cp"):
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            cfgs[planner] = compose(config_name="evaluate", overrides=[f"experiment=tune_{planner}"],
+                                    return_hydra_config=True)
+    own = {"aime": set(TREE_KNOBS), "nn_cp": set(),
+           "mb_cp": {"planner.model.branch_step", "planner.model.num_key_agents", "planner.model.hypotheses_per_key_agent"}}
+    for planner, cfg in cfgs.items():
+        sw = cfg.hydra.sweeper
+        assert cfg.planner.name == planner and cfg.scenario == "tune" and cfg.objective == "sim/score"
+        assert (sw.n_trials, sw.direction, sw.sampler.seed, sw.sampler.n_startup_trials) == (40, "maximize", 0, 10)
+        assert cfg.task.num_episodes == 5 and sw.study_name == f"tune_{planner}"
+        assert set(sw.params) == set(SHARED_WEIGHTS) | own[planner]
+        for key in SHARED_WEIGHTS:
+            assert sw.params[key] == cfgs["aime"].hydra.sweeper.params[key]
+
+
 def test_tune_aime_composes_a_maximising_closed_loop_study() -> None:
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="evaluate", overrides=["experiment=tune_aime"], return_hydra_config=True)
     sweeper = cfg.hydra.sweeper
     assert sweeper._target_ == "hydra_plugins.hydra_optuna_sweeper.optuna_sweeper.OptunaSweeper"
     assert sweeper.direction == "maximize" and sweeper.n_trials == 40
-    assert set(sweeper.params) == {"planner.tree.beta", "planner.tree.delta_rad", "planner.tree.max_depth"}
+    assert set(sweeper.params) == {*TREE_KNOBS, *SHARED_WEIGHTS}
     assert cfg.task.name == "closed_loop" and cfg.planner.name == "aime" and cfg.objective == "sim/score"
     study = resolve_study(compose_closed_loop(["experiment=tune_aime", "task.num_episodes=3"]))
     assert [e.seed for e in study.episodes] == [3_500_000, 3_500_001, 3_500_002]  # not Table III's suite
@@ -177,6 +203,6 @@ def test_tune_aime_two_trials_write_the_best_values_and_grouped_wandb_runs(tmp_p
         assert item["media/episode._type"] == "video-file" and item["media/speed_accel._type"] == "image-file"
         assert item["table/episodes.nrows"] == 1
     assert best.best_value == pytest.approx(max(scores.values()))
-    assert set(best.best_params) == {"planner.tree.beta", "planner.tree.delta_rad", "planner.tree.max_depth"}
+    assert set(best.best_params) == {*TREE_KNOBS, *SHARED_WEIGHTS}
     assert 3.0 <= best.best_params["planner.tree.beta"] <= 15.0 and 3 <= best.best_params["planner.tree.max_depth"] <= 6
     assert "Best parameters" in proc.stdout + proc.stderr

@@ -1,0 +1,26 @@
+# The search every planner is tuned with (conf/tuning/closed_loop.yaml, experiment=tune_<planner>):
+# Optuna's TPE sampler, seeded, the same budget, and the same weight space for all; an experiment
+# adds its planner's structural knobs (AIME: beta, delta, d_max; MB+CP: branch time and hypotheses).
+defaults:
+  - optuna
+  - _self_
+
+sampler:
+  seed: 0
+  n_startup_trials: 10
+  multivariate: true
+  warn_independent_sampling: false
+direction: maximize
+storage: null
+n_trials: 40
+n_jobs: 2
+max_failure_rate: 0.25
+params:
+  # gamma of the ego-decision cost term (paper: not tuned; optimiser default 0.2)
+  planner.optim.ilqr.costs.decision: interval(0.0, 0.5)
+  # weight and clearance (m) of the collision cost
+  planner.optim.ilqr.costs.collision: tag(log, interval(50.0, 800.0))
+  planner.optim.ilqr.costs.collision_margin_m: interval(0.0, 1.0)
+  # reward weights of the policy selection (safety, efficiency)
+  planner.optim.reward.lambda_safe: tag(log, interval(1.0, 30.0))
+  planner.optim.reward.lambda_eff: interval(0.1, 2.0)

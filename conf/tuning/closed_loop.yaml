@@ -1,0 +1,24 @@
+# @package _global_
+# One tuning procedure for every planner (experiment=tune_<planner>): Optuna TPE (seeded) over the
+# shared search space of hydra/sweeper/optuna_planner.yaml (cost and reward weights, collision
+# margin) plus the planner's own structural knobs where it has them, the same trial budget, on the
+# `tune` seeds only (task.aliases in conf/task/closed_loop.yaml: 3,500,000.., apart from Table III's
+# suites and every training / validation / test seed), maximising sim/score = avgSpd
+# - 10 * collision share - rmsAcc. Best values: <sweep dir>/optimization_results.yaml.
+defaults:
+  - override /task: closed_loop
+  - override /data: synthetic
+  - override /hydra/sweeper: optuna_planner
+  - _self_
+
+scenario: tune
+objective: sim/score
+task:
+  num_episodes: 5
+  num_threads: 1
+
+hydra:
+  sweep:
+    dir: multirun/${task_name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    # trial number (the trial's parameters are in its .hydra/overrides.yaml)
+    subdir: ${hydra.job.num}
