@@ -40,6 +40,8 @@ MAX_CURVATURE_PER_M: Final[dict[ObjectType, float]] = {
 }
 #: A mean path whose heading turns further than this from its first moving heading loops (rad).
 MAX_TURN_RAD: Final[float] = 1.5 * math.pi
+#: Below this speed (m/s) a step has no direction of travel and no longitudinal acceleration to check.
+STATIONARY_MPS: Final[float] = 0.5
 #: Displacements shorter than this (m per step) carry no heading (curvature and turning skip them).
 MOVING_STEP_M: Final[float] = 0.1
 
@@ -73,8 +75,7 @@ def plausible_steps(means: np.ndarray, v0: np.ndarray, types: np.ndarray, dt_s: 
         dt_s: step length (s).
     Returns:
         bool ``[M, K, F]``: step ``t`` is plausible when the longitudinal acceleration into it
-        is within :data:`MAX_LON_ACCEL_MPS2` (the whole acceleration when the actor is nearly
-        stopped), the curvature between its displacement and the next one is within the type's
+        is within :data:`MAX_LON_ACCEL_MPS2` (not checked below :data:`STATIONARY_MPS`), the curvature between its displacement and the next one is within the type's
         :data:`MAX_CURVATURE_PER_M` (where both displacements are at least
         :data:`MOVING_STEP_M`), and the path never turns further than :data:`MAX_TURN_RAD`
         from its first moving heading.
@@ -86,11 +87,16 @@ def plausible_steps(means: np.ndarray, v0: np.ndarray, types: np.ndarray, dt_s: 
     v = step / dt_s
     v_prev = np.concatenate([np.broadcast_to(np.asarray(v0, np.float64)[:, None, None], (m, k, 1, 2)), v[:, :, :-1]],
                             axis=2)
-    acc = (v - v_prev) / dt_s
+    # a step's velocity is its displacement over dt (centred half a step back); v0 is the current
+    # velocity: the first difference spans half a step, the others a whole one
+    gap = np.full(f, dt_s)
+    gap[0] = 0.5 * dt_s
+    acc = (v - v_prev) / gap[:, None]
     mid = 0.5 * (v + v_prev)
     speed = np.linalg.norm(mid, axis=-1)
-    lon = np.where(speed > 0.5, (acc * mid).sum(-1) / np.maximum(speed, 1e-9), np.linalg.norm(acc, axis=-1))
-    ok = np.abs(lon) <= MAX_LON_ACCEL_MPS2
+    lon = (acc * mid).sum(-1) / np.maximum(speed, 1e-9)
+    # an actor (nearly) standing has no direction of travel: its steps are displacement noise
+    ok = (speed <= STATIONARY_MPS) | (np.abs(lon) <= MAX_LON_ACCEL_MPS2)
     length = np.linalg.norm(step, axis=-1)  # [M, K, F]
     heading = np.arctan2(step[..., 1], step[..., 0])
     moving = length >= MOVING_STEP_M

@@ -161,6 +161,8 @@ class TableSpec:
                 raise TableSpecError(f"columns[{i}].fmt: {col.fmt!r} is not a float format ({err})") from err
             if not math.isfinite(col.scale) or col.scale == 0:
                 raise TableSpecError(f"columns[{i}].scale: {col.scale!r} must be finite and non-zero")
+            if col.interval and col.relative_to:
+                raise TableSpecError(f"columns[{i}]: interval and relative_to do not combine (the bounds are not ratios)")
             unknown = set(col.relative_to or {}) - set(row_names)
             if unknown:
                 raise TableSpecError(

@@ -240,7 +240,9 @@ def paired_comparisons(spec: TableSpec, frame: pd.DataFrame, sweep_dir: str | os
         path = Path(sweep_dir) / str(job["job"]) / ps.file
         if path.is_file():
             episodes.setdefault(tuple(str(job[n]) for n in names), []).append(pd.read_csv(path))
-    tables = {row: pd.concat(parts, ignore_index=True) for row, parts in episodes.items()}
+    # one outcome per episode and row (a rerun's copy replaces the earlier one)
+    tables = {row: pd.concat(parts, ignore_index=True).drop_duplicates(list(ps.keys), keep="last")
+              for row, parts in episodes.items()}
     by = names.index(ps.by)
     out = []
     for row, ref in tables.items():
@@ -254,13 +256,16 @@ def paired_comparisons(spec: TableSpec, frame: pd.DataFrame, sweep_dir: str | os
             entry: dict[str, Any] = dict(zip(names, other_row))
             entry["pairs"] = len(pairs)
             for metric, kind in ps.metrics.items():
-                a, b = pairs[f"{metric}_ref"].to_numpy(), pairs[f"{metric}_other"].to_numpy()
+                a = pairs[f"{metric}_ref"].to_numpy(dtype=np.float64)
+                b = pairs[f"{metric}_other"].to_numpy(dtype=np.float64)
+                finite = np.isfinite(a) & np.isfinite(b)  # a pair with a missing outcome is left out
+                a, b = a[finite], b[finite]
                 entry[f"{metric}_ref"] = float(np.mean(a)) if len(a) else math.nan
                 entry[f"{metric}_other"] = float(np.mean(b)) if len(b) else math.nan
                 if kind == "share":
-                    entry[f"{metric}_p"] = paired_share_test(a.astype(bool), b.astype(bool)) if len(a) else math.nan
+                    entry[f"{metric}_p"] = paired_share_test(a > 0.5, b > 0.5) if len(a) else math.nan
                 else:
-                    entry[f"{metric}_p"] = paired_mean_test(a.astype(float), b.astype(float))
+                    entry[f"{metric}_p"] = paired_mean_test(a, b)
             out.append(entry)
     columns = [*names, "pairs", *(f"{m}_{s}" for m in ps.metrics for s in ("ref", "other", "p"))]
     order = [i for i in range(len(names)) if i != by] + [by]

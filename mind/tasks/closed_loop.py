@@ -27,8 +27,9 @@ and ``speed_accel.png`` (the first episode of a suite). ``sim/<name>_ci95_lo`` /
 intervals of the collision shares (Wilson) and of avgSpd, rmsAcc, maxAbsAcc (bootstrap).
 
 While the job runs, ``episodes.partial.jsonl`` (:class:`EpisodeLog`) gets one line per finished
-episode; a killed job run again with the same config and code revision simulates only the episodes
-after the last finished one (the log is removed when the job completes).
+episode; a killed job run again with the same config, code (revision and uncommitted changes) and
+checkpoint simulates only the episodes after the last finished one (the log is removed when the job
+completes).
 """
 
 from __future__ import annotations
@@ -412,13 +413,24 @@ class EpisodeLog:
 
 
 def job_fingerprint(cfg: DictConfig) -> str:
-    """Hash of what decides a closed-loop job's episodes: its resolved config and the code revision."""
+    """Hash of what decides a closed-loop job's episodes: its resolved config, the code revision
+    (with a hash of the uncommitted changes, if any) and the predictor checkpoint's contents."""
+    import hashlib
+    import subprocess
+
     from mind.data.cache import config_hash
     from mind.report.records import git_info
 
     container = OmegaConf.to_container(cfg, resolve=True)
     container.pop("hydra", None)
-    return config_hash({"config": container, "revision": git_info().revision})
+    git = git_info()
+    revision = git.revision
+    if git.dirty:  # the uncommitted changes themselves are part of the code
+        diff = subprocess.run(["git", "diff", "HEAD"], cwd=REPO_ROOT, capture_output=True, timeout=30).stdout
+        revision += "+" + hashlib.sha256(diff).hexdigest()
+    ckpt = Path(str(OmegaConf.select(cfg, "predictor.ckpt_path", default="") or ""))
+    weights = hashlib.sha256(ckpt.read_bytes()).hexdigest() if ckpt.is_file() else ""
+    return config_hash({"config": container, "revision": revision, "checkpoint": weights})
 
 
 def simulate(spec: EpisodeSpec, scenario: Scenario, planner: Planner, suite: SimSuite, progress: bool = False,

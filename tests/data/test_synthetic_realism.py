@@ -261,6 +261,8 @@ def test_moving_heading_jitter_leaves_parked_tracks_as_they_were(preset):
     step = lambda x: np.angle(np.exp(1j * (np.diff(x[fast, :h], axis=1) - np.diff(a.headings[fast, :h], axis=1))))  # noqa: E731
     pair = a.valid[fast, 1:h] & a.valid[fast, : h - 1]
     np.testing.assert_allclose(step(more.headings)[pair], 4.0 * step(plain.headings)[pair], rtol=1e-6, atol=1e-12)
+    with pytest.raises(ValueError, match="tracker_heading_jitter_moving_rad"):
+        SyntheticConfig(tracker_heading_jitter_moving_rad=3e-3)  # nothing to scale without the heading walk
 
 
 def test_jitter_spread_scales_only_the_white_jitter(preset):

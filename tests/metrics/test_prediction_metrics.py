@@ -63,11 +63,13 @@ def test_plausible_steps_accept_driving_and_reject_what_no_road_user_does():
     ok = plausible_steps(straight[None, None], np.array([[10.0, 0.0]]), np.array([veh]))
     assert ok.shape == (1, 1, 60) and ok.all()
     # braking from 10 m/s: at 5 m/s^2 plausible, at 10 m/s^2 not (while it brakes)
-    for decel, expect in ((5.0, True), (10.0, False)):
-        v = np.clip(10.0 - decel * t, 0.0, None)
-        x = np.cumsum(v * 0.1)
+    for decel, expect in ((5.0, True), (7.9, True), (8.5, False), (10.0, False)):
+        x = 10.0 * t - 0.5 * decel * t**2  # exact kinematics while it brakes (the first second)
         res = plausible_steps(np.stack([x, 0 * x], -1)[None, None], np.array([[10.0, 0.0]]), np.array([veh]))[0, 0]
-        assert res[:5].all() == expect
+        assert res[:10].all() == expect and res[:10].any() == expect  # the first step too (v0 is instantaneous)
+    # a standing actor's jitter is not an acceleration
+    jitter = np.random.default_rng(0).normal(0.0, 0.01, (60, 2))
+    assert plausible_steps(jitter[None, None], np.zeros((1, 2)), np.array([veh])).all()
     # a jump from standing to 10 m/s in one step
     assert not plausible_steps(straight[None, None], np.zeros((1, 2)), np.array([veh]))[0, 0, 0]
     # curvature by type: a 10 m radius is fine for a car; 2 m is too tight for a car, not for a pedestrian

@@ -425,6 +425,13 @@ def test_paired_comparison_on_the_episodes_both_ran(tmp_path: Path) -> None:
     assert "Paired comparison on the same episodes: MIND against each other method" in md
     # 30 common seeds: MIND collides on 2, NN+CP on 10 (8 discordant, all NN+CP's): p = 2 * 0.5^8
     assert f"| Street | NN+CP | 30 | 0.067 vs 0.333 (p = {2 * 0.5**8:.3g}) |" in md
+    # a rerun of the baseline in the same sweep (its episodes again): still one pair per episode
+    rerun = make_job(s, "2", ["planner=nn_cp", "data.kind=street"], metrics={"tree": {"coverage": 0.9, "wall_time_s": 1.0}})
+    (rerun / "episodes.csv").write_text((s / "1" / "episodes.csv").read_text())
+    paths = write_table(spec, s, tmp_path / "results2", command="python evaluate.py -m experiment=demo")
+    assert f"| Street | NN+CP | 30 | 0.067 vs 0.333 (p = {2 * 0.5**8:.3g}) |" in paths.markdown.read_text()
+    with pytest.raises(TableSpecError, match="interval and relative_to"):
+        TableSpec.from_mapping({**SPEC, "columns": [{**SPEC["columns"][1], "interval": True}], "paper": {}})
     with pytest.raises(TableSpecError, match="paired.by"):
         TableSpec.from_mapping({**SPEC, "paired": {"by": "planner", "reference": "aime", "metrics": {"x": "mean"}}})
     with pytest.raises(TableSpecError, match="paired.metrics"):

@@ -166,6 +166,9 @@ class SyntheticConfig:
                      "sidewalk_walker_sway_period_s"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"SyntheticConfig.{name}: must be > 0, got {getattr(self, name)}")
+        if (self.tracker_heading_jitter_moving_rad or 0.0) > 0 and self.tracker_heading_jitter_rad <= 0:
+            raise ValueError("SyntheticConfig.tracker_heading_jitter_moving_rad: needs tracker_heading_jitter_rad > 0 "
+                             "(the heading walk it scales with speed)")
         for name in ("tracker_track_spread", "tracker_heading_jitter_spread", "tracker_jitter_spread",
                      "tracker_pedestrian_heading_jitter_spread"):
             if getattr(self, name) < 1:
