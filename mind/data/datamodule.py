@@ -251,7 +251,9 @@ class SceneDataModule(L.LightningDataModule):
         changed: list[str] = []
         retried: list[str] = []
         todo: list[SceneJob] = []
-        for job in jobs:
+        # reading back what an interrupted build cached (each file's source identity) takes a while
+        for job in tqdm(jobs, desc=f"{self.source} {split}: cached?", unit="scene", leave=False,
+                        disable=len(jobs) < 1000):
             key = job.scene_key
             if key in known_skips:
                 if known_skips[key].source == job.source:
