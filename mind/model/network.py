@@ -228,22 +228,17 @@ class ScenePredictor(nn.Module):
     def encode_lanes(self, lane_points: torch.Tensor, lane_attr: torch.Tensor) -> torch.Tensor:
         """Map-token features ``[B, L, D]`` from ``lane_points [B, L, P, 4]`` and ``lane_attr [B, L, *]``.
 
-        A lane token's points are in its own frame, so the same lane gives the same token in every
-        scene of a batch that shares a map (AIME's pseudo-observations of one depth, a closed-loop
-        episode's cycles). Each distinct token is encoded once (the encoder works token by token,
-        so this equals the per-scene encoding up to float rounding) when the batch repeats at least
-        a quarter of its tokens; a batch of distinct maps takes the plain path.
+        A lane token's points are in its own frame, so every scene of a batch that shares a map
+        (AIME's pseudo-observations of one depth) has the same tokens: when all scenes of the batch
+        carry the first scene's tokens, those are encoded once and shared (the encoder works token
+        by token, so this equals the per-scene encoding); other batches take the plain path.
         """
-        b, n_lanes = lane_points.shape[:2]
+        b = lane_points.shape[0]
         points = lane_points * self.lane_scale
-        if b > 1 and n_lanes > 0:
-            flat = torch.cat([points.reshape(b * n_lanes, -1), lane_attr.reshape(b * n_lanes, -1)], dim=-1)
-            unique, inverse = torch.unique(flat, dim=0, return_inverse=True)
-            if 4 * len(unique) <= 3 * len(flat):
-                p = points.shape[2]
-                feat = self.lane_encoder(unique[:, : p * points.shape[3]].view(len(unique), p, -1),
-                                         attrs=unique[:, p * points.shape[3]:])
-                return feat[inverse].view(b, n_lanes, -1)
+        if b > 1 and lane_points.shape[1] > 0 and bool((lane_points == lane_points[:1]).all()) \
+                and bool((lane_attr == lane_attr[:1]).all()):
+            one = self.lane_encoder(points[:1], attrs=lane_attr[:1])
+            return one.expand(b, *one.shape[1:])
         return self.lane_encoder(points, attrs=lane_attr)
 
     def encode_route(self, inputs: SceneInputs) -> torch.Tensor:
