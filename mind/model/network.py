@@ -228,17 +228,23 @@ class ScenePredictor(nn.Module):
     def encode_lanes(self, lane_points: torch.Tensor, lane_attr: torch.Tensor) -> torch.Tensor:
         """Map-token features ``[B, L, D]`` from ``lane_points [B, L, P, 4]`` and ``lane_attr [B, L, *]``.
 
-        A lane token's points are in its own frame, so every scene of a batch that shares a map
-        (AIME's pseudo-observations of one depth) has the same tokens: when all scenes of the batch
-        carry the first scene's tokens, those are encoded once and shared (the encoder works token
-        by token, so this equals the per-scene encoding); other batches take the plain path.
+        A lane token's points are in its own frame, so the scenes of a batch that share a map
+        (AIME's pseudo-observations of one depth: the same tokens, ordered by distance to each
+        pseudo-ego) carry the same tokens. When every scene holds the first scene's tokens in some
+        order (a cheap per-token checksum says so), each distinct token is encoded once and shared;
+        the encoder works token by token, so this equals the per-scene encoding. Batches of
+        different maps take the plain path without sorting their tokens.
         """
-        b = lane_points.shape[0]
+        b, n_lanes = lane_points.shape[:2]
         points = lane_points * self.lane_scale
-        if b > 1 and lane_points.shape[1] > 0 and bool((lane_points == lane_points[:1]).all()) \
-                and bool((lane_attr == lane_attr[:1]).all()):
-            one = self.lane_encoder(points[:1], attrs=lane_attr[:1])
-            return one.expand(b, *one.shape[1:])
+        if b > 1 and n_lanes > 0:
+            flat = torch.cat([points.reshape(b, n_lanes, -1), lane_attr.reshape(b, n_lanes, -1)], dim=-1)
+            signature = flat.sum(-1).sort(dim=1).values  # [B, L]: equal rows give equal sums
+            if bool((signature == signature[:1]).all()):
+                unique, inverse = torch.unique(flat.reshape(b * n_lanes, -1), dim=0, return_inverse=True)
+                p, c = points.shape[2], points.shape[3]
+                feat = self.lane_encoder(unique[:, : p * c].view(len(unique), p, c), attrs=unique[:, p * c:])
+                return feat[inverse].view(b, n_lanes, -1)
         return self.lane_encoder(points, attrs=lane_attr)
 
     def encode_route(self, inputs: SceneInputs) -> torch.Tensor:

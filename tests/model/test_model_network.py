@@ -142,7 +142,9 @@ def test_a_shared_map_is_encoded_once_and_equals_the_per_scene_encoding() -> Non
     one = make_scene_inputs(batch=1, agents=6, lanes=8, seed=6, padding=False)
     other = make_scene_inputs(batch=4, agents=6, lanes=8, seed=7, padding=False)
     # four scenes with one scene's map (lane tokens and lane-lane poses) and other agents
-    rep = lambda t: t.expand(4, *t.shape[1:]).clone()  # noqa: E731
+    # each scene its own order of the tokens (AIME orders them by distance to each pseudo-ego)
+    order = torch.stack([torch.randperm(8, generator=torch.Generator().manual_seed(i)) for i in range(4)])
+    rep = lambda t: torch.stack([t[0, order[i]] for i in range(4)])  # noqa: E731
     shared = other.replace(lane_points=rep(one.lane_points), lane_attr=rep(one.lane_attr), lane_pose=rep(one.lane_pose))
     shared = shared.replace(rpe=relative_pose_encoding(torch.cat([shared.agent_pose, shared.lane_pose], 1),
                                                        torch.cat([shared.agent_mask, shared.lane_mask], 1)))
