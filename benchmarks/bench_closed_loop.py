@@ -61,6 +61,18 @@ def _stats(values_s: list[float]) -> dict[str, float]:
     return {"median_ms": float(np.median(v)), "p95_ms": float(np.percentile(v, 95)), "mean_ms": float(v.mean())}
 
 
+def _episode(spec: EpisodeSpec, cycles: int, planner, suites: dict, guards: dict):
+    """One closed-loop episode of ``cycles`` planning cycles inside the suite's guard (``guards``
+    empty: no guard), and its wall time (s)."""
+    scenario = ScenarioIndex(AV2).load_id(spec.scenario_id) if spec.source == "av2" else generate_scenario(spec.kind, spec.seed)
+    suite = suites[spec.source]
+    h = suite.config.handover_time_s
+    suite = replace(suite, config=replace(suite.config, episode_length_s=round(h + cycles * 0.1, 1)))
+    t0 = time.perf_counter()
+    run = EmergencyBrakeGuard(planner, guards[spec.source]) if guards else planner
+    return simulate(spec, scenario, run, suite), time.perf_counter() - t0
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ckpt", type=Path, default=None, help="scene-predictor checkpoint (default: random CPU net)")
@@ -98,31 +110,18 @@ def main(argv: list[str] | None = None) -> None:
         planner = part(**kwargs)
         guards = {s: replace(guard, ego_offset_m=suites[s].config.ego_box_offset_m) for s in suites} if guard else {}
         per_group: dict[str, dict[str, list[float]]] = {}
-        warmup_s = 0.0
-        for _group, spec in episodes if args.warmup_cycles > 0 else []:
-            scenario = ScenarioIndex(AV2).load_id(spec.scenario_id) if spec.source == "av2" else generate_scenario(spec.kind, spec.seed)
-            suite = suites[spec.source]
-            h = suite.config.handover_time_s
-            suite = replace(suite, config=replace(suite.config, episode_length_s=round(h + args.warmup_cycles * 0.1, 1)))
-            t0 = time.perf_counter()
-            simulate(spec, scenario, EmergencyBrakeGuard(planner, guards[spec.source]) if guard else planner, suite)
-            warmup_s += time.perf_counter() - t0
+
+        warmup_s = sum(_episode(spec, args.warmup_cycles, planner, suites, guards)[1] for _, spec in episodes) if args.warmup_cycles > 0 else 0.0
         if args.warmup_cycles > 0:
             log.info("%s: warm-up (%d cycles per episode) %.1f s", name, args.warmup_cycles, warmup_s)
         for group, spec in episodes:
-            scenario = ScenarioIndex(AV2).load_id(spec.scenario_id) if spec.source == "av2" else generate_scenario(spec.kind, spec.seed)
-            suite = suites[spec.source]
-            h = suite.config.handover_time_s
-            suite = replace(suite, config=replace(suite.config, episode_length_s=round(h + args.cycles * 0.1, 1)))
-            t0 = time.perf_counter()
-            run = EmergencyBrakeGuard(planner, guards[spec.source]) if guard else planner
-            outcome = simulate(spec, scenario, run, suite)
+            outcome, wall_s = _episode(spec, args.cycles, planner, suites, guards)
             acc = per_group.setdefault(group, {"total": [], **{s: [] for s in (*STAGES, STAGE_GUARD)}})
             acc["total"] += list(outcome.episode.plan_latency_s)
             for s in (*STAGES, STAGE_GUARD):
                 acc[s] += outcome.stage_s.get(s, [])
-            log.info("%s %s: %d cycles in %.1f s", name, scenario.scenario_id[:12], len(outcome.episode.plans),
-                     time.perf_counter() - t0)
+            log.info("%s %s: %d cycles in %.1f s", name, outcome.scenario.scenario_id[:12], len(outcome.episode.plans),
+                     wall_s)
         for group, acc in per_group.items():
             rows.append({"planner": name, "scenes": group, "cycles": len(acc["total"]), "warmup_s": warmup_s,
                          "total": _stats(acc["total"]), **{s: _stats(acc[s]) for s in (*STAGES, STAGE_GUARD)}})

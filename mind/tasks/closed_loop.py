@@ -36,11 +36,13 @@ from __future__ import annotations
 
 import copy
 import functools
+import hashlib
 import inspect
 import json
 import logging
 import math
 import os
+import subprocess
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -53,13 +55,14 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from mind.core.interfaces import Observation, Planner, PlanOutput
+from mind.data.cache import config_hash
 from mind.data.index import ScenarioIndex
 from mind.data.scenario import Scenario
 from mind.metrics.driving import episode_metrics
 from mind.metrics.intervals import bootstrap_mean_interval, wilson_interval
 from mind.planning.planners import STAGES
 from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard
-from mind.report.records import atomic_write_text
+from mind.report.records import atomic_write_text, git_info
 from mind.sim.env import SimConfig
 from mind.sim.runner import Episode, run_episode
 from mind.tasks.suite import SimSuite
@@ -332,7 +335,6 @@ class EpisodeOutcome:
     metrics: dict[str, float]
     stage_s: dict[str, list[float]]
 
-
     def record(self) -> EpisodeRecord:
         return EpisodeRecord(self.spec, self.scenario.scenario_id, dict(self.metrics),
                              {k: [float(v) for v in vals] for k, vals in self.stage_s.items()},
@@ -415,12 +417,6 @@ class EpisodeLog:
 def job_fingerprint(cfg: DictConfig) -> str:
     """Hash of what decides a closed-loop job's episodes: its resolved config, the code revision
     (with a hash of the uncommitted changes, if any) and the predictor checkpoint's contents."""
-    import hashlib
-    import subprocess
-
-    from mind.data.cache import config_hash
-    from mind.report.records import git_info
-
     container = OmegaConf.to_container(cfg, resolve=True)
     container.pop("hydra", None)
     git = git_info()
