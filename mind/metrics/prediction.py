@@ -103,8 +103,11 @@ def plausible_steps(means: np.ndarray, v0: np.ndarray, types: np.ndarray, dt_s: 
     both = moving[..., 1:] & moving[..., :-1]
     turn = np.where(both, np.angle(np.exp(1j * (heading[..., 1:] - heading[..., :-1]))), 0.0)  # [M, K, F-1]
     curvature = np.abs(turn) / np.maximum(0.5 * (length[..., 1:] + length[..., :-1]), 1e-9)
-    limit = np.array([MAX_CURVATURE_PER_M.get(ObjectType(int(t)), np.inf) if int(t) in ObjectType._value2member_map_
-                      else np.inf for t in np.asarray(types).reshape(-1)])[:, None, None]
+    table = np.full(len(ObjectType) + 1, np.inf)  # the last slot: codes outside ObjectType (no limit)
+    for kind, value in MAX_CURVATURE_PER_M.items():
+        table[int(kind)] = value
+    codes = np.asarray(types, dtype=np.int64).reshape(-1)
+    limit = table[np.where((codes >= 0) & (codes < len(ObjectType)), codes, len(ObjectType))][:, None, None]
     ok[..., :-1] &= curvature <= limit
     loops = np.abs(np.cumsum(turn, axis=-1)).max(axis=-1, initial=0.0) > MAX_TURN_RAD  # [M, K]
     return ok & ~loops[..., None]
