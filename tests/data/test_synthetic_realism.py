@@ -281,3 +281,23 @@ def test_jitter_spread_scales_only_the_white_jitter(preset):
     per_track_15 = np.array([np.median(second(p15)[r][obs[r]]) for r in np.flatnonzero(obs.any(axis=1))])
     # one factor per track: the spread of the tracks' jitter widens (log std of a log-uniform in [1/15, 15] is 1.56)
     assert np.std(np.log(per_track_15)) > np.std(np.log(per_track_1)) + 0.8
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_lane_clearance_agrees_with_the_full_distance_table(kind):
+    """The KD-tree search of ``_clear_of_lanes`` gives the answer of every point against every lane sample."""
+    from mind.data.synthetic.scenery import _POINTS_PER_LANE, LANE_CLEARANCE_M, _clear_of_lanes
+
+    lanes = generate_scenario(kind, 2).map.lanes
+    centre = lanes.centerlines.resample(_POINTS_PER_LANE)
+    half = 0.5 * np.linalg.norm(lanes.left_boundaries.resample(_POINTS_PER_LANE)
+                                - lanes.right_boundaries.resample(_POINTS_PER_LANE), axis=-1)
+    rng = np.random.default_rng(0)
+    lo, hi = centre.reshape(-1, 2).min(0) - 10.0, centre.reshape(-1, 2).max(0) + 10.0
+    xy = rng.uniform(lo, hi, (3000, 2))
+    width = rng.uniform(0.2, 1.5, len(xy))
+    margin = (np.linalg.norm(xy[:, None, None] - centre[None], axis=-1) - half[None]).min(axis=(1, 2))
+    expected = margin - width - LANE_CLEARANCE_M > 0
+    assert 0.05 < expected.mean() < 0.95  # both answers occur
+    np.testing.assert_array_equal(_clear_of_lanes(lanes, xy, width), expected)
+    assert _clear_of_lanes(lanes, xy[:0], width[:0]).shape == (0,)

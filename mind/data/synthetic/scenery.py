@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from mind.data.scenario import LaneGraph
 from mind.data.synthetic.checks import oriented_box_overlaps
@@ -39,7 +40,6 @@ SIDEWALK_M: Final[float] = 1.5
 #: Clearance kept between a scenery box and any lane's half width (m).
 LANE_CLEARANCE_M: Final[float] = 0.1
 _POINTS_PER_LANE: Final[int] = 64
-_CLEAR_CHUNK: Final[int] = 256
 #: A sidewalk walker is kept when it is on its sidewalk and seen at least this many steps.
 MIN_WALKER_STEPS: Final[int] = 10
 
@@ -101,16 +101,26 @@ def _edge_slots(lanes: LaneGraph, spacing_m: float, offset_m: np.ndarray | float
 
 
 def _clear_of_lanes(lanes: LaneGraph, xy: np.ndarray, half_width_m: np.ndarray) -> np.ndarray:
-    """bool ``[S]``: a box of half width ``half_width_m`` at ``xy`` stays outside every lane."""
+    """bool ``[S]``: a box of half width ``half_width_m`` at ``xy`` stays outside every lane.
+
+    A point is clear when ``|xy - c| - h > half_width_m + LANE_CLEARANCE_M`` for every lane sample
+    ``c`` of half width ``h``. Only samples within ``half_width_m + LANE_CLEARANCE_M + max(h)`` can
+    break that, so a KD-tree ball query finds them and the test runs on those alone (the same
+    answer as the full ``[S, L, K]`` distance table, without building it).
+    """
     if len(xy) == 0:
         return np.zeros(0, bool)
-    centre = lanes.centerlines.resample(_POINTS_PER_LANE)  # [L, K, 2]
+    centre = lanes.centerlines.resample(_POINTS_PER_LANE).reshape(-1, 2)  # [L*K, 2]
     lane_half = 0.5 * np.linalg.norm(lanes.left_boundaries.resample(_POINTS_PER_LANE)
-                                     - lanes.right_boundaries.resample(_POINTS_PER_LANE), axis=-1)  # [L, K]
-    margin = np.empty(len(xy))
-    for i in range(0, len(xy), _CLEAR_CHUNK):  # chunks of points bound the [S, L, K] distance array
-        d = np.linalg.norm(xy[i:i + _CLEAR_CHUNK, None, None] - centre[None], axis=-1)  # [s, L, K]
-        margin[i:i + _CLEAR_CHUNK] = (d - lane_half[None]).min(axis=(1, 2))
+                                     - lanes.right_boundaries.resample(_POINTS_PER_LANE), axis=-1).reshape(-1)
+    half_width_m = np.broadcast_to(np.asarray(half_width_m, float), (len(xy),))
+    reach = half_width_m + LANE_CLEARANCE_M + lane_half.max() + 1e-6  # [S] (the slack keeps ties inside)
+    near = cKDTree(centre).query_ball_point(xy, reach)
+    counts = np.fromiter((len(n) for n in near), int, len(near))
+    rows = np.repeat(np.arange(len(xy)), counts)
+    cols = np.fromiter((j for n in near for j in n), int, int(counts.sum()))
+    margin = np.full(len(xy), np.inf)
+    np.minimum.at(margin, rows, np.linalg.norm(xy[rows] - centre[cols], axis=-1) - lane_half[cols])
     return margin - half_width_m - LANE_CLEARANCE_M > 0
 
 
@@ -292,8 +302,8 @@ def place_walkers(lanes: LaneGraph, xy: np.ndarray, heading: np.ndarray, valid: 
     hdg = np.arctan2(d[..., 1], d[..., 0])
     spd = np.linalg.norm(d, axis=-1)
     ego_xy = xy[ego][valid[ego]]
-    near = np.array([np.linalg.norm(p[:, None] - ego_xy[None], axis=-1).min(initial=np.inf) for p in pos])
-    near = near <= cfg.scenery_radius_m  # [W] (one [T, T'] distance table per walker)
+    near = np.linalg.norm(pos[:, :, None] - ego_xy[None, None], axis=-1).min(axis=(1, 2), initial=np.inf)
+    near = near <= cfg.scenery_radius_m  # [W] (one [W, T, T'] distance table)
     seen = on_edge & valid[ego][None] & (np.linalg.norm(pos - xy[ego][None], axis=-1) <= cfg.view_range_m)
     keep = near & (seen.sum(axis=1) >= MIN_WALKER_STEPS)
     clear = np.ones((w, num_steps), bool)
