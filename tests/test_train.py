@@ -14,11 +14,13 @@ from pathlib import Path
 from typing import Any
 
 import lightning as L
+import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from lightning.pytorch.callbacks import Callback
 
+from mind.report.learning_curve import read_curve
 from mind.tasks.runner import RunInterrupted, run_task
 
 REPO = Path(__file__).resolve().parents[1]
@@ -124,6 +126,12 @@ def test_interrupt_and_resume_equals_the_uninterrupted_run(
     _run(tmp_path, cache, [f"ckpt_path={tmp_path / 'checkpoints' / 'last.ckpt'}"])
     assert json.loads((tmp_path / "record.json").read_text())["status"] == "complete"
     _assert_same_training_state(reference, _final(tmp_path))
+    # the training clock goes on from the interrupt; the two starts' logs join into one curve
+    clock = lambda ck: next(v["elapsed_s"] for k, v in ck["callbacks"].items() if k.startswith("TrainingClock"))  # noqa: E731
+    assert 0.0 < clock(saved) < clock(_final(tmp_path))
+    curve = read_curve("run", tmp_path, batch_size=2)
+    assert len(curve.val_samples) == 2 and curve.val_wall_s is not None  # ends of epochs 0, 1 (steps 3, 7)
+    assert np.all(np.diff(curve.val_wall_s) > 0) and curve.val_wall_s[-1] <= clock(_final(tmp_path))
 
 
 def test_resume_from_the_rolling_checkpoint_of_a_killed_run_is_exact(straight, tmp_path: Path) -> None:

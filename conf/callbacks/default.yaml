@@ -18,3 +18,7 @@ last_checkpoint:
 lr_monitor:
   _target_: lightning.pytorch.callbacks.LearningRateMonitor
   logging_interval: step
+# train/wall_s: training wall seconds (validation excluded, continued across resumes), the compute
+# axis of python -m mind.report.learning_curve
+training_clock:
+  _target_: mind.model.lit_module.TrainingClock

@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import math
 import random
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -289,6 +290,44 @@ class RollingLastCheckpoint(ModelCheckpoint):
             return
         self._save_last_checkpoint(trainer, self._monitor_candidates(trainer))
         log.info("interrupted at global step %d: wrote %s", trainer.global_step, self.last_model_path)
+
+
+class TrainingClock(L.Callback):
+    """Logs ``train/wall_s``: the wall seconds spent training so far, validation excluded.
+
+    The clock runs from the start of each training epoch (and the end of each validation) to
+    every training batch's end, so data loading counts and validation does not; its total is
+    saved in the checkpoint and continues after a resume. Runs that share a machine at one
+    thread each thus log roughly their own core-seconds: the compute axis of
+    :mod:`mind.report.learning_curve`.
+    """
+
+    def __init__(self) -> None:
+        self.elapsed_s = 0.0
+        self._mark: float | None = None
+
+    def _start(self) -> None:
+        self._mark = time.perf_counter()
+
+    def on_train_epoch_start(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        self._start()
+
+    def on_validation_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        self._start()
+
+    def on_train_batch_end(self, trainer: L.Trainer, pl_module: L.LightningModule, outputs: Any, batch: Any,
+                           batch_idx: int) -> None:
+        now = time.perf_counter()
+        if self._mark is not None:
+            self.elapsed_s += now - self._mark
+        self._mark = now
+        pl_module.log("train/wall_s", self.elapsed_s, on_step=True, on_epoch=False, batch_size=1)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"elapsed_s": self.elapsed_s}
+
+    def load_state_dict(self, state_dict: dict[str, Any]) -> None:
+        self.elapsed_s = float(state_dict["elapsed_s"])
 
 
 def collect_rng_states() -> dict[str, Any]:
