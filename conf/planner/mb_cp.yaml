@@ -2,6 +2,10 @@
 # (constant velocity / IDM free road / yield speed profiles, covariance growing with time) and
 # go / keep / yield ego policies, feeding the same contingency planner as MIND.
 # See mind/planning/model_based/. No network is loaded.
+# As MARC describes it: every agent that comes near an ego policy is a key agent (capped by count),
+# the most probable combinations of their hypotheses are the scenarios, the trunk ends where the
+# scenarios part, and a policy is scored by the CVaR of its scenarios' rewards. The fixed-branch,
+# 2 x 2 hypotheses, expectation-scored version is planner=mb_cp_simple (an ablation row).
 defaults:
   - optim: ilqr
   - bridge: default
@@ -14,7 +18,17 @@ defaults:
 _target_: mind.planning.model_based.ModelBasedPlanner
 _partial_: true
 name: mb_cp
+# MARC's structure; the values are starting points until experiment=tune_mb_cp (conf/tuning/,
+# tune seeds only) chooses them like every planner's own knobs
+model:
+  num_key_agents: 4
+  hypotheses_per_key_agent: 3
+  interaction_radius_m: 10.0
+  max_scenarios: 8
+  branch_divergence_m: 1.0
 optim:
   ilqr:
     costs:
       collision_margin_m: 0.75    # chosen in results/tuning/tune_collision_margin.md
+  reward:
+    cvar_alpha: 0.5

@@ -15,6 +15,13 @@ Per step ``s`` with state ``x_s`` and control ``u_s``::
 
 ``Q(tau) = sum_s R_s`` per tree; the executed policy is the argmax over trees whose solve did not
 fall back to braking (if all fell back, the first tree's braking plan is executed).
+
+**Risk-aware evaluation** (MARC's CVaR; ``cvar_alpha < 1``): each leaf of a trajectory tree is one
+scenario, with the probability of its segment and the reward of its root-to-leaf path
+``sum_s (lambda_safe F_safe + lambda_eff F_eff + lambda_comf F_comf)`` (no ``lambda_p``: the
+probabilities weight the scenarios instead); ``Q(tau)`` is the mean reward of the worst
+``cvar_alpha`` of the probability mass (conditional value at risk). ``cvar_alpha = 1`` is the
+plain expectation over scenarios, the same as ``prob_exponent = 1`` above.
 """
 
 from __future__ import annotations
@@ -44,7 +51,8 @@ class RewardConfig:
     """Reward weights (module docstring).
 
     ``lambda_safe`` 10: a near-contact step (``F_safe`` -1 per agent) outweighs 2 m/s of lost speed
-    (``F_eff`` -0.5 per m/s) tenfold.
+    (``F_eff`` -0.5 per m/s) tenfold. ``cvar_alpha`` in ``(0, 1]``: the tail mass of the risk-aware
+    evaluation (module docstring; 1 = the ``lambda_p``-weighted sum).
     """
 
     lambda_safe: float = 10.0
@@ -56,6 +64,7 @@ class RewardConfig:
     comfort_jerk: float = 0.1
     comfort_steer_rate: float = 1.0
     comfort_lateral_accel: float = 0.2
+    cvar_alpha: float = 1.0
 
     def __post_init__(self) -> None:
         check_numeric_fields(self, "planner reward")
@@ -65,6 +74,8 @@ class RewardConfig:
                 raise ValueError(f"planner reward.{f.name} must be a finite number >= 0, got {value!r}")
         if self.safe_mahalanobis <= 0:
             raise ValueError(f"planner reward.safe_mahalanobis must be > 0, got {self.safe_mahalanobis}")
+        if not 0.0 < self.cvar_alpha <= 1.0:
+            raise ValueError(f"planner reward.cvar_alpha must be in (0, 1], got {self.cvar_alpha}")
 
 
 @dataclass(frozen=True)
@@ -139,14 +150,65 @@ def tree_rewards(
         + reward.comfort_steer_rate * controls[:, U.STEER_RATE] ** 2
         + reward.comfort_lateral_accel * lat * lat
     )
-    lam_p = targets.weight.clamp_min(0.0) ** reward.prob_exponent
+    steps = [lam * f for lam, f in ((reward.lambda_safe, f_safe), (reward.lambda_eff, f_eff), (reward.lambda_comf, f_comf))]
     n = problem.num_trees
-    parts = [
-        tree_sum(lam_p * lam * f, problem.step_tree, n)
-        for lam, f in ((reward.lambda_safe, f_safe), (reward.lambda_eff, f_eff), (reward.lambda_comf, f_comf))
-    ]
-    parts = [torch.nan_to_num(p, nan=-math.inf) for p in parts]
+    if reward.cvar_alpha < 1.0:
+        weights = scenario_tail_weights(problem, sum(steps), reward.cvar_alpha)  # [S]
+    else:
+        weights = targets.weight.clamp_min(0.0) ** reward.prob_exponent
+    parts = [torch.nan_to_num(tree_sum(weights * f, problem.step_tree, n), nan=-math.inf) for f in steps]
     return RewardTerms(total=parts[0] + parts[1] + parts[2], safe=parts[0], efficiency=parts[1], comfort=parts[2])
+
+
+def leaf_path_sums(problem: TrajectoryTreeProblem, values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per segment: ``values [S]`` summed over the root-to-segment path ``[N]``, and whether it is a leaf ``[N]``."""
+    n_seg = problem.num_segments
+    own = torch.zeros(n_seg, dtype=values.dtype, device=values.device).index_add_(0, problem.step_segment, values)
+    path = own.clone()
+    up = problem.seg_parent.clone()
+    while bool((up >= 0).any()):  # one pass per tree level
+        has = up >= 0
+        path = path + torch.where(has, own[up.clamp_min(0)], torch.zeros_like(own))
+        up = torch.where(has, problem.seg_parent[up.clamp_min(0)], up)
+    is_parent = torch.zeros(n_seg, dtype=torch.bool, device=values.device)
+    is_parent[problem.seg_parent[problem.seg_parent >= 0]] = True
+    return path, ~is_parent
+
+
+def scenario_tail_weights(problem: TrajectoryTreeProblem, step_reward: torch.Tensor, alpha: float) -> torch.Tensor:
+    """Step weights ``[S]`` with which ``sum_s w_s R_s`` per tree is the CVaR at ``alpha`` of its
+    scenarios' path rewards (module docstring): each leaf gets its share of the worst ``alpha`` of
+    the tree's probability mass, divided by ``alpha``, and every step the sum of its descendant
+    leaves' weights. Non-finite path rewards count as the worst."""
+    path, leaf = leaf_path_sums(problem, torch.nan_to_num(step_reward, nan=-math.inf))
+    n_seg, n_tree = problem.num_segments, problem.num_trees
+    dtype, dev = step_reward.dtype, step_reward.device
+    p = torch.where(leaf, problem.seg_prob.to(dtype).clamp_min(0.0), torch.zeros(n_seg, dtype=dtype, device=dev))
+    total = torch.zeros(n_tree, dtype=dtype, device=dev).index_add_(0, problem.seg_tree, p)
+    p = p / total.clamp_min(1e-12)[problem.seg_tree]
+    key = torch.where(leaf, path, torch.full_like(path, math.inf))
+    order = torch.argsort(key, stable=True)
+    order = order[torch.argsort(problem.seg_tree[order], stable=True)]  # by tree, worst first within each
+    cum = torch.zeros(n_seg, dtype=dtype, device=dev)
+    ps = p[order]
+    tree_sorted = problem.seg_tree[order]
+    running = torch.cumsum(ps, 0)
+    start = torch.zeros(n_tree, dtype=dtype, device=dev).index_add_(0, problem.seg_tree, p)  # mass per tree (1 or 0)
+    before_tree = torch.cumsum(start, 0) - start  # mass of the trees sorted before
+    cum[order] = running - before_tree[tree_sorted]  # mass up to and including each leaf, within its tree
+    tail = (torch.clamp(torch.minimum(cum, torch.tensor(alpha, dtype=dtype, device=dev)) - (cum - p), min=0.0)) / alpha
+    seg_w = torch.where(leaf, tail, torch.zeros_like(tail))
+    # a segment weighs the sum of its descendant leaves (children before parents: deepest first)
+    acc = seg_w.clone()
+    depth = torch.zeros(n_seg, dtype=torch.int64, device=dev)
+    up = problem.seg_parent.clone()
+    while bool((up >= 0).any()):
+        depth = depth + (up >= 0).long()
+        up = torch.where(up >= 0, problem.seg_parent[up.clamp_min(0)], up)
+    for d in range(int(depth.max()) if n_seg else 0, 0, -1):
+        rows = torch.nonzero(depth == d).squeeze(1)
+        acc.index_add_(0, problem.seg_parent[rows], acc[rows])
+    return acc[problem.step_segment]
 
 
 @dataclass(frozen=True)

@@ -51,6 +51,7 @@ class PlannerLabels:
 # one line per conf/planner/<name>.yaml, in the order the tables list their methods
 PLANNERS: dict[str, PlannerLabels] = {
     "mb_cp": PlannerLabels(planner="MB+CP"),
+    "mb_cp_simple": PlannerLabels(planner="MB+CP (fixed branch, 2 x 2 hypotheses, expectation)"),
     "nn_cp": PlannerLabels(planner="NN+CP", tree="SS"),
     "ss": PlannerLabels(planner="SS", tree="SS"),
     "aime": PlannerLabels(planner="MIND", tree="AIME"),

@@ -207,6 +207,50 @@ def test_model_based_hypotheses_follow_lanes_and_policies_order_speeds():
     assert np.median(near) < 3.0
 
 
+def test_marc_scenarios_interacting_agents_capped_and_branching_at_divergence():
+    """MARC-style options: key agents within the interaction radius, the most probable scenarios
+    kept, and the trunk ending where the scenarios' key agents first part."""
+    from dataclasses import replace as dc_replace
+
+    from mind.planning.model_based import agent_hypotheses, ego_policies
+    from mind.planning.model_based.tree import _key_agents, _scenarios, branch_step
+    from mind.planning.model_based.hypotheses import mixture_moments
+    from mind.planning.planners.bridge import route_window
+
+    scen = generate_scenario("intersection", 7)
+    obs = first_observation(scen, SYNTH_SIM)
+    base = ModelBasedConfig(num_key_agents=4, hypotheses_per_key_agent=3)
+    paths = lane_paths(scen.map.lanes, base)
+    hyp = agent_hypotheses(obs, paths, base, 50)
+    route = route_window(obs.route, obs.ego_state[:2], 10.0, 120.0, 48)
+    ego_mu, _ = ego_policies(obs, route, base, 50)
+    d = np.where(hyp.prob[:, :, None, None] > 0, np.linalg.norm(hyp.means[:, :, None] - ego_mu[None, None], axis=-1),
+                 np.inf).min(axis=(1, 2, 3))
+    radius = float(np.sort(d)[1]) + 1e-6  # exactly the two nearest agents are within it
+    keys = _key_agents(hyp, ego_mu, dc_replace(base, interaction_radius_m=radius))
+    np.testing.assert_array_equal(keys, np.argsort(d, kind="stable")[:2])
+    assert len(_key_agents(hyp, ego_mu, base)) == 4  # no radius: the nearest num_key_agents
+    mix_mu, mix_cov = mixture_moments(hyp.prob, hyp.means, hyp.covs)
+    keys4 = _key_agents(hyp, ego_mu, base)
+    all_p, all_mu, _ = _scenarios(hyp, keys4, mix_mu, mix_cov, base)
+    top_p, top_mu, _ = _scenarios(hyp, keys4, mix_mu, mix_cov, dc_replace(base, max_scenarios=5))
+    assert len(top_p) == 5 < len(all_p)
+    np.testing.assert_allclose(top_p.sum(), 1.0)
+    np.testing.assert_allclose(np.sort(top_p)[::-1], np.sort(all_p)[::-1][:5] / np.sort(all_p)[::-1][:5].sum())
+    # divergence: the first step at which two scenarios hold a key agent more than the threshold apart
+    spread = np.linalg.norm(all_mu[:, None, keys4] - all_mu[None, :, keys4], axis=-1).max(axis=(0, 1, 2))
+    for threshold in (0.5, 2.0):
+        tb = branch_step(all_mu, keys4, dc_replace(base, branch_divergence_m=threshold), 50)
+        assert 1 <= tb <= 49 and spread[tb - 1] > threshold and np.all(spread[: tb - 1] <= threshold)
+    assert branch_step(all_mu, keys4, base, 50) == base.branch_step
+    assert branch_step(all_mu[:1], keys4, dc_replace(base, branch_divergence_m=1.0), 50) == 49  # one scenario
+    tree = model_based_tree(obs, route, paths, dc_replace(base, branch_divergence_m=2.0, max_scenarios=5), 50)
+    tb = branch_step(top_mu, keys4, dc_replace(base, branch_divergence_m=2.0), 50)  # of the 5 scenarios kept
+    assert set(tree.t_end[tree.depth == 1].tolist()) == {tb} and (tree.depth == 2).sum() == 3 * 5
+    with pytest.raises(ValueError, match="max_scenarios"):
+        ModelBasedConfig(max_scenarios=-1)
+
+
 def test_warm_start_shifts_the_previous_plan_by_the_elapsed_time(optim):
     obs = first_observation(generate_scenario("intersection", 4), SYNTH_SIM)
     planner = ModelBasedPlanner(optim)

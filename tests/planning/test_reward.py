@@ -107,3 +107,65 @@ def test_decision_weight_trades_the_ego_decision_against_the_target_speed() -> N
     # nearer it than the baselines'), and no pull at all without the term
     assert all(a > b for a, b in zip(d, d[1:])), dict(zip(gammas, d))
     assert abs(d[-1]) < 0.02, dict(zip(gammas, d))
+
+
+def _nested_problem():
+    """Tree 0: trunk -> (0.6: two grandchildren 0.3 / 0.3, 0.4: one leaf); tree 1: trunk -> 0.9 / 0.1."""
+    return build_problem([
+        ScenarioSegment(-1, 5, 1.0), ScenarioSegment(0, 5, 0.6), ScenarioSegment(0, 15, 0.4),
+        ScenarioSegment(1, 10, 0.3), ScenarioSegment(1, 10, 0.3),
+        ScenarioSegment(-1, 5, 1.0), ScenarioSegment(5, 15, 0.9), ScenarioSegment(5, 15, 0.1),
+    ])
+
+
+def _brute_cvar(problem, step_reward: torch.Tensor, alpha: float) -> list[float]:
+    """CVaR per tree by enumerating the leaves and their root-to-leaf paths in plain Python."""
+    parent = problem.seg_parent.tolist()
+    seg_of = problem.step_segment.tolist()
+    out = []
+    for b in range(problem.num_trees):
+        segs = [n for n in range(problem.num_segments) if int(problem.seg_tree[n]) == b]
+        leaves = [n for n in segs if n not in parent]
+        paths = []
+        for leaf in leaves:
+            chain, n = set(), leaf
+            while n >= 0:
+                chain.add(n)
+                n = parent[n]
+            paths.append(sum(float(step_reward[s]) for s in range(problem.num_steps) if seg_of[s] in chain))
+        probs = [float(problem.seg_prob[n]) for n in leaves]
+        probs = [p / sum(probs) for p in probs]
+        left, acc = alpha, 0.0
+        for r, p in sorted(zip(paths, probs)):
+            take = min(p, left)
+            acc, left = acc + take * r, left - take
+        out.append(acc / alpha)
+    return out
+
+
+@pytest.mark.parametrize("alpha", [0.05, 0.3, 0.5, 0.75, 1.0])
+def test_cvar_weights_give_the_tail_mean_of_the_scenario_rewards(alpha: float) -> None:
+    from mind.planning.reward import scenario_tail_weights
+    from mind.planning.ilqr.reduce import tree_sum
+
+    problem = _nested_problem()
+    r = torch.randn(problem.num_steps, generator=torch.Generator().manual_seed(4), dtype=problem.dtype)
+    w = scenario_tail_weights(problem, r, alpha)
+    got = tree_sum(w * r, problem.step_tree, problem.num_trees)
+    torch.testing.assert_close(got, torch.tensor(_brute_cvar(problem, r, alpha), dtype=problem.dtype))
+    if alpha == 1.0:  # the whole mass: the probability-weighted sum over steps
+        torch.testing.assert_close(w, problem.step_weight.to(w.dtype))
+
+
+def test_cvar_at_one_is_the_expectation_and_a_lower_alpha_is_more_cautious() -> None:
+    problem = _nested_problem()
+    planner = ContingencyPlanner(load_planner_config())
+    res = planner.solver.solve(problem)
+    mean = tree_rewards(problem, res.states, res.controls, RewardConfig(prob_exponent=1.0), planner.solver)
+    at_one = tree_rewards(problem, res.states, res.controls, RewardConfig(cvar_alpha=1.0), planner.solver)
+    torch.testing.assert_close(at_one.total, mean.total)
+    tail = tree_rewards(problem, res.states, res.controls, RewardConfig(cvar_alpha=0.2), planner.solver)
+    torch.testing.assert_close(tail.total, tail.safe + tail.efficiency + tail.comfort)
+    assert bool((tail.total <= mean.total + 1e-9).all())  # the worst 20 % of the mass is no better than the mean
+    with pytest.raises(ValueError, match="reward.cvar_alpha"):
+        RewardConfig(cvar_alpha=0.0)

@@ -154,7 +154,9 @@ def test_every_planner_is_tuned_with_the_same_procedure() -> None:
             cfgs[planner] = compose(config_name="evaluate", overrides=[f"experiment=tune_{planner}"],
                                     return_hydra_config=True)
     own = {"aime": set(TREE_KNOBS), "nn_cp": set(),
-           "mb_cp": {"planner.model.branch_step", "planner.model.num_key_agents", "planner.model.hypotheses_per_key_agent"}}
+           "mb_cp": {f"planner.model.{k}" for k in ("num_key_agents", "hypotheses_per_key_agent", "interaction_radius_m",
+                                                     "max_scenarios", "branch_divergence_m")}
+           | {"planner.optim.reward.cvar_alpha"}}
     for planner, cfg in cfgs.items():
         sw = cfg.hydra.sweeper
         assert cfg.planner.name == planner and cfg.scenario == "tune" and cfg.objective == "sim/score"

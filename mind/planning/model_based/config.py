@@ -24,8 +24,17 @@ class ModelBasedConfig:
         idm_desired_speed_mps / idm_max_accel_mps2: IDM free-road profile.
         yield_decel_mps2: deceleration of the agents' yield profile.
         sigma0_m / sigma_lon_growth_mps / sigma_lat_growth_mps: hypothesis standard deviations.
-        num_key_agents / hypotheses_per_key_agent: scenario branching.
-        branch_step: trunk length in 0.1 s steps.
+        num_key_agents / hypotheses_per_key_agent: scenario branching: at most ``num_key_agents``
+            key agents, each with its ``hypotheses_per_key_agent`` most probable hypotheses.
+        interaction_radius_m: 0: the key agents are the ``num_key_agents`` agents nearest to any
+            ego policy; > 0 (MARC): every agent whose hypotheses come within this distance of an
+            ego policy at the same time, nearest first, capped by ``num_key_agents``.
+        max_scenarios: 0: every combination of the key agents' hypotheses is a scenario; > 0: the
+            ``max_scenarios`` most probable combinations (renormalised).
+        branch_step: trunk length in 0.1 s steps (``branch_divergence_m`` 0).
+        branch_divergence_m: > 0 (MARC): the trunk ends at the first step at which the scenarios'
+            key-agent means are more than this apart (the hypotheses become distinguishable), instead
+            of ``branch_step``; 1 step at least, the horizon's last step at most.
         ego_go_accel_mps2 / ego_yield_decel_mps2: ego policies.
         ego_sigma0_m / ego_sigma_growth_mps: ego-decision standard deviation.
     """
@@ -47,7 +56,10 @@ class ModelBasedConfig:
     sigma_lat_growth_mps: float = 0.25
     num_key_agents: int = 2
     hypotheses_per_key_agent: int = 2
+    interaction_radius_m: float = 0.0
+    max_scenarios: int = 0
     branch_step: int = 10
+    branch_divergence_m: float = 0.0
     ego_go_accel_mps2: float = 1.0
     ego_yield_decel_mps2: float = 2.0
     ego_sigma0_m: float = 0.5
@@ -57,7 +69,7 @@ class ModelBasedConfig:
         check_numeric_fields(self, "planner model")
         object.__setattr__(self, "profile_probs", tuple(float(p) for p in self.profile_probs))
         ints = ("max_agents", "lane_points", "path_depth", "max_paths_per_agent", "max_paths_per_lane",
-                "num_key_agents", "hypotheses_per_key_agent", "branch_step")
+                "num_key_agents", "hypotheses_per_key_agent", "branch_step", "max_scenarios")
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name == "profile_probs":
@@ -65,7 +77,7 @@ class ModelBasedConfig:
                     raise ValueError(f"planner model.profile_probs must be 3 numbers >= 0 with a positive sum, got {value}")
                 continue
             if f.name in ints:
-                low = 0 if f.name in ("num_key_agents",) else (2 if f.name == "lane_points" else 1)
+                low = 0 if f.name in ("num_key_agents", "max_scenarios") else (2 if f.name == "lane_points" else 1)
                 if isinstance(value, bool) or not isinstance(value, int) or value < low:
                     raise ValueError(f"planner model.{f.name} must be an integer >= {low}, got {value!r}")
                 continue

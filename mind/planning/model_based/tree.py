@@ -21,12 +21,15 @@ from mind.types import DT_S
 
 
 def _key_agents(hyp: AgentHypotheses, ego_mu: np.ndarray, cfg: ModelBasedConfig) -> np.ndarray:
-    """Indices ``[K]`` of the ``num_key_agents`` agents whose hypothesis means come nearest to any ego
-    policy's means ``ego_mu [P, T, 2]`` (nearest first)."""
+    """Indices ``[K]`` of the key agents: of those whose hypothesis means come nearest to any ego
+    policy's means ``ego_mu [P, T, 2]`` at the same step, at most ``num_key_agents``, nearest first,
+    and only those within ``interaction_radius_m`` when it is > 0."""
     a = len(hyp.track_index)
     if a and cfg.num_key_agents > 0:
         d = np.linalg.norm(hyp.means[:, :, None] - ego_mu[None, None], axis=-1)  # [A, H, P, T]
         d = np.where(hyp.prob[:, :, None, None] > 0, d, np.inf).min(axis=(1, 2, 3))
+        if cfg.interaction_radius_m > 0:
+            d = np.where(d <= cfg.interaction_radius_m, d, np.inf)
         keys = np.argsort(d, kind="stable")[: cfg.num_key_agents]
         keys = keys[np.isfinite(d[keys])]
     else:
@@ -38,9 +41,10 @@ def _scenarios(hyp: AgentHypotheses, keys: np.ndarray, mix_mu: np.ndarray, mix_c
                cfg: ModelBasedConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Scenarios: the combinations of the key agents' ``hypotheses_per_key_agent`` most probable hypotheses.
 
-    Returns the scenario probabilities ``[C]`` (summing to 1) and every agent's Gaussian per scenario,
-    means ``[C, A, T, 2]`` and covariances ``[C, A, T, 2, 2]`` (the key agents' chosen hypothesis, the
-    mixture moments ``mix_mu [A, T, 2]``, ``mix_cov [A, T, 2, 2]`` for every other agent).
+    Returns the scenario probabilities ``[C]`` (summing to 1; the ``max_scenarios`` most probable
+    combinations when it is > 0) and every agent's Gaussian per scenario, means ``[C, A, T, 2]`` and
+    covariances ``[C, A, T, 2, 2]`` (the key agents' chosen hypothesis, the mixture moments
+    ``mix_mu [A, T, 2]``, ``mix_cov [A, T, 2, 2]`` for every other agent).
     """
     top = np.argsort(-hyp.prob[keys], axis=1, kind="stable")[:, : cfg.hypotheses_per_key_agent] if len(keys) else np.zeros((0, 0), np.int64)
     top_p = np.take_along_axis(hyp.prob[keys], top, 1) if len(keys) else np.zeros((0, 0))
@@ -52,6 +56,9 @@ def _scenarios(hyp: AgentHypotheses, keys: np.ndarray, mix_mu: np.ndarray, mix_c
         combo_ok = top_ok[kk, combos].all(1)
         combos = combos[combo_ok]
         combo_p = top_p[kk, combos].prod(1)
+        if 0 < cfg.max_scenarios < len(combo_p):
+            keep = np.sort(np.argsort(-combo_p, kind="stable")[: cfg.max_scenarios])
+            combos, combo_p = combos[keep], combo_p[keep]
     else:
         combo_p = np.ones(1)
     combo_p = combo_p / combo_p.sum()
@@ -66,17 +73,33 @@ def _scenarios(hyp: AgentHypotheses, keys: np.ndarray, mix_mu: np.ndarray, mix_c
     return combo_p, sc_mu, sc_cov
 
 
+def branch_step(sc_mu: np.ndarray, keys: np.ndarray, cfg: ModelBasedConfig, horizon_steps: int) -> int:
+    """Trunk length (steps): ``branch_step``, or with ``branch_divergence_m`` > 0 the first step
+    (1-based) at which two scenarios put a key agent more than ``branch_divergence_m`` apart
+    (``sc_mu [C, A, T, 2]``), within ``1 .. horizon_steps - 1``."""
+    last = int(horizon_steps) - 1
+    if cfg.branch_divergence_m <= 0:
+        return min(cfg.branch_step, last)
+    if len(keys) == 0 or sc_mu.shape[0] < 2 or last < 1:
+        return last
+    key_mu = sc_mu[:, keys]  # [C, K, T, 2]
+    spread = np.linalg.norm(key_mu[:, None] - key_mu[None], axis=-1).max(axis=(0, 1, 2))  # [T]
+    apart = np.flatnonzero(spread > cfg.branch_divergence_m)
+    return int(np.clip(apart[0] + 1 if len(apart) else last, 1, last))
+
+
 def model_based_tree(obs: Observation, route_xy: np.ndarray, paths: LanePaths, cfg: ModelBasedConfig,
                      horizon_steps: int) -> ScenarioTree:
     """The MB+CP scenario tree (:mod:`mind.planning.model_based`) in the root scene frame (ego pose now)."""
     T = int(horizon_steps)
-    tb = min(cfg.branch_step, T - 1)
     hyp = agent_hypotheses(obs, paths, cfg, T)
     ego_mu, ego_cov = ego_policies(obs, route_xy, cfg, T)
     a = len(hyp.track_index)
     n_pol = ego_mu.shape[0]
     mix_mu, mix_cov = mixture_moments(hyp.prob, hyp.means, hyp.covs) if a else (np.zeros((0, T, 2)), np.zeros((0, T, 2, 2)))
-    combo_p, sc_mu, sc_cov = _scenarios(hyp, _key_agents(hyp, ego_mu, cfg), mix_mu, mix_cov, cfg)
+    keys = _key_agents(hyp, ego_mu, cfg)
+    combo_p, sc_mu, sc_cov = _scenarios(hyp, keys, mix_mu, mix_cov, cfg)
+    tb = branch_step(sc_mu, keys, cfg, T)
     n_sc = len(combo_p)
     # nodes: root, then per policy: trunk, scenarios
     per = 1 + n_sc
