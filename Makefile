@@ -32,11 +32,10 @@ bench: setup
 
 # Regenerate every committed table, figure, rendered episode and benchmark report from the shipped
 # checkpoint (several hours on 2 cores). Each study is one experiment file, conf/experiment/<name>.yaml,
-# that holds its sweep and writes its table into results/ (the ablations into results/ablations/<name>/):
-# Table I, Table II on the paper's 50 synthetic sequences per kind, Table III with its 100 suite
-# episodes, and the Table III ablations. `make reproduce EXPERIMENTS="table2"` runs only those listed.
-EXPERIMENTS ?= table1 table2 table3 ablation_guard_off ablation_velocity_fit ablation_decision_weight_0.2 \
-  ablation_collision_margin_0
+# that holds its sweep and writes its tables into results/:
+# Table I, Table II on the paper's 50 synthetic sequences per kind, and Table III (the paper's planners
+# and their ablation rows, one sweep). `make reproduce EXPERIMENTS="table2"` runs only those listed.
+EXPERIMENTS ?= table1 table2 table3
 reproduce: setup
 	@set -e; for name in $(EXPERIMENTS); do echo "== experiment=$$name"; $(PY) evaluate.py -m experiment=$$name; done
 	$(PY) -m mind.viz.conditioned ckpt_path=checkpoints/mind_cpu.ckpt out=results/figures/fig8_conditioned.png
@@ -73,10 +72,10 @@ reproduce-quick: setup
 	  task.num_sequences=1 planner.tree.max_depth=2 task.reference.max_depth=2 task.render_figure=false \
 	  task.reference_cache_dir=$(QUICK_DIR)/aime_reference \
 	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table2 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)
-	$(PY) evaluate.py -m experiment=table3 scenario=scen1,suite \
+	$(PY) evaluate.py -m experiment=table3 scenario=scen1,suite planner=mb_cp,nn_cp,aime,aime_guard \
 	  task.num_episodes=1 sim.av2.config.episode_length_s=4.6 sim.synthetic.config.episode_length_s=5.4 \
 	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table3 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)
-	@ls -l $(QUICK_DIR)/table1.md $(QUICK_DIR)/table2.md $(QUICK_DIR)/table3.md
+	@ls -l $(QUICK_DIR)/table1.md $(QUICK_DIR)/table2.md $(QUICK_DIR)/table3.md $(QUICK_DIR)/table3_ablations.md
 
 clean:
 	rm -rf $(VENV) .pytest_cache outputs multirun

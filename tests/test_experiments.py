@@ -24,7 +24,7 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import IntervalSweep
 from hydra.types import RunMode
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import DictConfig, ListConfig, OmegaConf, open_dict
 
 from mind.report.records import REPO_ROOT
 from mind.report.tables import load_table_spec
@@ -195,17 +195,19 @@ def test_every_experiment_sweeps_something() -> None:
         sweeper = _experiment(name).hydra.sweeper
         assert sweeper.get("params"), f"conf/experiment/{name}.yaml: no hydra.sweeper.params"
     full = {name: len(list(itertools.product(*_sweep_axes(name)))) for name in ("table2", "table3")}
-    assert full == {"table2": 9, "table3": 15}
+    from mind.report.labels import ABLATIONS, PAPER_PLANNERS
+
+    assert full == {"table2": 9, "table3": 5 * (len(PAPER_PLANNERS) + len(ABLATIONS))}  # 5 scenarios per planner
 
 
-def _tables() -> dict[str, Path]:
-    """Experiment -> the table file (relative to the repository) its aggregate callback writes."""
+def _tables() -> dict[str, list[Path]]:
+    """Experiment -> the table files (relative to the repository) its aggregate callback writes."""
     out = {}
     for name in EXPERIMENTS:
         aggregate = _experiment(name).hydra.get("callbacks", {}).get("aggregate")
         if aggregate is not None:
-            spec = load_table_spec(aggregate.spec)
-            out[name] = Path(aggregate.results_dir) / f"{spec.name}.md"
+            specs = aggregate.spec if isinstance(aggregate.spec, ListConfig) else [aggregate.spec]
+            out[name] = [Path(aggregate.results_dir) / f"{load_table_spec(s).name}.md" for s in specs]
     return out
 
 
@@ -213,31 +215,52 @@ def test_each_experiment_has_its_own_sweep_dir_and_table() -> None:
     sweep_dirs = {name: _experiment(name).hydra.sweep.dir for name in EXPERIMENTS}
     fixed = [d for d in sweep_dirs.values() if "${now:" not in d]
     assert len(set(fixed)) == len(fixed), f"two experiments share a sweep dir: {sweep_dirs}"
-    tables = _tables()
-    assert len(set(tables.values())) == len(tables), f"two experiments write one table: {tables}"
-    assert {"table1", "table2", "table3"} <= set(tables)
+    written = [t for tables in _tables().values() for t in tables]
+    assert len(set(written)) == len(written), f"two experiments write one table: {_tables()}"
+    assert {"table1", "table2", "table3"} <= set(_tables())
 
 
-def test_ablations_extend_table3_and_write_under_results_ablations() -> None:
-    ablations = [n for n in EXPERIMENTS if n.startswith("ablation_")]
-    assert len(ablations) >= 4
-    table3 = _experiment("table3")
-    for name in ablations:
-        cfg = _experiment(name)
-        assert cfg.task.name == "closed_loop" and cfg.hydra.callbacks.aggregate.spec == "table3"
-        assert cfg.hydra.runtime.choices["hydra/launcher"] == table3.hydra.runtime.choices["hydra/launcher"]
-        assert _tables()[name] == Path("results/ablations") / name.removeprefix("ablation_") / "table3.md"
-        assert set(cfg.hydra.sweeper.params) == set(table3.hydra.sweeper.params)
+def test_table3_runs_the_paper_planners_and_every_ablation_row_of_them() -> None:
+    """experiment=table3 sweeps the paper's planners (its main rows) and every ablation planner; each
+    ablation planner is its paper planner with only the keys its own file states changed."""
+    from mind.report.labels import ABLATIONS, PAPER_PLANNERS
+
+    cfg = _experiment("table3")
+    swept = [v.strip() for v in str(cfg.hydra.sweeper.params.planner).split(",")]
+    assert len(swept) == len(set(swept)) and set(swept) == set(PAPER_PLANNERS) | set(ABLATIONS)
+    assert _tables()["table3"] == [Path("results/table3.md"), Path("results/table3_ablations.md")]
+    assert list(load_table_spec("table3").rows[1].only) == list(PAPER_PLANNERS)
+    assert len(ABLATIONS) >= 12 and {"guard", "margin", "cap", "input_budget", "velocity_fit", "gamma"} <= {
+        name.removeprefix(base + "_") for name, base in ABLATIONS.items()}
+
+    def flat(node, prefix=""):
+        items = {}
+        for key, value in node.items():
+            if isinstance(value, DictConfig):
+                items.update(flat(value, f"{prefix}{key}."))
+            else:
+                items[f"{prefix}{key}"] = value
+        return items
+
+    for name, base in ABLATIONS.items():
+        ablation = flat(_compose("evaluate", ["task=closed_loop", f"planner={name}"]).planner)
+        paper = flat(_compose("evaluate", ["task=closed_loop", f"planner={base}"]).planner)
+        stated = flat(OmegaConf.load(CONF / "planner" / f"{name}.yaml"))
+        stated.pop("defaults", None)
+        changed = {k for k in ablation.keys() | paper.keys() if ablation.get(k) != paper.get(k)}
+        assert changed == {k for k in stated if stated[k] != paper.get(k)} and "name" in changed, name
+        assert ablation["guard.enabled"] is (name.endswith("_guard")), name  # the paper's planners have no guard
 
 
 def test_every_committed_table_comes_from_an_experiment_that_make_reproduce_runs() -> None:
-    """``make reproduce`` runs every experiment whose table is committed, and every paper table and
-    ablation table under results/ is written by one experiment."""
+    """``make reproduce`` runs every experiment that writes a table, and every paper table under
+    results/ is written by one experiment."""
     tables = _tables()
     results = REPO_ROOT / "results"
-    found = [*results.glob("table[0-9]*.md"), *(results / "ablations").glob("*/table[0-9]*.md")]
-    committed = {p.relative_to(REPO_ROOT) for p in found}
-    assert committed == set(tables.values()), "a table under results/ that no experiment writes, or the reverse"
+    committed = {p.relative_to(REPO_ROOT) for p in results.glob("table[0-9]*.md")}
+    written = {t for paths in tables.values() for t in paths}
+    assert committed <= written, "a table under results/ that no experiment writes"
+    assert {Path("results/table1.md"), Path("results/table2.md"), Path("results/table3.md")} <= committed
     makefile = (REPO_ROOT / "Makefile").read_text()
     listed = re.search(r"^EXPERIMENTS \?=((?:.*\\\n)*.*)$", makefile, re.MULTILINE)
     assert listed is not None, "Makefile: no EXPERIMENTS list"

@@ -7,8 +7,11 @@
 # samples of ../shared/av2_samples when present, else synthetic stand-ins), `suite`
 # (task.num_episodes synthetic intersections with reactive agents) and `suite_slow` (as many whose
 # ego is handed over at <= 5 m/s); two jobs at a time (hydra/launcher=joblib, one torch thread
-# each). At the end, results/table3.{md,csv} are written beside the paper's numbers. The Table III
-# ablations (experiment=ablation_*) extend this file.
+# each); a stopped sweep resumes (skip_complete, and each job after its last finished episode).
+# Planners: the paper's three in the paper's setting (mind.report.labels.PAPER_PLANNERS: the main
+# rows, results/table3.{md,csv}, beside the paper's numbers) and each one's ablation rows, the
+# paper's planner plus one extra (conf/planner/<base>_<extra>.yaml, mind.report.labels.ABLATIONS:
+# results/table3_ablations.{md,csv}).
 defaults:
   - override /task: closed_loop
   - override /data: av2
@@ -25,7 +28,10 @@ task:
 hydra:
   sweeper:
     params:
-      planner: mb_cp,nn_cp,aime
+      planner: >-
+        mb_cp,nn_cp,aime,
+        mb_cp_simple,mb_cp_guard,nn_cp_guard,aime_guard,mb_cp_margin,nn_cp_margin,aime_margin,
+        nn_cp_input_budget,aime_input_budget,aime_cap,aime_velocity_fit,aime_prob_floor,aime_gamma
       scenario: scen1,scen2,scen3,suite,suite_slow
   sweep:
     dir: multirun/table3
@@ -33,7 +39,7 @@ hydra:
   callbacks:
     aggregate:
       _target_: mind.report.callbacks.AggregateTablesCallback
-      spec: table3
+      spec: [table3, table3_ablations]
       # relative to the launch directory (callbacks are built before Hydra's runtime config)
       results_dir: results
       strict: false

@@ -18,17 +18,9 @@ defaults:
 _target_: mind.planning.model_based.ModelBasedPlanner
 _partial_: true
 name: mb_cp
-# MARC's structure; the values are starting points until experiment=tune_mb_cp (conf/tuning/,
-# tune seeds only) chooses them like every planner's own knobs
-model:
-  num_key_agents: 4
-  hypotheses_per_key_agent: 3
-  interaction_radius_m: 10.0
-  max_scenarios: 8
-  branch_divergence_m: 1.0
+# MARC's structure at ModelBasedConfig's defaults and a CVaR over the worst half of the scenario
+# mass: starting points until experiment=tune_mb_cp (conf/tuning/, tune seeds only) chooses them
+# like every planner's own knobs
 optim:
-  ilqr:
-    costs:
-      collision_margin_m: 0.75    # chosen in results/tuning/tune_collision_margin.md
   reward:
     cvar_alpha: 0.5

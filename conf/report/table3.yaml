@@ -1,5 +1,5 @@
 # Table III of the paper: closed-loop planning (conf/experiment/table3.yaml).
-#   python evaluate.py -m experiment=table3   (and the ablations, experiment=ablation_*)
+#   python evaluate.py -m experiment=table3   (also writes the ablation table, table3_ablations.yaml)
 # Rows: three public MIND demo scenarios (AV2 samples, or their synthetic stand-ins when the samples
 # are absent), the synthetic intersection suites (means over task.num_episodes episodes; ours only):
 # all hand-overs, and only those at <= 5 m/s; then the paper's Scen. I-III numbers in rows of their own.
@@ -27,6 +27,9 @@ rows:
   - name: method
     source: planner
     labels: ${planner_labels:planner}   # each planner variant's name (mind/report/labels.py)
+    # the paper's planners in the paper's setting (mind.report.labels.PAPER_PLANNERS); the sweep's
+    # ablation rows go to table3_ablations
+    only: [mb_cp, nn_cp, aime]
 columns:
   - {key: avg_spd, metric: sim/avg_speed_mps, header: avgSpd (m/s), fmt: .2f, interval: true}
   - {key: max_abs_acc, metric: sim/max_abs_acc_mps2, header: maxAbsAcc (m/s^2), fmt: .2f}

@@ -47,7 +47,8 @@ class EmergencyBrakeConfig:
     """``conf/planner/guard/emergency.yaml`` (module docstring).
 
     Attributes:
-        enabled: wrap the planner with the guard.
+        enabled: wrap the planner with the guard (off by default: the paper's planners have none;
+            the guard ablation rows, ``planner=<name>_guard``, turn it on).
         horizon_s: look-ahead of the check (s), > 0.
         margin_m: ego box growth on every side (m), >= 0.
         decel_mps2: emergency deceleration (m/s²), > 0.
@@ -58,7 +59,7 @@ class EmergencyBrakeConfig:
             state's ``(x, y)`` (the closed-loop task sets it from its simulator).
     """
 
-    enabled: bool = True
+    enabled: bool = False
     horizon_s: float = 1.0
     margin_m: float = 0.0
     decel_mps2: float = 6.0

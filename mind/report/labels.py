@@ -51,12 +51,30 @@ class PlannerLabels:
 # one line per conf/planner/<name>.yaml, in the order the tables list their methods
 PLANNERS: dict[str, PlannerLabels] = {
     "mb_cp": PlannerLabels(planner="MB+CP"),
-    "mb_cp_simple": PlannerLabels(planner="MB+CP (fixed branch, 2 x 2 hypotheses, expectation)"),
     "nn_cp": PlannerLabels(planner="NN+CP", tree="SS"),
     "ss": PlannerLabels(planner="SS", tree="SS"),
     "aime": PlannerLabels(planner="MIND", tree="AIME"),
     "bf_srch": PlannerLabels(planner="BF-SRCH", tree="BF-SRCH"),
+    # Table III's ablation rows (conf/planner/<base>_<extra>.yaml): the paper's planner plus one extra
+    "mb_cp_simple": PlannerLabels(planner="MB+CP, simple (fixed 1 s branch, 2 x 2 hypotheses, expectation)"),
+    "mb_cp_guard": PlannerLabels(planner="MB+CP + emergency guard"),
+    "nn_cp_guard": PlannerLabels(planner="NN+CP + emergency guard", tree="SS"),
+    "aime_guard": PlannerLabels(planner="MIND + emergency guard", tree="AIME"),
+    "mb_cp_margin": PlannerLabels(planner="MB+CP + collision margin"),
+    "nn_cp_margin": PlannerLabels(planner="NN+CP + collision margin", tree="SS"),
+    "aime_margin": PlannerLabels(planner="MIND + collision margin", tree="AIME"),
+    "nn_cp_input_budget": PlannerLabels(planner="NN+CP + input budget", tree="SS"),
+    "aime_input_budget": PlannerLabels(planner="MIND + input budget", tree="AIME"),
+    "aime_cap": PlannerLabels(planner="MIND + branch cap", tree="AIME"),
+    "aime_velocity_fit": PlannerLabels(planner="MIND + one-step velocities", tree="AIME"),
+    "aime_prob_floor": PlannerLabels(planner="MIND + 5 % pruning floor", tree="AIME"),
+    "aime_gamma": PlannerLabels(planner="MIND + own decision weight", tree="AIME"),
 }
+# the paper's planners of Table III's main rows, in table order
+PAPER_PLANNERS: tuple[str, ...] = ("mb_cp", "nn_cp", "aime")
+# every Table III ablation row: planner -> the paper planner it extends
+ABLATIONS: dict[str, str] = {name: base for name in PLANNERS for base in PAPER_PLANNERS
+                             if name.startswith(base + "_")}
 
 _KINDS = ("planner", "tree")
 

@@ -39,11 +39,14 @@ class RowKey:
             (``hydra.runtime.choices``), else the dotted path in the job's resolved config.
         labels: raw value -> display label, in display order (``{ss: SS, aime: AIME}``); rows
             are ordered by it, unlabelled values follow in sorted order.
+        only: when given, the table keeps only the jobs whose value is one of these (Table III's
+            main rows: the paper's planners of a sweep that also runs their ablation variants).
     """
 
     name: str
     source: str
     labels: Mapping[str, str] = field(default_factory=dict)
+    only: tuple[str, ...] = ()
 
     def label(self, value: str) -> str:
         return self.labels.get(value, value)
@@ -203,7 +206,8 @@ class TableSpec:
                 if key not in data:
                     raise TableSpecError(f"{key}: missing")
             rows = tuple(
-                _build(RowKey, r, f"rows[{i}]", convert={"labels": _str_mapping})
+                _build(RowKey, r, f"rows[{i}]", convert={
+                    "labels": _str_mapping, "only": lambda v, i=i: tuple(str(x) for x in _as_list(v, f"rows[{i}].only"))})
                 for i, r in enumerate(_as_list(data["rows"], "rows"))
             )
             columns = tuple(

@@ -78,6 +78,14 @@ class TableResult:
         return int(self.table["jobs_complete"].sum())
 
 
+def selected_rows(spec: TableSpec, frame: pd.DataFrame) -> pd.DataFrame:
+    """The rows of ``frame`` (row keys under their names) whose values pass every row key's ``only``."""
+    for row in spec.rows:
+        if row.only:
+            frame = frame[frame[row.name].astype(str).isin(row.only)]
+    return frame
+
+
 def build_table(spec: TableSpec, frame: pd.DataFrame) -> TableResult:
     """Pivot a :func:`collect_records` frame (with the spec's row sources as columns) into ``spec``."""
     sources = [r.source for r in spec.rows]
@@ -85,7 +93,7 @@ def build_table(spec: TableSpec, frame: pd.DataFrame) -> TableResult:
     if missing:
         raise KeyError(f"table {spec.name}: row sources {missing} are not columns of the records frame")
     names = list(spec.row_names)
-    frame = frame.rename(columns=dict(zip(sources, names)))
+    frame = selected_rows(spec, frame.rename(columns=dict(zip(sources, names))))
     jobs = frame.drop_duplicates("job")[["job", *names, "status", "error"]]
     complete = frame[(frame["status"] == COMPLETE) & frame["metric"].notna()]
 
@@ -233,7 +241,7 @@ def paired_comparisons(spec: TableSpec, frame: pd.DataFrame, sweep_dir: str | os
     if ps is None:
         raise ValueError(f"table {spec.name}: no paired comparison in the spec")
     names = list(spec.row_names)
-    jobs = frame.rename(columns={r.source: r.name for r in spec.rows})
+    jobs = selected_rows(spec, frame.rename(columns={r.source: r.name for r in spec.rows}))
     jobs = jobs[jobs["status"] == COMPLETE].drop_duplicates("job")[["job", *names]]
     episodes: dict[tuple[str, ...], list[pd.DataFrame]] = {}
     for _, job in jobs.iterrows():

@@ -162,7 +162,7 @@ def test_bridge_keeps_branches_and_conditions_on_the_policy(optim):
     branch starts where its trunk ends."""
     scen = generate_scenario("intersection", 7)
     obs = first_observation(scen, SYNTH_SIM)
-    cfg = ModelBasedConfig()
+    cfg = ModelBasedConfig(branch_divergence_m=0.0)  # the fixed branch step
     from mind.planning.planners.bridge import route_window
 
     route = route_window(obs.route, obs.ego_state[:2], 10.0, 120.0, 48)
@@ -219,7 +219,8 @@ def test_marc_scenarios_interacting_agents_capped_and_branching_at_divergence():
 
     scen = generate_scenario("intersection", 7)
     obs = first_observation(scen, SYNTH_SIM)
-    base = ModelBasedConfig(num_key_agents=4, hypotheses_per_key_agent=3)
+    base = ModelBasedConfig(num_key_agents=4, hypotheses_per_key_agent=3, interaction_radius_m=0.0, max_scenarios=0,
+                            branch_divergence_m=0.0)
     paths = lane_paths(scen.map.lanes, base)
     hyp = agent_hypotheses(obs, paths, base, 50)
     route = route_window(obs.route, obs.ego_state[:2], 10.0, 120.0, 48)
@@ -325,7 +326,10 @@ def test_input_budget_caps_the_network_input(tiny_net, optim, av2_observations):
     """The closed-loop planners read at most the budget's agents / map tokens (nearest kept)."""
     from mind.planning.planners import InputBudget
 
-    part = instantiate(_planner_cfg("aime"))
+    paper = instantiate(_planner_cfg("aime")).keywords["inputs"]
+    assert isinstance(paper, InputBudget) and paper.max_agents is paper.max_lanes is None  # the network's input
+    assert paper.apply(FEATURES) == FEATURES
+    part = instantiate(_planner_cfg("aime_input_budget"))
     budget = part.keywords["inputs"]
     assert isinstance(budget, InputBudget) and budget.max_agents == 32 and budget.max_lanes == 96
     small = InputBudget(max_agents=8, max_lanes=12)

@@ -91,8 +91,10 @@ def _sweep_with(root: Path, planner: str, overrides: list[str], metrics: dict) -
 
 def test_the_variant_gets_its_labels_in_the_tables(variant: list[str], tmp_path: Path) -> None:
     sweep3 = _sweep_with(tmp_path / "t3", NAME, ["scenario=suite"], {"sim": {"avg_speed_mps": 7.0}})
-    md3 = write_table(load_table_spec("table3"), sweep3, tmp_path / "out").markdown.read_text()
+    md3 = write_table(load_table_spec("table3_ablations"), sweep3, tmp_path / "out").markdown.read_text()
     assert "| Synthetic suite | MIND (recipe) | 7.00 |" in md3
+    main = write_table(load_table_spec("table3"), sweep3, tmp_path / "out").markdown.read_text()
+    assert "MIND (recipe)" not in main  # the main rows are the paper's planners only
     sweep2 = _sweep_with(tmp_path / "t2", NAME, ["data.kind=street"], {"tree": {"num_leaves": 12.0}})
     md2 = write_table(load_table_spec("table2"), sweep2, tmp_path / "out").markdown.read_text()
     assert "| Street | AIME (recipe) |" in md2

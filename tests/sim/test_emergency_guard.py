@@ -111,13 +111,14 @@ def test_guard_config_validation_and_planner_factory() -> None:
     for key, value in (("horizon_s", 0.0), ("decel_mps2", -1.0), ("margin_m", -0.1), ("enabled", 1)):
         with pytest.raises(ValueError, match=f"guard.{key}"):
             EmergencyBrakeConfig(**{key: value})
-    cfg = compose_closed_loop(["planner=mb_cp", "data=synthetic", "scenario=3"])
+    cfg = compose_closed_loop(["planner=mb_cp_guard", "data=synthetic", "scenario=3"])
     guard_cfg = instantiate(cfg.planner.guard)
     assert guard_cfg.trajectory_dt_s == cfg.planner.optim.ilqr.dynamics.dt_s  # interpolated from the optimiser
     suite = instantiate(cfg.sim["av2"])
     planner = planner_factory(cfg, lambda: None, suite.config.ego_box_offset_m)()
     assert isinstance(planner, EmergencyBrakeGuard) and planner.config.ego_offset_m == suite.config.ego_box_offset_m
     assert planner.contingency.config.ilqr.costs.ego_offset_m == suite.config.ego_box_offset_m  # inner planner reached
-    off = compose_closed_loop(["planner=mb_cp", "data=synthetic", "scenario=3", "planner.guard.enabled=false"])
-    bare = planner_factory(off, lambda: None, suite.config.ego_box_offset_m)()
-    assert not isinstance(bare, EmergencyBrakeGuard) and type(bare).__name__ == "ModelBasedPlanner"
+    for off in (compose_closed_loop(["planner=mb_cp_guard", "data=synthetic", "scenario=3", "planner.guard.enabled=false"]),
+                compose_closed_loop(["planner=mb_cp", "data=synthetic", "scenario=3"])):  # the paper's: no guard
+        bare = planner_factory(off, lambda: None, suite.config.ego_box_offset_m)()
+        assert not isinstance(bare, EmergencyBrakeGuard) and type(bare).__name__ == "ModelBasedPlanner"

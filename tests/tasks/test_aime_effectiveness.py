@@ -257,11 +257,9 @@ def test_table2_experiment_composes_with_a_fixed_sweep_dir() -> None:
     study_beta = OmegaConf.load(REPO_ROOT / "conf" / "experiment" / "table2.yaml").planner.tree.beta
     assert aime.planner.tree.beta == study_beta == aime.task.figure.trees.aime.beta
     assert aime.planner.tree.max_branch_nodes is None
-    # Table II's trees keep the builders' own pruning floors, velocities and branch cap, whatever the
-    # closed-loop planner=aime states for them (conf/planner/tree_closed_loop/aime.yaml)
-    stated = OmegaConf.load(REPO_ROOT / "conf" / "planner" / "tree_closed_loop" / "aime.yaml")
-    keys = set(stated)
-    assert {"prob_floor", "velocity_window_steps", "velocity_fit_order", "max_branch_nodes"} <= keys
+    # Table II's trees and the closed-loop planner=aime (the paper's setting) keep the builders' own
+    # pruning floors, velocities and branch cap; the ablation planners state their own
+    keys = {"prob_floor", "velocity_window_steps", "velocity_fit_order", "max_branch_nodes"}
     for name in ("aime", "ss"):
         with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
             study = compose(config_name="evaluate", overrides=["experiment=table2", f"planner={name}"])
@@ -270,8 +268,14 @@ def test_table2_experiment_composes_with_a_fixed_sweep_dir() -> None:
             assert study.planner.tree[key] == builder[key], key
     with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
         closed_loop = compose(config_name="evaluate", overrides=["task=closed_loop", "planner=aime"])
-    for key in keys:  # ... while the closed-loop planner runs with what its file states
-        assert closed_loop.planner.tree[key] == stated[key], key
+        builder = compose(config_name="evaluate", overrides=["+planner/tree@tree=aime"]).tree
+    for key in keys:
+        assert closed_loop.planner.tree[key] == builder[key], key
+    for ablation in ("aime_cap", "aime_velocity_fit", "aime_prob_floor"):
+        stated = OmegaConf.load(REPO_ROOT / "conf" / "planner" / f"{ablation}.yaml").tree
+        with initialize_config_dir(config_dir=str(REPO_ROOT / "conf"), version_base="1.3"):
+            tree = compose(config_name="evaluate", overrides=["task=closed_loop", f"planner={ablation}"]).planner.tree
+        assert all(tree[k] == v != builder[k] for k, v in stated.items()), ablation
 
 
 def test_summarise_counts_found_modalities_pooled_and_precision() -> None:

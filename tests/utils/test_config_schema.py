@@ -88,9 +88,10 @@ def test_a_field_no_yaml_states_is_in_the_composed_config_and_overridable() -> N
     cfg = _evaluate("planner=aime", "planner.tree.beta=5.0", "planner.tree.check_stride_steps=4")
     tree = instantiate(cfg.planner.tree)
     assert tree.beta == 5.0 and tree.check_stride_steps == 4 and tree.branching is BranchRule.UNCERTAINTY
-    # the values MIND's closed-loop tree file states, and the dataclass defaults of the rest
-    stated = OmegaConf.load(CONF / "planner" / "tree_closed_loop" / "aime.yaml")
-    assert tree.max_branch_nodes == stated.max_branch_nodes and tree.delta_rad == TreeConfig().delta_rad
+    # the paper's setting: the dataclass defaults; the branch-cap ablation states its own cap
+    assert tree.max_branch_nodes is None and tree.delta_rad == TreeConfig().delta_rad
+    stated = OmegaConf.load(CONF / "planner" / "aime_cap.yaml").tree
+    assert instantiate(_evaluate("planner=aime_cap").planner.tree).max_branch_nodes == stated.max_branch_nodes
 
 
 def test_a_misspelt_key_still_fails_at_composition() -> None:

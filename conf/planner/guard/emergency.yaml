@@ -1,7 +1,8 @@
 # Emergency braking guard around the planner (mind/planning/safety.py), the same for every planner:
 # each cycle the executed plan is checked over horizon_s against the observed agents moved at
 # constant velocity; if it makes contact and braking along the same path makes contact later or
-# not at all, the control brakes at decel_mps2. planner.guard.enabled=false: the bare planner.
+# not at all, the control brakes at decel_mps2. Off by default (the paper's bare planners); the
+# guard ablation rows (planner=<aime|nn_cp|mb_cp>_guard) and planner.guard.enabled=true turn it on.
 # horizon_s and margin_m (mind.planning.safety.EmergencyBrakeConfig's defaults, like every field
 # not stated here) are chosen in results/tuning/tune_guard.md.
 defaults:

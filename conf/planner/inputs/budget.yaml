@@ -1,7 +1,7 @@
-# Network input of a planning cycle (mind.planning.planners.InputBudget, at its defaults): the
-# nearest agents and map tokens, capped below the network's data.features. One scene evaluation costs
-# about linearly in its tokens and a tree evaluates many; at 5 s horizons the defaults hold everything
-# the planner reacts to. null keeps the network's value.
+# Network input of a planning cycle (mind.planning.planners.InputBudget, at its defaults: the
+# network's own data.features, the paper's setting). A planner may cap it (the nearest agents and map
+# tokens are kept): one scene evaluation costs about linearly in its tokens and a tree evaluates many.
+# The input-budget ablation rows (planner=<aime|nn_cp>_input_budget) set the caps.
 defaults:
   - /schema@_here_: mind.planning.planners.InputBudget
   - _self_

@@ -8,7 +8,5 @@ optim:
       max_iterations: 10
     costs:
       collision: 1000.0           # chosen on the tune seeds: results/tuning/tune_collision_weight.md
-      # clearance around every agent's box in the collision cost and the reward's safety term: NN+CP's,
-      # chosen on tune + tune_slow (results/tuning/tune_collision_margin.md), which SS and BF-SRCH
-      # keep; MIND and MB+CP state their own
-      collision_margin_m: 0.25
+      # no clearance around the agents' boxes (collision_margin_m 0, the paper's cost): the margin
+      # ablation rows (planner=<aime|nn_cp|mb_cp>_margin) add one

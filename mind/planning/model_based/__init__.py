@@ -22,16 +22,20 @@ network trees, so that the same contingency planner (:mod:`mind.planning.planner
   constant-velocity hypothesis along their heading. Each hypothesis carries a Gaussian whose
   standard deviations grow linearly with time, along (``sigma_lon_growth_mps``) and across
   (``sigma_lat_growth_mps``) the path direction.
-* **Scenarios**: the ``num_key_agents`` agents that come nearest to any ego policy are *key*
-  agents; a scenario is one combination of their ``hypotheses_per_key_agent`` most probable
-  hypotheses (probability = product of their renormalised probabilities). Every other agent is
-  the moment-matched Gaussian of its hypothesis mixture in every scenario.
+* **Scenarios** (MARC): the agents whose hypotheses come within ``interaction_radius_m`` of an ego
+  policy at the same step are *key* agents (nearest first, at most ``num_key_agents``); a scenario
+  is one combination of their ``hypotheses_per_key_agent`` most probable hypotheses (probability =
+  product of their renormalised probabilities), the ``max_scenarios`` most probable kept. Every
+  other agent is the moment-matched Gaussian of its hypothesis mixture in every scenario.
 * **Ego policies** (root children), MARC-style, along the route: *go* (IDM toward the target
   speed), *keep* (constant speed) and *yield* (``ego_yield_decel_mps2`` to a stop), each a Gaussian
   with growing covariance used as the decision target of the contingency planner.
-* **Tree**: every policy has a trunk node over ``1 .. branch_step`` (all agents as moment-matched
-  mixtures: the hypotheses are not yet told apart) and one child per scenario over
-  ``branch_step + 1 .. horizon``.
+* **Tree**: every policy has a trunk node up to the branch time (all agents as moment-matched
+  mixtures: the hypotheses are not yet told apart) and one child per scenario over the rest of the
+  horizon. The branch time is where the scenarios part (MARC): the first step at which two of them
+  hold a key agent more than ``branch_divergence_m`` apart (``0``: the fixed ``branch_step``).
+  The contingency planner scores each policy by the CVaR of its scenarios' rewards
+  (``planner.optim.reward.cvar_alpha``, :mod:`mind.planning.reward`).
 
 Everything is vectorised over agents, hypotheses, scenarios and steps; the only Python loop
 enumerates lane paths over successor hops once per map.

@@ -54,12 +54,14 @@ class ModelBasedConfig:
     sigma0_m: float = 0.3
     sigma_lon_growth_mps: float = 0.8
     sigma_lat_growth_mps: float = 0.25
-    num_key_agents: int = 2
-    hypotheses_per_key_agent: int = 2
-    interaction_radius_m: float = 0.0
-    max_scenarios: int = 0
+    # MARC's structure (planner=mb_cp); the values are starting points until experiment=tune_mb_cp
+    # chooses them; planner=mb_cp_simple states the simple form
+    num_key_agents: int = 4
+    hypotheses_per_key_agent: int = 3
+    interaction_radius_m: float = 10.0
+    max_scenarios: int = 8
     branch_step: int = 10
-    branch_divergence_m: float = 0.0
+    branch_divergence_m: float = 1.0
     ego_go_accel_mps2: float = 1.0
     ego_yield_decel_mps2: float = 2.0
     ego_sigma0_m: float = 0.5

@@ -63,17 +63,17 @@ class InputBudget:
 
     The network was trained with ``data.features``; a closed-loop planner may read a smaller
     neighbourhood (the nearest agents and map tokens are kept) because one scene evaluation costs
-    about linearly in its tokens and a tree evaluates many. ``None`` keeps the network's value.
-    The defaults, below the network's own ``data.features``, hold everything a planner reacts to at
-    5 s horizons.
+    about linearly in its tokens and a tree evaluates many. ``None`` keeps the network's value; the
+    defaults keep the network's input (the paper's setting). The input-budget ablation rows
+    (``planner=<aime|nn_cp>_input_budget``) cap it at 32 agents and 96 tokens.
 
     Attributes:
         max_agents: most agents (ego included), nearest first.
         max_lanes: most map tokens, nearest first.
     """
 
-    max_agents: int | None = 32
-    max_lanes: int | None = 96
+    max_agents: int | None = None
+    max_lanes: int | None = None
 
     def __post_init__(self) -> None:
         check_numeric_fields(self, "planner inputs")
