@@ -70,6 +70,9 @@ class ScenarioTree:
         agent_track_index: int64 ``[A]`` row in ``Scenario.tracks`` (``-1`` padding); column 0 is the ego.
         origin: float64 ``[3]`` root scene frame (x, y, yaw) in the map frame.
         dt_s: step length in seconds.
+        policy_route: optional float64 ``[P, R, 2]`` reference route of each policy (the root's
+            children, in order), root scene frame: a policy that changes lanes follows its target
+            lane. ``None``: the planner's route for every policy.
     """
 
     parent: np.ndarray
@@ -85,6 +88,7 @@ class ScenarioTree:
     agent_track_index: np.ndarray
     origin: np.ndarray
     dt_s: float = DT_S
+    policy_route: np.ndarray | None = None
 
     # ---------------------------------------------------------------- sizes
     @property
@@ -212,6 +216,7 @@ class ScenarioTree:
             agent_track_index=self.agent_track_index,
             origin=self.origin,
             dt_s=self.dt_s,
+            policy_route=None if self.policy_route is None else self.policy_route[mask[self.policies()]],
         )
         return tree.with_probabilities(renormalize_probabilities(tree.parent, tree.prob, tree.depth))
 
@@ -296,6 +301,11 @@ class ScenarioTree:
             raise TreeError(f"means {self.means.shape} / covs {self.covs.shape} do not match [N, A, S, 2(, 2)]")
         if self.parent[ROOT] != -1 or self.depth[ROOT] != 0:
             raise TreeError("node 0 must be the root (parent -1, depth 0)")
+        if self.policy_route is not None:
+            n_pol = int((self.parent == ROOT).sum())
+            pr = np.asarray(self.policy_route)
+            if pr.ndim != 3 or pr.shape[0] != n_pol or pr.shape[1] < 2 or pr.shape[2] != 2 or not np.all(np.isfinite(pr)):
+                raise TreeError(f"policy_route must be finite [{n_pol}, R >= 2, 2] (one route per policy), got {pr.shape}")
         idx = np.arange(1, n)
         par = self.parent[1:]
         if np.any(par < 0) or np.any(par >= idx):

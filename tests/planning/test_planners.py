@@ -162,7 +162,7 @@ def test_bridge_keeps_branches_and_conditions_on_the_policy(optim):
     branch starts where its trunk ends."""
     scen = generate_scenario("intersection", 7)
     obs = first_observation(scen, SYNTH_SIM)
-    cfg = ModelBasedConfig(branch_divergence_m=0.0)  # the fixed branch step
+    cfg = ModelBasedConfig(branch_divergence_m=0.0, ego_lane_change_s=0.0)  # the fixed branch step; go, keep, yield
     from mind.planning.planners.bridge import route_window
 
     route = route_window(obs.route, obs.ego_state[:2], 10.0, 120.0, 48)
@@ -220,7 +220,7 @@ def test_marc_scenarios_interacting_agents_capped_and_branching_at_divergence():
     scen = generate_scenario("intersection", 7)
     obs = first_observation(scen, SYNTH_SIM)
     base = ModelBasedConfig(num_key_agents=4, hypotheses_per_key_agent=3, interaction_radius_m=0.0, max_scenarios=0,
-                            branch_divergence_m=0.0)
+                            branch_divergence_m=0.0, ego_lane_change_s=0.0)
     paths = lane_paths(scen.map.lanes, base)
     hyp = agent_hypotheses(obs, paths, base, 50)
     route = route_window(obs.route, obs.ego_state[:2], 10.0, 120.0, 48)
@@ -343,3 +343,49 @@ def test_input_budget_caps_the_network_input(tiny_net, optim, av2_observations):
     assert tree.num_agents <= 8 < obs.scenario.tracks.num_agents
     with pytest.raises(ValueError, match="inputs.max_lanes"):
         InputBudget(max_lanes=1)
+
+
+def test_marc_lane_change_policies_follow_their_own_lane_and_route():
+    """Where the ego's lane has a neighbour, MB+CP adds a lane-change policy whose decision ends on the
+    neighbour's centerline and whose trajectory tree follows the shifted route."""
+    from dataclasses import replace as dc_replace
+
+    from mind.planning.model_based.hypotheses import _ego_lane, lane_change_policies
+    from mind.planning.planners.bridge import route_window
+
+    cfg = ModelBasedConfig()
+    found = None
+    for seed in range(12):  # a street or highway scene whose ego lane has a neighbour
+        for kind in ("highway", "street"):
+            scen = generate_scenario(kind, seed)
+            obs = first_observation(scen, SYNTH_SIM)
+            paths = lane_paths(scen.map.lanes, cfg)
+            own = _ego_lane(obs.ego_state[:2], float(obs.ego_state[3]), paths.lane_xy, cfg)
+            if own >= 0 and max(scen.map.lanes.left_neighbors[own], scen.map.lanes.right_neighbors[own]) >= 0:
+                found = scen, obs, paths, own
+                break
+        if found:
+            break
+    assert found is not None
+    scen, obs, paths, own = found
+    lanes = scen.map.lanes
+    route = route_window(obs.route, obs.ego_state[:2], 10.0, 120.0, 48)
+    mu, _, routes = lane_change_policies(obs, route, paths, cfg, 50)
+    sides = [int(n) for n in (lanes.left_neighbors[own], lanes.right_neighbors[own]) if n >= 0]
+    assert mu.shape == (len(sides), 50, 2) and routes.shape == (len(sides),) + route.shape
+    dense = np.stack([np.interp(np.linspace(0, len(route) - 1, 2000), np.arange(len(route)), route[:, i]) for i in (0, 1)], -1)
+    for k, lane in enumerate(sides):  # 5 s > the 3 s change: the decision ends one lane over, beside the route
+        width = np.linalg.norm(lanes.centerlines.resample(200)[lane] - obs.ego_state[:2], axis=-1).min()
+        assert 2.0 < width < 6.0
+        assert abs(np.linalg.norm(dense - mu[k, -1], axis=-1).min() - width) < 0.75
+        assert np.linalg.norm(dense - mu[k, 0], axis=-1).min() < 0.5  # it starts in the ego's lane
+        np.testing.assert_allclose(routes[k, 0], route[0], atol=1e-6)  # unchanged behind the ego
+    assert len(lane_change_policies(obs, route, paths, dc_replace(cfg, ego_lane_change_s=0.0), 50)[0]) == 0
+    tree = model_based_tree(obs, route, paths, cfg, 50)
+    assert len(tree.policies()) == 3 + len(sides) and tree.policy_route.shape == (3 + len(sides),) + route.shape
+    x0 = np.zeros(6)
+    x0[S.V] = obs.ego_state[S.V]
+    pol, _ = tree_to_problem(tree, x0, np.array([[-10.0, 0.0], [100.0, 0.0]]), 8.0, np.full((tree.num_agents, 2), 2.0),
+                             0.2, BridgeConfig())
+    np.testing.assert_allclose(pol.problem.route.numpy(), tree.policy_route, atol=1e-9)  # each tree its own route
+    assert model_based_tree(obs, route, paths, dc_replace(cfg, ego_lane_change_s=0.0), 50).policy_route is None

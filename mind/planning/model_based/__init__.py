@@ -28,8 +28,10 @@ network trees, so that the same contingency planner (:mod:`mind.planning.planner
   product of their renormalised probabilities), the ``max_scenarios`` most probable kept. Every
   other agent is the moment-matched Gaussian of its hypothesis mixture in every scenario.
 * **Ego policies** (root children), MARC-style, along the route: *go* (IDM toward the target
-  speed), *keep* (constant speed) and *yield* (``ego_yield_decel_mps2`` to a stop), each a Gaussian
-  with growing covariance used as the decision target of the contingency planner.
+  speed), *keep* (constant speed) and *yield* (``ego_yield_decel_mps2`` to a stop), and one
+  *lane change* per neighbour lane of the ego's lane that the map has (``ego_lane_change_s`` > 0:
+  the route shifted onto that lane, the policy's own reference route), each a Gaussian with growing
+  covariance used as the decision target of the contingency planner.
 * **Tree**: every policy has a trunk node up to the branch time (all agents as moment-matched
   mixtures: the hypotheses are not yet told apart) and one child per scenario over the rest of the
   horizon. The branch time is where the scenarios part (MARC): the first step at which two of them

@@ -36,6 +36,8 @@ class ModelBasedConfig:
             key-agent means are more than this apart (the hypotheses become distinguishable), instead
             of ``branch_step``; 1 step at least, the horizon's last step at most.
         ego_go_accel_mps2 / ego_yield_decel_mps2: ego policies.
+        ego_lane_change_s: > 0 (MARC): a lane-change policy onto each neighbour lane of the ego's lane
+            that the map has, the change taking this long at the current speed; 0: none.
         ego_sigma0_m / ego_sigma_growth_mps: ego-decision standard deviation.
     """
 
@@ -64,6 +66,7 @@ class ModelBasedConfig:
     branch_divergence_m: float = 1.0
     ego_go_accel_mps2: float = 1.0
     ego_yield_decel_mps2: float = 2.0
+    ego_lane_change_s: float = 3.0
     ego_sigma0_m: float = 0.5
     ego_sigma_growth_mps: float = 0.5
 

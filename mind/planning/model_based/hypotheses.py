@@ -163,6 +163,70 @@ def agent_hypotheses(obs: Observation, paths: LanePaths, cfg: ModelBasedConfig, 
     )
 
 
+def _smoothstep(u: np.ndarray) -> np.ndarray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
+def _ego_lane(xy: np.ndarray, heading: float, lane_xy: np.ndarray, cfg: ModelBasedConfig) -> int:
+    """The lane the ego drives on: the nearest centerline within ``lane_match_radius_m`` whose direction
+    is within ``lane_heading_tol_rad`` of ``heading`` (score: distance + 2 x heading difference);
+    ``-1`` when none."""
+    if len(lane_xy) == 0:
+        return -1
+    a, ab = lane_xy[:, :-1], np.diff(lane_xy, axis=1)  # [L, P-1, 2]
+    u = np.clip(((xy - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    d = np.linalg.norm(a + u[..., None] * ab - xy, axis=-1)  # [L, P-1]
+    k = np.argmin(d, axis=1)
+    rows = np.arange(len(lane_xy))
+    seg = ab[rows, k]
+    dh = np.abs((np.arctan2(seg[:, 1], seg[:, 0]) - heading + np.pi) % (2 * np.pi) - np.pi)
+    score = np.where((d[rows, k] <= cfg.lane_match_radius_m) & (dh <= cfg.lane_heading_tol_rad), d[rows, k] + 2.0 * dh, np.inf)
+    best = int(np.argmin(score))
+    return best if np.isfinite(score[best]) else -1
+
+
+def lane_change_policies(obs: Observation, route_xy: np.ndarray, paths: LanePaths, cfg: ModelBasedConfig,
+                         horizon_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """MARC's lane-change policies (``ego_lane_change_s`` > 0): for each neighbour lane of the ego's
+    lane that the map has (left, right), the route shifted onto it over ``ego_lane_change_s`` of
+    driving at the current speed (smoothstep blend; the neighbour is taken parallel to the route),
+    and the ego keeping its speed along it. Map frame: means ``[C, T, 2]``, covariances
+    ``[C, T, 2, 2]`` and routes ``[C, R, 2]``; ``C = 0`` when the ego is on no lane or has no neighbour."""
+    t = np.arange(1, horizon_steps + 1) * DT_S
+    route = np.asarray(route_xy, dtype=np.float64)
+    empty = (np.zeros((0, len(t), 2)), np.zeros((0, len(t), 2, 2)), np.zeros((0,) + route.shape))
+    lanes = obs.scenario.map.lanes
+    if cfg.ego_lane_change_s <= 0 or len(paths.lane_xy) == 0:
+        return empty
+    xy, heading, v = obs.ego_state[:2], float(obs.ego_state[3]), max(float(obs.ego_state[2]), 0.0)
+    own = _ego_lane(xy, heading, paths.lane_xy, cfg)
+    if own < 0:
+        return empty
+    sides = [int(n) for n in (lanes.left_neighbors[own], lanes.right_neighbors[own]) if int(n) >= 0]
+    if not sides:
+        return empty
+    arc = np.maximum.accumulate(arc_lengths(route[None]) + 1e-6 * np.arange(len(route))[None], axis=1)  # [1, R]
+    s0 = project_batch(xy[None], route[None])
+    tangent = np.gradient(route, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=-1, keepdims=True), 1e-9)
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], -1)  # [R, 2] to the left
+    _, h0 = interpolate_batch(route[None], arc, s0[:, None])
+    n0 = np.array([-np.sin(h0[0, 0]), np.cos(h0[0, 0])])
+    foot = lambda lane: interpolate_batch(paths.lane_xy[lane][None], arc_lengths(paths.lane_xy[lane][None]),  # noqa: E731
+                                          project_batch(xy[None], paths.lane_xy[lane][None])[:, None])[0][0, 0]
+    offsets = np.array([float((foot(n) - foot(own)) @ n0) for n in sides])  # [C] m, + to the left
+    length = max(v, 2.0) * cfg.ego_lane_change_s
+    blend = _smoothstep((arc[0] - s0[0]) / length)  # [R]
+    routes = route[None] + offsets[:, None, None] * blend[None, :, None] * normal[None]  # [C, R, 2]
+    c = len(sides)
+    r_arc = np.maximum.accumulate(arc_lengths(routes) + 1e-6 * np.arange(len(route))[None], axis=1)
+    s = project_batch(np.repeat(xy[None], c, 0), routes)[:, None] + v * t[None]
+    means, head = interpolate_batch(routes, r_arc, s)
+    sig = np.broadcast_to(cfg.ego_sigma0_m + cfg.ego_sigma_growth_mps * t, head.shape)
+    return means, oriented_covs(head, sig, sig), routes
+
+
 def ego_policies(obs: Observation, route_xy: np.ndarray, cfg: ModelBasedConfig, horizon_steps: int
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Ego decision Gaussians of the go / keep / yield policies along the route, map frame:

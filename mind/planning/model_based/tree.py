@@ -13,6 +13,7 @@ from mind.planning.model_based.hypotheses import (
     AgentHypotheses,
     agent_hypotheses,
     ego_policies,
+    lane_change_policies,
     mixture_moments,
 )
 from mind.planning.model_based.lanes import LanePaths
@@ -94,6 +95,12 @@ def model_based_tree(obs: Observation, route_xy: np.ndarray, paths: LanePaths, c
     T = int(horizon_steps)
     hyp = agent_hypotheses(obs, paths, cfg, T)
     ego_mu, ego_cov = ego_policies(obs, route_xy, cfg, T)
+    lc_mu, lc_cov, lc_route = lane_change_policies(obs, route_xy, paths, cfg, T)
+    policy_route = None
+    if len(lc_mu):  # go / keep / yield on the route, then one policy per neighbour lane on its own route
+        policy_route = np.concatenate([np.broadcast_to(np.asarray(route_xy, np.float64), (len(ego_mu),) + lc_route.shape[1:]),
+                                       lc_route])
+        ego_mu, ego_cov = np.concatenate([ego_mu, lc_mu]), np.concatenate([ego_cov, lc_cov])
     a = len(hyp.track_index)
     n_pol = ego_mu.shape[0]
     mix_mu, mix_cov = mixture_moments(hyp.prob, hyp.means, hyp.covs) if a else (np.zeros((0, T, 2)), np.zeros((0, T, 2, 2)))
@@ -136,15 +143,15 @@ def model_based_tree(obs: Observation, route_xy: np.ndarray, paths: LanePaths, c
     prob[0] = 1.0
     prob[trunk] = 1.0 / n_pol
     prob[child] = combo_p[child_sc] / n_pol
-    return _root_frame_tree(obs, hyp.track_index, parent, depth, t_start, t_end, prob, means, covs)
+    return _root_frame_tree(obs, hyp.track_index, parent, depth, t_start, t_end, prob, means, covs, policy_route)
 
 
 def _root_frame_tree(obs: Observation, agent_tracks: np.ndarray, parent: np.ndarray, depth: np.ndarray,
                      t_start: np.ndarray, t_end: np.ndarray, prob: np.ndarray, means: np.ndarray,
-                     covs: np.ndarray) -> ScenarioTree:
+                     covs: np.ndarray, policy_route: np.ndarray | None = None) -> ScenarioTree:
     """The validated :class:`ScenarioTree` of node arrays given in the map frame (``means [N, 1+A, T, 2]``,
-    ``covs [N, 1+A, T, 2, 2]``; column 0 the ego, then the tracks ``agent_tracks [A]``), expressed in
-    the root scene frame (the ego's pose now)."""
+    ``covs [N, 1+A, T, 2, 2]``; column 0 the ego, then the tracks ``agent_tracks [A]``; optional
+    ``policy_route [P, R, 2]``), expressed in the root scene frame (the ego's pose now)."""
     n, cols = means.shape[0], means.shape[1]
     e = obs.ego_state
     origin = np.array([e[0], e[1], e[3]], dtype=np.float64)
@@ -165,5 +172,6 @@ def _root_frame_tree(obs: Observation, agent_tracks: np.ndarray, parent: np.ndar
         mode=np.where(np.arange(n) == 0, -1, 0).astype(np.int64),
         root_pose=np.concatenate([pose_xy, yaw[:, None]], 1),
         agent_mask=np.ones(cols, dtype=bool), agent_track_index=track_index, origin=origin, dt_s=DT_S,
+        policy_route=None if policy_route is None else (policy_route - origin[:2]) @ rot_t.T,
     )
     return tree.validate()

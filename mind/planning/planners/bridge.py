@@ -167,7 +167,8 @@ def tree_to_problem(
     Args:
         tree: the scenario tree (root scene frame; column 0 = ego); must have at least one policy.
         x0: float ``[6]`` ego state in the root scene frame.
-        route_xy: float ``[P, 2]`` reference route, root scene frame.
+        route_xy: float ``[P, 2]`` reference route, root scene frame (a tree's own
+            ``policy_route``, one per policy, takes its place).
         target_speed_mps: ego target speed.
         agent_sizes: float ``[A, 2]`` (length, width) per tree agent column.
         plan_dt_s: iLQR step (s).
@@ -208,7 +209,7 @@ def tree_to_problem(
         prob=prob,
         ego_mean=ego_mean,
         ego_cov=ego_cov,
-        route=np.asarray(route_xy, dtype=np.float64),
+        route=np.asarray(route_xy if tree.policy_route is None else tree.policy_route, dtype=np.float64),
         target_speed=float(target_speed_mps),
         agent_mean=agent_mean,
         agent_cov=agent_cov,
