@@ -32,6 +32,14 @@ columns:
   - {key: brier, metric: overall/avg_brier_min_fde6, header: avgBrierMinFDE6 (m), fmt: .2f}
   # share of predicted mean steps a road user could drive (mind.metrics.prediction.plausible_steps)
   - {key: plausible, metric: overall/plausible_share, header: plausible steps, fmt: .3f}
+# MIND against each other predictor on the same scenarios: actorCR6 (collided actors / actors) with
+# the paired bootstrap interval of the difference (mind.report.tables.paired_comparisons)
+paired:
+  by: method
+  reference: mind
+  metrics: {num_collided/num_actors: ratio, min_fde: mean}
+  keys: [scenario_id]
+  file: scenarios.csv
 paper:
   av2_test/fjmp: {ade: 0.81, fde: 1.89, mr: 0.23, cr: 0.01}
   av2_test/ffinet: {ade: 0.77, fde: 1.77, mr: 0.24, cr: 0.02}

@@ -4,7 +4,10 @@
 * :func:`bootstrap_mean_interval`: the percentile bootstrap interval of a mean (avgSpd, rmsAcc);
 * :func:`paired_share_test`: exact McNemar test of two planners' binary outcomes on the same
   seeds (only the discordant seeds count);
-* :func:`paired_mean_test`: Wilcoxon signed-rank test of two planners' values on the same seeds.
+* :func:`paired_mean_test`: Wilcoxon signed-rank test of two planners' values on the same seeds;
+* :func:`paired_ratio_difference`: paired bootstrap interval of the difference of two ratios of
+  sums over the same units (Table I's actorCR6 = collided actors / actors, joint vs marginal on the
+  same scenarios).
 
 All delegate to :mod:`scipy.stats`.
 """
@@ -69,3 +72,31 @@ def paired_mean_test(a: np.ndarray, b: np.ndarray) -> float:
     if np.all(d == 0):
         return 1.0
     return float(stats.wilcoxon(a[ok], b[ok]).pvalue)
+
+
+def paired_ratio_difference(num_a: np.ndarray, den_a: np.ndarray, num_b: np.ndarray, den_b: np.ndarray,
+                            level: float = LEVEL, resamples: int = BOOTSTRAP_RESAMPLES, seed: int = 0
+                            ) -> tuple[float, float, float, float]:
+    """``sum(num_a) / sum(den_a) - sum(num_b) / sum(den_b)`` over the same units (one row each, e.g.
+    scenarios), its paired percentile bootstrap interval (units resampled together, seeded) and the
+    two-sided bootstrap p-value ``2 min(P(d <= 0), P(d >= 0))``. Returns ``(diff, lo, hi, p)``; nan
+    with fewer than two units or no denominator."""
+    arrays = [np.asarray(x, dtype=np.float64) for x in (num_a, den_a, num_b, den_b)]
+    if len({x.shape for x in arrays}) != 1 or arrays[0].ndim != 1:
+        raise ValueError(f"paired ratios need one value per unit in each array: {[x.shape for x in arrays]}")
+    ok = np.logical_and.reduce([np.isfinite(x) for x in arrays])
+    na, da, nb, db = (x[ok] for x in arrays)
+    if len(na) < 2 or da.sum() <= 0 or db.sum() <= 0:
+        return math.nan, math.nan, math.nan, math.nan
+
+    def diff(na, da, nb, db, axis=-1):
+        return na.sum(axis) / np.maximum(da.sum(axis), 1e-300) - nb.sum(axis) / np.maximum(db.sum(axis), 1e-300)
+
+    d = float(diff(na, da, nb, db))
+    if np.all(na * db.sum() == nb * da.sum()) and np.all(da == db):  # no unit tells them apart
+        return d, d, d, 1.0
+    res = stats.bootstrap((na, da, nb, db), diff, paired=True, vectorized=True, confidence_level=level,
+                          n_resamples=resamples, method="percentile", random_state=np.random.default_rng(seed))
+    dist = res.bootstrap_distribution
+    p = min(1.0, 2.0 * min(float(np.mean(dist <= 0)), float(np.mean(dist >= 0))))
+    return d, float(res.confidence_interval.low), float(res.confidence_interval.high), p

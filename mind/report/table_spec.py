@@ -87,7 +87,7 @@ class ColumnSpec:
         return f"{self.metric}_ci95_lo", f"{self.metric}_ci95_hi"
 
 
-PAIRED_KINDS: tuple[str, ...] = ("share", "mean")
+PAIRED_KINDS: tuple[str, ...] = ("share", "mean", "ratio")
 
 
 @dataclass(frozen=True)
@@ -98,8 +98,10 @@ class PairedSpec:
     Attributes:
         by: the row key whose values are compared (``method``).
         reference: the value compared with every other one (``aime``).
-        metrics: column of ``file`` -> ``share`` (a 0/1 outcome: exact McNemar test) or ``mean``
-            (Wilcoxon signed-rank test); :mod:`mind.metrics.intervals`.
+        metrics: column of ``file`` -> ``share`` (a 0/1 outcome: exact McNemar test), ``mean``
+            (Wilcoxon signed-rank test), or for ``NUM/DEN`` (two columns) ``ratio``: the ratio of
+            their sums with a paired bootstrap interval of the difference (Table I's actorCR6 from
+            ``num_collided/num_actors``); :mod:`mind.metrics.intervals`.
         keys: the columns that identify an episode in both jobs.
         file: the per-episode table each job writes.
     """
@@ -114,6 +116,9 @@ class PairedSpec:
         bad = {k: v for k, v in self.metrics.items() if v not in PAIRED_KINDS}
         if not self.metrics or bad:
             raise TableSpecError(f"paired.metrics: column -> one of {PAIRED_KINDS}, got {dict(self.metrics)}")
+        for metric, kind in self.metrics.items():
+            if (kind == "ratio") != (metric.count("/") == 1):
+                raise TableSpecError(f"paired.metrics.{metric}: a ratio is NUM/DEN (two columns), and only a ratio has '/'")
         if not self.keys:
             raise TableSpecError("paired.keys: at least one episode key column is needed")
 

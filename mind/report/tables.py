@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mind.metrics.intervals import paired_mean_test, paired_share_test
+from mind.metrics.intervals import paired_mean_test, paired_ratio_difference, paired_share_test
 from mind.report.commit_guard import UncommittedChangesError, check_committed_table
 from mind.report.records import REPO_ROOT, git_info
 from mind.report.sweep_records import COMPLETE, FAILED, collect_records, read_json
@@ -264,6 +264,14 @@ def paired_comparisons(spec: TableSpec, frame: pd.DataFrame, sweep_dir: str | os
             entry: dict[str, Any] = dict(zip(names, other_row))
             entry["pairs"] = len(pairs)
             for metric, kind in ps.metrics.items():
+                if kind == "ratio":
+                    num, den = metric.split("/")
+                    cols = [pairs[f"{c}_{side}"].to_numpy(dtype=np.float64) for side in ("ref", "other") for c in (num, den)]
+                    d, lo, hi, p = paired_ratio_difference(*cols)
+                    entry[f"{metric}_ref"] = float(cols[0].sum() / cols[1].sum()) if cols[1].sum() > 0 else math.nan
+                    entry[f"{metric}_other"] = float(cols[2].sum() / cols[3].sum()) if cols[3].sum() > 0 else math.nan
+                    entry[f"{metric}_p"], entry[f"{metric}_lo"], entry[f"{metric}_hi"] = p, lo, hi
+                    continue
                 a = pairs[f"{metric}_ref"].to_numpy(dtype=np.float64)
                 b = pairs[f"{metric}_other"].to_numpy(dtype=np.float64)
                 finite = np.isfinite(a) & np.isfinite(b)  # a pair with a missing outcome is left out
@@ -275,7 +283,8 @@ def paired_comparisons(spec: TableSpec, frame: pd.DataFrame, sweep_dir: str | os
                 else:
                     entry[f"{metric}_p"] = paired_mean_test(a, b)
             out.append(entry)
-    columns = [*names, "pairs", *(f"{m}_{s}" for m in ps.metrics for s in ("ref", "other", "p"))]
+    columns = [*names, "pairs", *(f"{m}_{s}" for m, k in ps.metrics.items()
+                                   for s in ("ref", "other", "p", *(("lo", "hi") if k == "ratio" else ())))]
     order = [i for i in range(len(names)) if i != by] + [by]
     out.sort(key=lambda e: tuple(spec.rows[i].rank(e[names[i]]) for i in order))
     return pd.DataFrame(out, columns=columns)
@@ -288,15 +297,18 @@ def _render_paired(result: TableResult) -> list[str]:
     by = next(r for r in result.spec.rows if r.name == ps.by)
     others = [r for r in result.spec.rows if r.name != ps.by]
     lines = ["", f"Paired comparison on the same episodes: {by.label(ps.reference)} against each other {ps.by} "
-             f"(reference vs other, two-sided p: exact McNemar for shares, Wilcoxon signed-rank for means):", ""]
+             f"(reference vs other, two-sided p: exact McNemar for shares, Wilcoxon signed-rank for means, "
+             f"paired bootstrap for ratios, with the 95 % interval of the difference reference - other):", ""]
     header = [r.name for r in others] + [ps.by, "pairs"] + [f"{m} ({k})" for m, k in ps.metrics.items()]
     lines += [_md_row(header), _md_row(["---"] * (len(others) + 1) + ["---:"] * (1 + len(ps.metrics)))]
     for _, row in df.iterrows():
         cells = [r.label(str(row[r.name])) for r in others] + [by.label(str(row[ps.by])), str(int(row["pairs"]))]
-        for m in ps.metrics:
+        for m, kind in ps.metrics.items():
             p = row[f"{m}_p"]
-            cells.append(f"{_number(row[f'{m}_ref'], '.3f')} vs {_number(row[f'{m}_other'], '.3f')} "
-                         f"(p = {_number(p, '.3g')})")
+            diff = (f"difference [{_number(row[f'{m}_lo'], '.4f')}, {_number(row[f'{m}_hi'], '.4f')}], "
+                    if kind == "ratio" else "")
+            cells.append(f"{_number(row[f'{m}_ref'], '.4f' if kind == 'ratio' else '.3f')} vs "
+                         f"{_number(row[f'{m}_other'], '.4f' if kind == 'ratio' else '.3f')} ({diff}p = {_number(p, '.3g')})")
         lines.append(_md_row(cells))
     if not len(df):
         lines.append("(no pairs: no complete job wrote " + ps.file + ")")

@@ -51,3 +51,26 @@ def test_paired_tests_count_only_what_differs():
     assert paired_mean_test(faster + 0.3, faster) < 1e-6 and paired_mean_test(faster, faster) == 1.0
     with pytest.raises(ValueError, match="same seeds"):
         paired_share_test(a, b[:10])
+
+
+def test_paired_ratio_difference_against_the_ratio_of_sums_and_a_manual_bootstrap() -> None:
+    from mind.metrics.intervals import paired_ratio_difference
+
+    rng = np.random.default_rng(1)
+    actors = rng.integers(1, 12, 400).astype(float)
+    joint = rng.binomial(actors.astype(int), 0.01).astype(float)
+    marginal = rng.binomial(actors.astype(int), 0.04).astype(float)
+    d, lo, hi, p = paired_ratio_difference(joint, actors, marginal, actors, resamples=4000)
+    assert d == pytest.approx(joint.sum() / actors.sum() - marginal.sum() / actors.sum())
+    # the same interval by resampling the scenarios by hand
+    idx = rng.integers(0, len(actors), (4000, len(actors)))
+    boot = joint[idx].sum(1) / actors[idx].sum(1) - marginal[idx].sum(1) / actors[idx].sum(1)
+    assert lo == pytest.approx(np.quantile(boot, 0.025), abs=2e-3) and hi == pytest.approx(np.quantile(boot, 0.975), abs=2e-3)
+    assert lo < d < hi < 0 and p < 0.01  # 1 % against 4 % on 400 scenarios: clearly apart
+    same = paired_ratio_difference(joint, actors, joint, actors)
+    assert same[0] == same[1] == same[2] == 0.0 and same[3] == 1.0
+    noisy = paired_ratio_difference(joint[:20], actors[:20], rng.permutation(joint[:20]), actors[:20])
+    assert noisy[1] <= 0.0 <= noisy[2] and noisy[3] > 0.05  # relabelled outcomes: no difference
+    assert all(np.isnan(paired_ratio_difference(joint[:1], actors[:1], joint[:1], actors[:1])))
+    with pytest.raises(ValueError, match="one value per unit"):
+        paired_ratio_difference(joint, actors, joint[:-1], actors)

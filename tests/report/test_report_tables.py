@@ -406,6 +406,35 @@ def test_interval_columns_show_the_jobs_bounds(tmp_path: Path) -> None:
         TableSpec.from_mapping({**SPEC, "columns": [{**SPEC["columns"][0], "interval": "yes"}], "paper": {}})
 
 
+def test_paired_ratio_on_the_scenarios_both_scored(tmp_path: Path) -> None:
+    """Table I's actorCR6 pairing: the ratio of sums per predictor on the common scenarios, and the
+    bootstrap interval of the difference."""
+    from mind.metrics.intervals import paired_ratio_difference
+
+    s = tmp_path / "s"
+    ids = [f"sc{i}" for i in range(60)]
+    actors = np.arange(60) % 7 + 1
+    collided = {"mind": (np.arange(60) % 10 == 0).astype(int), "marginal": (np.arange(60) % 3 == 0).astype(int)}
+    for i, name in enumerate(("mind", "marginal")):
+        job = make_job(s, str(i), [f"predictor={name}", "data.kind=street"],
+                       metrics={"tree": {"coverage": 0.9, "wall_time_s": 1.0}})
+        keep = slice(None) if name == "mind" else slice(0, 50)  # the marginal job scored 50 of them
+        pd.DataFrame({"scenario_id": ids[keep], "num_actors": actors[keep], "num_collided": collided[name][keep]}
+                     ).to_csv(job / "scenarios.csv", index=False)
+    spec = TableSpec.from_mapping({
+        **SPEC, "paper": {}, "rows": [SPEC["rows"][0], {"name": "method", "source": "predictor",
+                                                        "labels": {"mind": "MIND", "marginal": "marginal"}}],
+        "paired": {"by": "method", "reference": "mind", "metrics": {"num_collided/num_actors": "ratio"},
+                   "keys": ["scenario_id"], "file": "scenarios.csv"}})
+    md = write_table(spec, s, tmp_path / "results", command="python evaluate.py -m experiment=demo").markdown.read_text()
+    a, m, n = collided["mind"][:50], collided["marginal"][:50], actors[:50]
+    d, lo, hi, p = paired_ratio_difference(a, n, m, n)
+    assert f"| Street | marginal | 50 | {a.sum() / n.sum():.4f} vs {m.sum() / n.sum():.4f} (difference [{lo:.4f}, {hi:.4f}], p = {p:.3g}) |" in md
+    assert lo < d < hi
+    with pytest.raises(TableSpecError, match="NUM/DEN"):
+        TableSpec.from_mapping({**SPEC, "paired": {"by": "method", "reference": "mind", "metrics": {"num_collided": "ratio"}}})
+
+
 def test_paired_comparison_on_the_episodes_both_ran(tmp_path: Path) -> None:
     s = tmp_path / "s"
     seeds = np.arange(40)
