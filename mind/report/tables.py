@@ -296,7 +296,7 @@ def _render_paired(result: TableResult) -> list[str]:
         return []
     by = next(r for r in result.spec.rows if r.name == ps.by)
     others = [r for r in result.spec.rows if r.name != ps.by]
-    lines = ["", f"Paired comparison on the same episodes: {by.label(ps.reference)} against each other {ps.by} "
+    lines = ["", f"Paired comparison on the same {Path(ps.file).stem}: {by.label(ps.reference)} against each other {ps.by} "
              f"(reference vs other, two-sided p: exact McNemar for shares, Wilcoxon signed-rank for means, "
              f"paired bootstrap for ratios, with the 95 % interval of the difference reference - other):", ""]
     header = [r.name for r in others] + [ps.by, "pairs"] + [f"{m} ({k})" for m, k in ps.metrics.items()]

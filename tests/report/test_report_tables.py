@@ -430,7 +430,7 @@ def test_paired_ratio_on_the_scenarios_both_scored(tmp_path: Path) -> None:
     a, m, n = collided["mind"][:50], collided["marginal"][:50], actors[:50]
     d, lo, hi, p = paired_ratio_difference(a, n, m, n)
     assert f"| Street | marginal | 50 | {a.sum() / n.sum():.4f} vs {m.sum() / n.sum():.4f} (difference [{lo:.4f}, {hi:.4f}], p = {p:.3g}) |" in md
-    assert lo < d < hi
+    assert lo < d < hi and "Paired comparison on the same scenarios: MIND against each other method" in md
     with pytest.raises(TableSpecError, match="NUM/DEN"):
         TableSpec.from_mapping({**SPEC, "paired": {"by": "method", "reference": "mind", "metrics": {"num_collided": "ratio"}}})
 
