@@ -189,25 +189,19 @@ def scenario_tail_weights(problem: TrajectoryTreeProblem, step_reward: torch.Ten
     key = torch.where(leaf, path, torch.full_like(path, math.inf))
     order = torch.argsort(key, stable=True)
     order = order[torch.argsort(problem.seg_tree[order], stable=True)]  # by tree, worst first within each
-    cum = torch.zeros(n_seg, dtype=dtype, device=dev)
-    ps = p[order]
     tree_sorted = problem.seg_tree[order]
-    running = torch.cumsum(ps, 0)
-    start = torch.zeros(n_tree, dtype=dtype, device=dev).index_add_(0, problem.seg_tree, p)  # mass per tree (1 or 0)
-    before_tree = torch.cumsum(start, 0) - start  # mass of the trees sorted before
-    cum[order] = running - before_tree[tree_sorted]  # mass up to and including each leaf, within its tree
-    tail = (torch.clamp(torch.minimum(cum, torch.tensor(alpha, dtype=dtype, device=dev)) - (cum - p), min=0.0)) / alpha
-    seg_w = torch.where(leaf, tail, torch.zeros_like(tail))
-    # a segment weighs the sum of its descendant leaves (children before parents: deepest first)
+    mass = (total > 0).to(dtype)  # each tree's leaf mass after the normalisation: 1 (0: none)
+    before_tree = torch.cumsum(mass, 0) - mass  # mass of the trees sorted before
+    cum = torch.zeros(n_seg, dtype=dtype, device=dev)
+    cum[order] = torch.cumsum(p[order], 0) - before_tree[tree_sorted]  # mass up to and including each leaf, in its tree
+    seg_w = torch.clamp(torch.clamp(cum, max=alpha) - (cum - p), min=0.0) / alpha  # 0 off the leaves (p = 0)
+    # a segment weighs the sum of its descendant leaves: each leaf's weight is added up its ancestors
     acc = seg_w.clone()
-    depth = torch.zeros(n_seg, dtype=torch.int64, device=dev)
     up = problem.seg_parent.clone()
     while bool((up >= 0).any()):
-        depth = depth + (up >= 0).long()
-        up = torch.where(up >= 0, problem.seg_parent[up.clamp_min(0)], up)
-    for d in range(int(depth.max()) if n_seg else 0, 0, -1):
-        rows = torch.nonzero(depth == d).squeeze(1)
-        acc.index_add_(0, problem.seg_parent[rows], acc[rows])
+        has = up >= 0
+        acc.index_add_(0, up[has], seg_w[has])
+        up = torch.where(has, problem.seg_parent[up.clamp_min(0)], up)
     return acc[problem.step_segment]
 
 

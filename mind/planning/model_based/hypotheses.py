@@ -66,6 +66,26 @@ class AgentHypotheses:
     covs: np.ndarray
 
 
+def lane_match_scores(xy: np.ndarray, heading: np.ndarray, lane_xy: np.ndarray, cfg: ModelBasedConfig) -> np.ndarray:
+    """``[A, L]`` how well each of ``A`` poses (``xy [A, 2]``, ``heading [A]``) matches each lane
+    centerline ``lane_xy [L, P, 2]``: distance + 2 x heading difference, ``inf`` beyond
+    ``lane_match_radius_m`` or ``lane_heading_tol_rad``."""
+    a = len(xy)
+    seg_a, seg_b = lane_xy[:, :-1], lane_xy[:, 1:]  # [L, P-1, 2]
+    ab = seg_b - seg_a
+    len2 = np.maximum((ab * ab).sum(-1), 1e-12)
+    rel = xy[:, None, None] - seg_a[None]  # [A, L, P-1, 2]
+    u = np.clip((rel * ab[None]).sum(-1) / len2[None], 0.0, 1.0)
+    d2 = ((rel - u[..., None] * ab[None]) ** 2).sum(-1)
+    k = np.argmin(d2, axis=-1)  # [A, L]
+    d_lane = np.sqrt(np.take_along_axis(d2, k[..., None], -1)[..., 0])
+    seg_dir = np.take_along_axis(np.broadcast_to(ab[None], (a,) + ab.shape), k[..., None, None].repeat(2, -1), 2)[:, :, 0]
+    lane_head = np.arctan2(seg_dir[..., 1], seg_dir[..., 0])
+    dh = np.abs((lane_head - heading[:, None] + np.pi) % (2 * np.pi) - np.pi)
+    ok = (d_lane <= cfg.lane_match_radius_m) & (dh <= cfg.lane_heading_tol_rad)
+    return np.where(ok, d_lane + 2.0 * dh, np.inf)
+
+
 def _lane_slots(xy: np.ndarray, heading: np.ndarray, is_vehicle: np.ndarray, paths: LanePaths,
                 cfg: ModelBasedConfig) -> np.ndarray:
     """Lane paths ``[A, hp]`` (``-1``: none) each agent may follow: the paths starting at its two
@@ -73,21 +93,8 @@ def _lane_slots(xy: np.ndarray, heading: np.ndarray, is_vehicle: np.ndarray, pat
     ``lane_heading_tol_rad``; vehicles only), best first. ``xy [A, 2]``, ``heading [A]``, ``is_vehicle [A]``."""
     a = len(xy)
     hp = cfg.max_paths_per_agent
-    lanes = paths.lane_xy
-    if len(lanes):
-        seg_a, seg_b = lanes[:, :-1], lanes[:, 1:]  # [L, P-1, 2]
-        ab = seg_b - seg_a
-        len2 = np.maximum((ab * ab).sum(-1), 1e-12)
-        rel = xy[:, None, None] - seg_a[None]  # [A, L, P-1, 2]
-        u = np.clip((rel * ab[None]).sum(-1) / len2[None], 0.0, 1.0)
-        d2 = ((rel - u[..., None] * ab[None]) ** 2).sum(-1)
-        k = np.argmin(d2, axis=-1)  # [A, L]
-        d_lane = np.sqrt(np.take_along_axis(d2, k[..., None], -1)[..., 0])
-        seg_dir = np.take_along_axis(np.broadcast_to(ab[None], (a,) + ab.shape), k[..., None, None].repeat(2, -1), 2)[:, :, 0]
-        lane_head = np.arctan2(seg_dir[..., 1], seg_dir[..., 0])
-        dh = np.abs((lane_head - heading[:, None] + np.pi) % (2 * np.pi) - np.pi)
-        ok = (d_lane <= cfg.lane_match_radius_m) & (dh <= cfg.lane_heading_tol_rad) & is_vehicle[:, None]
-        score = np.where(ok, d_lane + 2.0 * dh, np.inf)
+    if len(paths.lane_xy):
+        score = np.where(is_vehicle[:, None], lane_match_scores(xy, heading, paths.lane_xy, cfg), np.inf)
         best_lanes = np.argsort(score, axis=1, kind="stable")[:, :2]  # [A, 2]
         best_ok = np.take_along_axis(score, best_lanes, 1) < np.inf
         cand_paths = np.where(best_ok[..., None], paths.by_lane[best_lanes], -1).reshape(a, -1)  # [A, 2 * Pl]
@@ -169,19 +176,10 @@ def _smoothstep(u: np.ndarray) -> np.ndarray:
 
 
 def _ego_lane(xy: np.ndarray, heading: float, lane_xy: np.ndarray, cfg: ModelBasedConfig) -> int:
-    """The lane the ego drives on: the nearest centerline within ``lane_match_radius_m`` whose direction
-    is within ``lane_heading_tol_rad`` of ``heading`` (score: distance + 2 x heading difference);
-    ``-1`` when none."""
+    """The lane the ego drives on: its best :func:`lane_match_scores` match; ``-1`` when none."""
     if len(lane_xy) == 0:
         return -1
-    a, ab = lane_xy[:, :-1], np.diff(lane_xy, axis=1)  # [L, P-1, 2]
-    u = np.clip(((xy - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
-    d = np.linalg.norm(a + u[..., None] * ab - xy, axis=-1)  # [L, P-1]
-    k = np.argmin(d, axis=1)
-    rows = np.arange(len(lane_xy))
-    seg = ab[rows, k]
-    dh = np.abs((np.arctan2(seg[:, 1], seg[:, 0]) - heading + np.pi) % (2 * np.pi) - np.pi)
-    score = np.where((d[rows, k] <= cfg.lane_match_radius_m) & (dh <= cfg.lane_heading_tol_rad), d[rows, k] + 2.0 * dh, np.inf)
+    score = lane_match_scores(np.asarray(xy, np.float64)[None], np.array([heading]), lane_xy, cfg)[0]
     best = int(np.argmin(score))
     return best if np.isfinite(score[best]) else -1
 
