@@ -51,6 +51,19 @@ class ObjectType(IntEnum):
             raise ValueError(f"unknown AV2 object type {name!r}; known: {[m.av2_name for m in cls]}") from err
 
 
+# --- what a road user can drive (the prediction metric's plausibility checks, and the bounds the
+# predictor's kinematic decoder keeps its futures within) -------------------------------------
+#: Largest plausible |longitudinal acceleration| of a road user (m/s^2).
+MAX_LON_ACCEL_MPS2: Final[float] = 8.0
+#: Largest plausible path curvature per type (1/m): a car or bus turns no tighter than a 4 m
+#: radius, a two-wheeler than 2 m; a pedestrian may turn on the spot (no limit).
+MAX_CURVATURE_PER_M: Final[dict[ObjectType, float]] = {
+    ObjectType.VEHICLE: 0.25, ObjectType.BUS: 0.25, ObjectType.MOTORCYCLIST: 0.5, ObjectType.CYCLIST: 0.5,
+}
+#: Below this speed (m/s) a road user has no direction of travel (its velocity is noise).
+STATIONARY_MPS: Final[float] = 0.5
+
+
 class TrackCategory(IntEnum):
     """Track categories, numerically identical to ``av2`` ``TrackCategory``."""
 

@@ -27,21 +27,12 @@ from typing import Final
 import numpy as np
 from av2.datasets.motion_forecasting.eval import metrics as av2_metrics
 
-from mind.types import DT_S, ObjectType
+from mind.types import DT_S, MAX_CURVATURE_PER_M, MAX_LON_ACCEL_MPS2, STATIONARY_MPS, ObjectType
 
 MISS_THRESHOLD_M = 2.0
 COLLISION_THRESHOLD_M = 1.0
-#: Largest plausible |longitudinal acceleration| of a predicted mean step (m/s^2).
-MAX_LON_ACCEL_MPS2: Final[float] = 8.0
-#: Largest plausible path curvature per type (1/m): a car or bus turns no tighter than a 4 m
-#: radius, a two-wheeler than 2 m; a pedestrian may turn on the spot (no limit).
-MAX_CURVATURE_PER_M: Final[dict[ObjectType, float]] = {
-    ObjectType.VEHICLE: 0.25, ObjectType.BUS: 0.25, ObjectType.MOTORCYCLIST: 0.5, ObjectType.CYCLIST: 0.5,
-}
 #: A mean path whose heading turns further than this from its first moving heading loops (rad).
 MAX_TURN_RAD: Final[float] = 1.5 * math.pi
-#: Below this speed (m/s) a step has no direction of travel and no longitudinal acceleration to check.
-STATIONARY_MPS: Final[float] = 0.5
 #: Displacements shorter than this (m per step) carry no heading (curvature and turning skip them).
 MOVING_STEP_M: Final[float] = 0.1
 

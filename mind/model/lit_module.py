@@ -28,8 +28,9 @@ from torchmetrics import MeanMetric
 
 from mind.data.batch import SceneInputs
 from mind.model.losses import LossConfig, LossTerms, forecast_metrics, prediction_loss
-from mind.model.network import ScenePredictor
+from mind.model.network import ACTION_PARAMS, ScenePredictor
 from mind.model.outputs import JointPrediction
+from mind.types import NUM_FUTURE_STEPS
 from mind.utils.validate import check_numeric_fields
 
 log = logging.getLogger(__name__)
@@ -400,6 +401,14 @@ def load_checkpoint_file(ckpt_path: str | Path, map_location: str | torch.device
     net_cfg = ckpt.get("hyper_parameters", {}).get("net")
     if not isinstance(net_cfg, Mapping):
         raise CheckpointError(f"checkpoint {path} has no 'hyper_parameters.net' network config")
+    stored = net_cfg.get("config")
+    if isinstance(stored, Mapping) and "trajectory" not in stored:
+        # Checkpoints written before the decoder became a choice decode free per-step actions: their
+        # trajectory head has one output group per future step (the kinematic head has fewer).
+        biases = [v for k, v in ckpt["state_dict"].items() if k.startswith("net.traj_head.") and k.endswith(".bias")]
+        steps = int(stored.get("num_future_steps", NUM_FUTURE_STEPS))
+        if biases and biases[-1].shape[0] == steps * ACTION_PARAMS:
+            ckpt["hyper_parameters"]["net"] = {**net_cfg, "config": {**stored, "trajectory": "actions"}}
     return ckpt
 
 

@@ -16,14 +16,34 @@
    and added to the ego's (agent 0) decoder features only — it never enters the fusion.
    Residual MLP blocks then decode every (mode, agent).
 
-Trajectory parameterisation (the paper's "single-integrator action Gaussians"): for every
-agent, mode and step ``t`` the head outputs an action Gaussian over the displacement
-``u_t ~ N(mu_t, S_t)`` with ``S_t`` built from ``sigma_x = softplus(.)``, ``sigma_y =
-softplus(.)``, ``rho = rho_max * tanh(.)``. Positions follow ``x_t = x_{t-1} + u_t`` from
-the agent's current position (the local-frame origin). With ``cv_prior`` the action mean is a
-residual on constant-velocity motion, ``mu_t = v_now dt + head_t`` (``v_now`` = the last
-history step's local-frame velocity, zero if unobserved), so an untrained network already
-extrapolates and training learns deviations from it. Then
+Trajectory parameterisation (``trajectory``, DESIGN §4 leaves the choice open):
+
+- ``"kinematic"`` (the default): every agent and mode follows a unicycle driven by two smooth,
+  bounded controls, longitudinal acceleration ``a_t`` and path curvature ``kappa_t``. The head
+  outputs ``control_degree + 1`` Bernstein control points per channel; the per-step profiles are
+  the Bernstein blend at the step midpoints (smooth in time), then ``a_t = a_max tanh(.)`` and
+  ``kappa_t = kappa_max tanh(.)``, where ``kappa_max`` is the agent type's tightest turn or
+  ``max_lat_accel / s^2`` at speed ``s``, whichever is tighter. From the agent's current speed ``|v_now|`` and direction
+  of travel (its velocity's, or its heading below :data:`~mind.types.STATIONARY_MPS`), the speed
+  at the middle of step ``t`` is ``s_t = max(0, |v_now| + dt (sum_{j<t} a_j + a_t / 2))``, the
+  heading turns by ``kappa_t`` times the arc between consecutive midpoints, and the mean moves
+  ``s_t dt`` along it. Any output is then a future a road user can drive: the change of speed per
+  step is at most ``a_max dt`` and the turn per metre at most ``kappa_max`` of the agent's type
+  (the plausibility checks of :func:`mind.metrics.prediction.plausible_steps`, with margin); zero
+  controls are constant-velocity motion, so an untrained network already extrapolates. The
+  positional Gaussian is the same propagation as below, with each step's action covariance
+  (along-track ``sigma_x``, cross-track ``sigma_y``, correlation ``rho``, Bernstein-blended too)
+  rotated into the step's heading.
+- ``"actions"`` (the paper's "single-integrator action Gaussians", the decoder of checkpoints
+  written before ``trajectory`` existed): for every agent, mode and step ``t`` the head outputs an
+  action Gaussian over the displacement ``u_t ~ N(mu_t, S_t)``; positions follow
+  ``x_t = x_{t-1} + u_t`` from the agent's current position (the local-frame origin). With
+  ``cv_prior`` the action mean is a residual on constant-velocity motion,
+  ``mu_t = v_now dt + head_t`` (``v_now`` = the last history step's local-frame velocity, zero if
+  unobserved).
+
+In both, ``S_t`` is built from ``sigma_x = softplus(.)``, ``sigma_y = softplus(.)``,
+``rho = rho_max * tanh(.)``, and
 
     mean_t = sum_{s<=t} mu_s,      cov_t = sigma_min^2 I + sum_{s<=t} S_s.
 
@@ -61,10 +81,11 @@ from mind.model.layers import (
     nearest_neighbors,
 )
 from mind.model.outputs import JointPrediction
-from mind.types import DT_S, NUM_FUTURE_STEPS, ObjectType
+from mind.types import DT_S, MAX_CURVATURE_PER_M, NUM_FUTURE_STEPS, STATIONARY_MPS, ObjectType
 from mind.utils.validate import check_numeric_fields
 
-_ACTION_PARAMS = 5  # mu_x, mu_y, raw_sigma_x, raw_sigma_y, raw_rho
+ACTION_PARAMS = 5  # mu_x, mu_y, raw_sigma_x, raw_sigma_y, raw_rho  (kinematic: raw_a, raw_kappa, ...)
+TRAJECTORIES = ("kinematic", "actions")
 
 
 @dataclass(frozen=True)
@@ -92,8 +113,19 @@ class NetworkConfig:
         pos_scale_m: positions (histories, lanes, route) are divided by this (m).
         vel_scale_mps: history velocities are divided by this (m/s).
         rpe_dist_scale_m: RPE distance is divided by this (m).
-        cv_prior: action means are residuals on constant-velocity motion.
+        cv_prior: ``"actions"`` only: action means are residuals on constant-velocity motion.
         dt_s: step length of the predicted trajectory (s).
+        trajectory: ``"kinematic"`` (bounded acceleration and curvature, smooth controls) or
+            ``"actions"`` (free per-step displacements); see the module docstring.
+        control_degree: ``"kinematic"``: degree of the Bernstein control profiles over the horizon.
+        max_accel_mps2: ``"kinematic"``: bound on the longitudinal acceleration (m/s^2); below the
+            plausibility limit :data:`~mind.types.MAX_LON_ACCEL_MPS2` (8).
+        max_lat_accel_mps2: ``"kinematic"``: bound on the lateral acceleration ``kappa s^2`` (m/s^2):
+            at speed the curvature bound is ``max_lat_accel / s^2`` where that is tighter.
+        curvature_fraction: ``"kinematic"``: the curvature bound as a fraction of the type's
+            plausibility limit (:data:`~mind.types.MAX_CURVATURE_PER_M`).
+        free_curvature_per_m: ``"kinematic"``: curvature bound of the types without a limit
+            (pedestrians, static and unknown objects; 1/m).
     """
 
     d_model: int = 64
@@ -117,6 +149,12 @@ class NetworkConfig:
     rpe_dist_scale_m: float = 50.0
     cv_prior: bool = True
     dt_s: float = DT_S
+    trajectory: str = "kinematic"
+    control_degree: int = 7
+    max_accel_mps2: float = 7.5
+    max_lat_accel_mps2: float = 8.0
+    curvature_fraction: float = 0.95
+    free_curvature_per_m: float = 2.0
 
     def __post_init__(self) -> None:
         check_numeric_fields(self, "model.net.config")  # types before the range checks below
@@ -141,9 +179,19 @@ class NetworkConfig:
             raise ValueError(f"model config key 'dropout' must be in [0, 1), got {self.dropout}")
         if not 0.0 < self.rho_max < 1.0:
             raise ValueError(f"model config key 'rho_max' must be in (0, 1), got {self.rho_max}")
-        for name in ("sigma_min_m", "pos_scale_m", "vel_scale_mps", "rpe_dist_scale_m", "dt_s"):
+        for name in ("sigma_min_m", "pos_scale_m", "vel_scale_mps", "rpe_dist_scale_m", "dt_s", "max_accel_mps2",
+                     "max_lat_accel_mps2", "free_curvature_per_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"model config key {name!r} must be > 0, got {getattr(self, name)}")
+        if self.trajectory not in TRAJECTORIES:
+            raise ValueError(f"model config key 'trajectory' must be one of {TRAJECTORIES}, got {self.trajectory!r}")
+        if not isinstance(self.control_degree, int) or isinstance(self.control_degree, bool) or not (
+            1 <= self.control_degree < self.num_future_steps
+        ):
+            raise ValueError(f"model config key 'control_degree' must be an integer in [1, num_future_steps), "
+                             f"got {self.control_degree!r}")
+        if not 0.0 < self.curvature_fraction <= 1.0:
+            raise ValueError(f"model config key 'curvature_fraction' must be in (0, 1], got {self.curvature_fraction}")
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> NetworkConfig:
@@ -161,6 +209,16 @@ def _masked_mean_max(x: torch.Tensor, mask: torch.Tensor, dim: int) -> torch.Ten
     mx = x.masked_fill(~mask[..., None], -1e9).max(dim).values
     mx = torch.where(mask.any(dim)[..., None], mx, torch.zeros_like(mx))
     return torch.cat([mean, mx], dim=-1)
+
+
+def bernstein_basis(degree: int, num_steps: int) -> torch.Tensor:
+    """Bernstein polynomials of ``degree`` at the step midpoints ``(t + 1/2) / num_steps``,
+    ``[num_steps, degree + 1]``; every row is non-negative and sums to one (a convex blend)."""
+    tau = (torch.arange(num_steps, dtype=torch.float64) + 0.5) / num_steps
+    i = torch.arange(degree + 1, dtype=torch.float64)
+    binom = torch.exp(torch.lgamma(torch.tensor(degree + 1.0, dtype=torch.float64)) - torch.lgamma(i + 1)
+                      - torch.lgamma(degree - i + 1))
+    return (binom * tau[:, None] ** i * (1 - tau[:, None]) ** (degree - i)).float()
 
 
 class ScenePredictor(nn.Module):
@@ -190,7 +248,8 @@ class ScenePredictor(nn.Module):
         self.route_inject = MLP(d, d, d, num_layers=2)
         self.decoder = nn.Sequential(*[ResidualMLP(d, 2 * d, cfg.dropout) for _ in range(cfg.num_decoder_blocks)])
         self.decoder_norm = nn.LayerNorm(d)
-        self.traj_head = MLP(d, 2 * d, cfg.num_future_steps * _ACTION_PARAMS, num_layers=2)
+        head_steps = cfg.control_degree + 1 if cfg.trajectory == "kinematic" else cfg.num_future_steps
+        self.traj_head = MLP(d, 2 * d, head_steps * ACTION_PARAMS, num_layers=2)
         self.score_head = MLP(2 * d, d, 1, num_layers=2)
         hist_scale = torch.tensor(
             [1 / cfg.pos_scale_m] * 2 + [1.0, 1.0] + [1 / cfg.vel_scale_mps] * 2 + [1.0], dtype=torch.float32
@@ -200,6 +259,13 @@ class ScenePredictor(nn.Module):
         self.register_buffer("lane_scale", lane_scale, persistent=False)
         rpe_scale = torch.tensor([1.0] * (RPE_DIM - 1) + [1 / cfg.rpe_dist_scale_m], dtype=torch.float32)
         self.register_buffer("rpe_scale", rpe_scale, persistent=False)
+        if cfg.trajectory == "kinematic":
+            self.register_buffer("control_basis", bernstein_basis(cfg.control_degree, cfg.num_future_steps),
+                                 persistent=False)
+            limit = torch.full((len(ObjectType),), cfg.free_curvature_per_m, dtype=torch.float32)
+            for kind, value in MAX_CURVATURE_PER_M.items():
+                limit[int(kind)] = cfg.curvature_fraction * value
+            self.register_buffer("curvature_limit", limit, persistent=False)
 
     # ------------------------------------------------------------------------------------
     def encode(self, inputs: SceneInputs) -> torch.Tensor:
@@ -279,26 +345,75 @@ class ScenePredictor(nn.Module):
             route = self.encode_route(inputs)  # [B, D]
             feat = feat + route[:, None, None, :] * gate[:, None, None, None] * ego[None, None, :, None]
         feat = self.decoder_norm(self.decoder(feat))
-        raw = self.traj_head(feat).view(b, k, a, cfg.num_future_steps, -1).float()
-        if cfg.cv_prior:
-            last = inputs.agent_hist[:, :, -1]  # [B, A, C]
-            v_now = last[..., 4:6] * (last[..., 6:7] > 0.5)  # local-frame velocity (m/s)
-            raw = torch.cat([raw[..., :2] + (v_now * cfg.dt_s)[:, None, :, None, :], raw[..., 2:]], dim=-1)
-        means, covs = self._decode_trajectories(raw)
+        last = inputs.agent_hist[:, :, -1]  # [B, A, C]
+        v_now = last[..., 4:6] * (last[..., 6:7] > 0.5)  # local-frame velocity (m/s), zero if unobserved
+        if cfg.trajectory == "kinematic":
+            ctrl = self.traj_head(feat).view(b, k, a, cfg.control_degree + 1, ACTION_PARAMS).float()
+            means, covs = self._decode_kinematic(ctrl, v_now, last[..., 2:4], inputs.agent_type)
+        else:
+            raw = self.traj_head(feat).view(b, k, a, cfg.num_future_steps, -1).float()
+            if cfg.cv_prior:
+                raw = torch.cat([raw[..., :2] + (v_now * cfg.dt_s)[:, None, :, None, :], raw[..., 2:]], dim=-1)
+            means, covs = self._decode_trajectories(raw)
         valid = inputs.agent_mask[:, None].expand(b, k, a)
         logits = self.score_head(_masked_mean_max(feat, valid, dim=2)).squeeze(-1).float()  # [B, K]
         return JointPrediction(means=means, covs=covs, logits=logits).validate()
 
     def _decode_trajectories(self, raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Action Gaussians ``raw [..., F, 5]`` -> position means ``[..., F, 2]``, covs ``[..., F, 2, 2]``."""
-        cfg = self.config
         raw = raw.float()  # the Gaussian algebra stays in float32 under mixed precision
-        means = torch.cumsum(raw[..., :2], dim=-2)
-        sx = F.softplus(raw[..., 2])
-        sy = F.softplus(raw[..., 3])
-        rho = cfg.rho_max * torch.tanh(raw[..., 4])
+        return torch.cumsum(raw[..., :2], dim=-2), self._propagate_covs(self._action_covs(raw[..., 2:]))
+
+    def _action_covs(self, raw_cov: torch.Tensor, heading: torch.Tensor | None = None) -> torch.Tensor:
+        """Per-step action covariances ``[..., F, 2, 2]`` from ``raw_cov [..., F, 3]``; with ``heading``
+        ``[..., F]`` (rad) ``sigma_x`` is along it and ``sigma_y`` across."""
+        sx = F.softplus(raw_cov[..., 0])
+        sy = F.softplus(raw_cov[..., 1])
+        rho = self.config.rho_max * torch.tanh(raw_cov[..., 2])
         sxy = rho * sx * sy
-        action_cov = torch.stack([torch.stack([sx * sx, sxy], -1), torch.stack([sxy, sy * sy], -1)], -2)
-        eye = torch.eye(2, dtype=raw.dtype, device=raw.device)
-        covs = torch.cumsum(action_cov, dim=-3) + (cfg.sigma_min_m**2) * eye
-        return means, covs
+        cov = torch.stack([torch.stack([sx * sx, sxy], -1), torch.stack([sxy, sy * sy], -1)], -2)
+        if heading is None:
+            return cov
+        c, s = torch.cos(heading), torch.sin(heading)
+        rot = torch.stack([torch.stack([c, -s], -1), torch.stack([s, c], -1)], -2)
+        return rot @ cov @ rot.transpose(-1, -2)
+
+    def _propagate_covs(self, action_cov: torch.Tensor) -> torch.Tensor:
+        eye = torch.eye(2, dtype=action_cov.dtype, device=action_cov.device)
+        return torch.cumsum(action_cov, dim=-3) + (self.config.sigma_min_m**2) * eye
+
+    def _decode_kinematic(
+        self, ctrl: torch.Tensor, v_now: torch.Tensor, heading_now: torch.Tensor, agent_type: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Bounded smooth controls -> position means ``[B, K, A, F, 2]``, covs ``[B, K, A, F, 2, 2]``.
+
+        Args:
+            ctrl: ``[B, K, A, control_degree + 1, 5]`` Bernstein control points of (raw
+                acceleration, raw curvature, raw sigma_x, raw sigma_y, raw rho).
+            v_now: ``[B, A, 2]`` current local-frame velocities (m/s).
+            heading_now: ``[B, A, 2]`` current local-frame heading (cos, sin) from the history.
+            agent_type: ``[B, A]`` :class:`~mind.types.ObjectType` codes.
+        """
+        cfg = self.config
+        dt = cfg.dt_s
+        steps = torch.einsum("fn,bkanc->bkafc", self.control_basis.to(ctrl.dtype), ctrl)  # [B, K, A, F, 5]
+        acc = cfg.max_accel_mps2 * torch.tanh(steps[..., 0])
+        codes = agent_type.long().clamp(0, len(ObjectType) - 1)
+        type_limit = self.curvature_limit.to(ctrl.dtype)[codes][:, None, :, None]
+        speed_now = torch.linalg.norm(v_now, dim=-1)  # [B, A]
+        moving = speed_now > STATIONARY_MPS
+        along_heading = (v_now * heading_now).sum(-1).clamp(min=0.0)
+        s0 = torch.where(moving, speed_now, along_heading)[:, None, :, None]
+        theta0 = torch.where(moving, torch.atan2(v_now[..., 1], v_now[..., 0]),
+                             torch.atan2(heading_now[..., 1], heading_now[..., 0]))[:, None, :, None]
+        # speed at the middle of each step: trapezoid on the acceleration, never below zero
+        speed = (s0 + dt * (torch.cumsum(acc, dim=-1) - 0.5 * acc)).clamp(min=0.0)  # [B, K, A, F]
+        # arc between consecutive step midpoints (half a step for the first) times the curvature there
+        mean_speed = torch.cat([0.5 * speed[..., :1], 0.5 * (speed[..., 1:] + speed[..., :-1])], dim=-1)
+        # the type's tightest turn, and no more lateral acceleration than the friction bound at speed
+        limit = torch.minimum(type_limit, cfg.max_lat_accel_mps2 / mean_speed.square().clamp(min=1e-6))
+        kappa = limit * torch.tanh(steps[..., 1])
+        heading = theta0 + torch.cumsum(kappa * mean_speed * dt, dim=-1)
+        step = (speed * dt)[..., None] * torch.stack([torch.cos(heading), torch.sin(heading)], dim=-1)
+        means = torch.cumsum(step, dim=-2)
+        return means, self._propagate_covs(self._action_covs(steps[..., 2:], heading))

@@ -10,9 +10,10 @@ from model_configs import tiny_net
 from scene_factory import make_scene_inputs
 
 from mind.data.features import relative_pose_encoding
+from mind.metrics import prediction
 from mind.model.baselines import ConstantVelocityConfig, ConstantVelocityPredictor
-from mind.model.network import NetworkConfig, ScenePredictor
-from mind.types import DT_S
+from mind.model.network import NetworkConfig, ScenePredictor, bernstein_basis
+from mind.types import DT_S, MAX_CURVATURE_PER_M, ObjectType
 
 
 def _build(**overrides) -> ScenePredictor:
@@ -74,7 +75,7 @@ def test_nearest_neighbour_attention_with_all_tokens_equals_full_attention() -> 
     with torch.no_grad():
         full = _build(num_neighbors=0)(x)
         knn = _build(num_neighbors=10)(x)  # N = 11 tokens, 9 or 10 real per scene -> all real ones
-    torch.testing.assert_close(knn.means, full.means, atol=1e-5, rtol=0)
+    torch.testing.assert_close(knn.means, full.means, atol=5e-5, rtol=1e-5)  # float32 over a 60-step rollout
 
 
 def test_route_command_changes_only_the_ego() -> None:
@@ -106,11 +107,90 @@ def test_covariances_spd_and_growing_and_shapes() -> None:
     assert torch.isfinite(pred.logits).all() and pred.logits.shape == (2, 3)
 
 
+def test_bernstein_basis_is_a_convex_blend_that_reproduces_polynomials() -> None:
+    basis = bernstein_basis(5, 60).double()
+    assert basis.shape == (60, 6) and basis.min() >= 0
+    torch.testing.assert_close(basis.sum(1), torch.ones(60, dtype=torch.float64), atol=1e-6, rtol=0)
+    tau = (torch.arange(60, dtype=torch.float64) + 0.5) / 60
+    # control points i / n reproduce the identity (linear precision of the Bernstein basis)
+    torch.testing.assert_close(basis @ (torch.arange(6, dtype=torch.float64) / 5), tau, atol=1e-6, rtol=0)
+
+
+def _kinematic_scene(seed: int):
+    """Scenes whose agents are of every type, moving and standing."""
+    x = make_scene_inputs(batch=2, agents=8, lanes=8, seed=seed)
+    types = torch.arange(x.batch_size * x.num_agents).view(x.batch_size, x.num_agents) % len(ObjectType)
+    hist = x.agent_hist.clone()
+    hist[:, 1, -1, 4:6] = 0.2 * hist[:, 1, -1, 4:6] / hist[:, 1, -1, 4:6].norm(dim=-1, keepdim=True).clamp(min=1e-6)
+    return x.replace(agent_type=types.to(x.agent_type.dtype), agent_hist=hist)
+
+
+def test_kinematic_futures_keep_the_plausibility_limits_whatever_the_head_outputs(monkeypatch) -> None:
+    """Large random head outputs: every predicted mean step keeps the metric's acceleration and
+    curvature limits (the total turn is not bounded by construction, so the loop check is off here)."""
+    monkeypatch.setattr(prediction, "MAX_TURN_RAD", math.inf)
+    net = _build()
+    x = _kinematic_scene(seed=9)
+    with torch.no_grad():
+        for p in net.traj_head.parameters():
+            p.add_(torch.randn_like(p) * 3)
+        pred = net(x)
+    last = x.agent_hist[:, :, -1]
+    v0 = (last[..., 4:6] * (last[..., 6:7] > 0.5)).numpy()
+    for b in range(x.batch_size):
+        idx = torch.nonzero(x.agent_mask[b]).squeeze(1)
+        means = pred.means[b][:, idx].transpose(0, 1).numpy()  # [M, K, F, 2]
+        ok = prediction.plausible_steps(means, v0[b, idx.numpy()], x.agent_type[b, idx].numpy())
+        assert ok.all(), f"scene {b}: {int((~ok).sum())} implausible steps"
+    # and the curvature is used: a vehicle is bounded by its 4 m radius, not by the free limit
+    assert net.curvature_limit[int(ObjectType.VEHICLE)] == pytest.approx(0.95 * MAX_CURVATURE_PER_M[ObjectType.VEHICLE])
+
+
+def test_kinematic_decoder_with_zero_controls_is_constant_velocity() -> None:
+    net = _build()
+    x = _kinematic_scene(seed=10)
+    with torch.no_grad():
+        for p in net.traj_head.net[-1].parameters():
+            p.zero_()
+        pred = net(x)
+    last = x.agent_hist[:, :, -1]
+    v0 = last[..., 4:6] * (last[..., 6:7] > 0.5)
+    moving = (v0.norm(dim=-1) > 0.5) & x.agent_mask
+    t = torch.arange(1, 61, dtype=torch.float32) * DT_S
+    expected = v0[:, None, :, None, :] * t[:, None]  # [B, 1, A, F, 2]
+    diff = (pred.means - expected).norm(dim=-1)  # [B, K, A, F]
+    assert diff[moving[:, None].expand(diff.shape[:3])].max() < 1e-3
+    # a slow agent (0.2 m/s, below the stationary speed) moves along its heading at its speed along it
+    heading = last[:, 1, 2:4]
+    along = (v0[:, 1] * heading).sum(-1).clamp(min=0)
+    torch.testing.assert_close(pred.means[:, 0, 1, -1], heading * (along * 6.0)[:, None], atol=1e-4, rtol=0)
+
+
+def test_checkpoints_written_before_the_trajectory_choice_load_with_the_action_decoder(tmp_path) -> None:
+    from mind.model.lit_module import load_predictor
+
+    cfg = tiny_net(trajectory="actions")
+    net = ScenePredictor(NetworkConfig(**{k: v for k, v in cfg["config"].items() if k != "_target_"}))
+    stored = {**cfg, "config": {k: v for k, v in cfg["config"].items() if k != "trajectory"}}
+    path = tmp_path / "old.ckpt"
+    torch.save({"state_dict": {f"net.{k}": v for k, v in net.state_dict().items()},
+                "hyper_parameters": {"net": stored}}, path)
+    loaded = load_predictor(path)
+    assert loaded.config.trajectory == "actions"
+    x = make_scene_inputs(batch=1, agents=4, lanes=4, seed=11)
+    with torch.no_grad():
+        torch.testing.assert_close(loaded(x).means, net.eval()(x).means)
+
+
 def test_network_config_errors_name_the_key() -> None:
     with pytest.raises(ValueError, match="'d_model'"):
         NetworkConfig(d_model=30, num_heads=4)
     with pytest.raises(ValueError, match="'num_neighbors'"):
         NetworkConfig(num_neighbors=-1)
+    with pytest.raises(ValueError, match="'trajectory'"):
+        NetworkConfig(trajectory="bezier")
+    with pytest.raises(ValueError, match="'control_degree'"):
+        NetworkConfig(control_degree=60)
     with pytest.raises(ValueError, match="unknown model config keys"):
         ScenePredictor({"d_modell": 64})
 

@@ -213,8 +213,8 @@ def test_marc_scenarios_interacting_agents_capped_and_branching_at_divergence():
     from dataclasses import replace as dc_replace
 
     from mind.planning.model_based import agent_hypotheses, ego_policies
-    from mind.planning.model_based.tree import _key_agents, _scenarios, branch_step
     from mind.planning.model_based.hypotheses import mixture_moments
+    from mind.planning.model_based.tree import _key_agents, _scenarios, branch_step
     from mind.planning.planners.bridge import route_window
 
     scen = generate_scenario("intersection", 7)

@@ -145,8 +145,8 @@ def _brute_cvar(problem, step_reward: torch.Tensor, alpha: float) -> list[float]
 
 @pytest.mark.parametrize("alpha", [0.05, 0.3, 0.5, 0.75, 1.0])
 def test_cvar_weights_give_the_tail_mean_of_the_scenario_rewards(alpha: float) -> None:
-    from mind.planning.reward import scenario_tail_weights
     from mind.planning.ilqr.reduce import tree_sum
+    from mind.planning.reward import scenario_tail_weights
 
     problem = _nested_problem()
     r = torch.randn(problem.num_steps, generator=torch.Generator().manual_seed(4), dtype=problem.dtype)
