@@ -89,6 +89,7 @@ def plot(curves: list[Curve], out: Path | str) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import EngFormatter
 
     out = Path(out)
     timed = [c for c in curves if c.val_wall_s is not None]
@@ -100,6 +101,7 @@ def plot(curves: list[Curve], out: Path | str) -> Path:
             ax_train.plot(c.train_samples, c.train_loss, label=c.label)
     for ax, title in ((ax_val, "val/minFDE (m)"), (ax_train, "training loss (running mean of 10)")):
         ax.set_xlabel("training samples seen")
+        ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 20k, 1M: readable at any scale
         ax.set_title(title, fontsize=9)
         ax.grid(True, alpha=0.3)
     if timed:
