@@ -362,25 +362,34 @@ class ScenePredictor(nn.Module):
     def _decode_trajectories(self, raw: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Action Gaussians ``raw [..., F, 5]`` -> position means ``[..., F, 2]``, covs ``[..., F, 2, 2]``."""
         raw = raw.float()  # the Gaussian algebra stays in float32 under mixed precision
-        return torch.cumsum(raw[..., :2], dim=-2), self._propagate_covs(self._action_covs(raw[..., 2:]))
+        raw_cov = raw[..., 2:].movedim(-1, 0).contiguous()  # [3, ..., F]
+        return torch.cumsum(raw[..., :2], dim=-2), self._propagate_covs(self._action_cov_terms(raw_cov))
 
-    def _action_covs(self, raw_cov: torch.Tensor, heading: torch.Tensor | None = None) -> torch.Tensor:
-        """Per-step action covariances ``[..., F, 2, 2]`` from ``raw_cov [..., F, 3]``; with ``heading``
-        ``[..., F]`` (rad) ``sigma_x`` is along it and ``sigma_y`` across."""
-        sx = F.softplus(raw_cov[..., 0])
-        sy = F.softplus(raw_cov[..., 1])
-        rho = self.config.rho_max * torch.tanh(raw_cov[..., 2])
-        sxy = rho * sx * sy
-        cov = torch.stack([torch.stack([sx * sx, sxy], -1), torch.stack([sxy, sy * sy], -1)], -2)
-        if heading is None:
-            return cov
-        c, s = torch.cos(heading), torch.sin(heading)
-        rot = torch.stack([torch.stack([c, -s], -1), torch.stack([s, c], -1)], -2)
-        return rot @ cov @ rot.transpose(-1, -2)
+    def _action_cov_terms(
+        self, raw_cov: torch.Tensor, cos_sin: tuple[torch.Tensor, torch.Tensor] | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Per-step action covariances as ``(xx, yy, xy)`` terms, ``[..., F]`` each, from channel-major
+        ``raw_cov [3, ..., F]``.
 
-    def _propagate_covs(self, action_cov: torch.Tensor) -> torch.Tensor:
-        eye = torch.eye(2, dtype=action_cov.dtype, device=action_cov.device)
-        return torch.cumsum(action_cov, dim=-3) + (self.config.sigma_min_m**2) * eye
+        With ``cos_sin`` (of the step headings, ``[..., F]`` each) ``sigma_x`` is along the heading
+        and ``sigma_y`` across: the terms of ``R S R^T``, written out (2x2 matrix products are slow
+        as batched ``matmul``)."""
+        sx = F.softplus(raw_cov[0])
+        sy = F.softplus(raw_cov[1])
+        rho = self.config.rho_max * torch.tanh(raw_cov[2])
+        vx, vy, cxy = sx * sx, sy * sy, rho * sx * sy
+        if cos_sin is None:
+            return vx, vy, cxy
+        c, s = cos_sin
+        cc, ss, cs = c * c, s * s, c * s
+        return vx * cc - 2 * cxy * cs + vy * ss, vx * ss + 2 * cxy * cs + vy * cc, (vx - vy) * cs + cxy * (cc - ss)
+
+    def _propagate_covs(self, terms: tuple[torch.Tensor, torch.Tensor, torch.Tensor]) -> torch.Tensor:
+        """``cov_t = sigma_min^2 I + sum_{s<=t} S_s`` ``[..., F, 2, 2]`` from the per-step ``(xx, yy, xy)``
+        terms ``[..., F]``."""
+        floor = self.config.sigma_min_m**2
+        xx, yy, xy = (torch.cumsum(t, dim=-1) for t in terms)
+        return torch.stack([xx + floor, xy, xy, yy + floor], dim=-1).unflatten(-1, (2, 2))
 
     def _decode_kinematic(
         self, ctrl: torch.Tensor, v_now: torch.Tensor, heading_now: torch.Tensor, agent_type: torch.Tensor
@@ -396,8 +405,10 @@ class ScenePredictor(nn.Module):
         """
         cfg = self.config
         dt = cfg.dt_s
-        steps = torch.einsum("fn,bkanc->bkafc", self.control_basis.to(ctrl.dtype), ctrl)  # [B, K, A, F, 5]
-        acc = cfg.max_accel_mps2 * torch.tanh(steps[..., 0])
+        # channel-major per-step profiles [5, B, K, A, F]: every channel a contiguous block (strided
+        # slices make the elementwise ops below several times slower on CPU)
+        steps = (ctrl.movedim(-1, 0) @ self.control_basis.to(ctrl.dtype).T).contiguous()
+        acc = cfg.max_accel_mps2 * torch.tanh(steps[0])
         codes = agent_type.long().clamp(0, len(ObjectType) - 1)
         type_limit = self.curvature_limit.to(ctrl.dtype)[codes][:, None, :, None]
         speed_now = torch.linalg.norm(v_now, dim=-1)  # [B, A]
@@ -412,8 +423,9 @@ class ScenePredictor(nn.Module):
         mean_speed = torch.cat([0.5 * speed[..., :1], 0.5 * (speed[..., 1:] + speed[..., :-1])], dim=-1)
         # the type's tightest turn, and no more lateral acceleration than the friction bound at speed
         limit = torch.minimum(type_limit, cfg.max_lat_accel_mps2 / mean_speed.square().clamp(min=1e-6))
-        kappa = limit * torch.tanh(steps[..., 1])
+        kappa = limit * torch.tanh(steps[1])
         heading = theta0 + torch.cumsum(kappa * mean_speed * dt, dim=-1)
-        step = (speed * dt)[..., None] * torch.stack([torch.cos(heading), torch.sin(heading)], dim=-1)
-        means = torch.cumsum(step, dim=-2)
-        return means, self._propagate_covs(self._action_covs(steps[..., 2:], heading))
+        cos, sin = torch.cos(heading), torch.sin(heading)
+        arc_len = speed * dt
+        means = torch.stack([torch.cumsum(arc_len * cos, dim=-1), torch.cumsum(arc_len * sin, dim=-1)], dim=-1)
+        return means, self._propagate_covs(self._action_cov_terms(steps[2:], (cos, sin)))

@@ -166,6 +166,20 @@ def test_kinematic_decoder_with_zero_controls_is_constant_velocity() -> None:
     torch.testing.assert_close(pred.means[:, 0, 1, -1], heading * (along * 6.0)[:, None], atol=1e-4, rtol=0)
 
 
+def test_kinematic_covariances_are_along_and_across_the_direction_of_travel() -> None:
+    net = _build()
+    phi = torch.tensor([0.3, 2.0, -2.5])  # three agents driving straight in three directions
+    v_now = 6.0 * torch.stack([phi.cos(), phi.sin()], -1)[None]  # [1, 3, 2]
+    ctrl = torch.zeros(1, 1, 3, net.config.control_degree + 1, 5)
+    ctrl[..., 2], ctrl[..., 3] = 3.0, -3.0  # long along-track sigma, short cross-track sigma, rho = 0
+    means, covs = net._decode_kinematic(ctrl, v_now, v_now / 6.0, torch.zeros(1, 3, dtype=torch.long))
+    torch.testing.assert_close(means[0, 0, :, -1], v_now[0] * 6.0, atol=1e-3, rtol=0)  # constant velocity
+    eigval, eigvec = torch.linalg.eigh(covs[0, 0, :, -1].double())
+    major = eigvec[..., :, -1]  # [3, 2] eigenvector of the largest eigenvalue
+    assert torch.allclose((major * v_now[0].double() / 6.0).sum(-1).abs(), torch.ones(3, dtype=torch.float64), atol=1e-6)
+    assert (eigval[:, -1] / eigval[:, 0] > 100).all()
+
+
 def test_checkpoints_written_before_the_trajectory_choice_load_with_the_action_decoder(tmp_path) -> None:
     from mind.model.lit_module import load_predictor
 
