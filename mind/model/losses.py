@@ -102,7 +102,8 @@ def gaussian_nll(means: torch.Tensor, covs: torch.Tensor, target: torch.Tensor) 
         ``[...]`` NLL in nats, ``0.5 d^T S^-1 d + 0.5 log det S + log(2 pi)``.
     """
     a, b, c = covs[..., 0, 0], covs[..., 0, 1], covs[..., 1, 1]
-    det = a * c - b * b
+    # SPD by construction; the clamp keeps float rounding of a very elongated Gaussian finite
+    det = (a * c - b * b).clamp(min=torch.finfo(covs.dtype).tiny)
     dx, dy = (target - means).unbind(-1)
     maha = (c * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / det
     return 0.5 * maha + 0.5 * torch.log(det) + _LOG_2PI

@@ -23,17 +23,21 @@ Trajectory parameterisation (``trajectory``, DESIGN §4 leaves the choice open):
   outputs ``control_degree + 1`` Bernstein control points per channel; the per-step profiles are
   the Bernstein blend at the step midpoints (smooth in time), then ``a_t = a_max tanh(.)`` and
   ``kappa_t = kappa_max tanh(.)``, where ``kappa_max`` is the agent type's tightest turn or
-  ``max_lat_accel / s^2`` at speed ``s``, whichever is tighter. From the agent's current speed ``|v_now|`` and direction
-  of travel (its velocity's, or its heading below :data:`~mind.types.STATIONARY_MPS`), the speed
-  at the middle of step ``t`` is ``s_t = max(0, |v_now| + dt (sum_{j<t} a_j + a_t / 2))``, the
-  heading turns by ``kappa_t`` times the arc between consecutive midpoints, and the mean moves
-  ``s_t dt`` along it. Any output is then a future a road user can drive: the change of speed per
-  step is at most ``a_max dt`` and the turn per metre at most ``kappa_max`` of the agent's type
-  (the plausibility checks of :func:`mind.metrics.prediction.plausible_steps`, with margin); zero
-  controls are constant-velocity motion, so an untrained network already extrapolates. The
-  positional Gaussian is the same propagation as below, with each step's action covariance
-  (along-track ``sigma_x``, cross-track ``sigma_y``, correlation ``rho``, Bernstein-blended too)
-  rotated into the step's heading.
+  ``max_lat_accel / s^2`` at speed ``s``, whichever is tighter. From the agent's current speed
+  ``|v_now|`` and direction of travel (its velocity's, or its heading below
+  :data:`~mind.types.STATIONARY_MPS`), the speed at the middle of step ``t`` is
+  ``s_t = max(0, |v_now| + dt (sum_{j<t} a_j + a_t / 2))`` (the clamp passes the gradient straight
+  through, so a mode that stands still can still learn to drive off), the heading turns by
+  ``kappa_t`` times the arc between consecutive midpoints, and the mean moves ``s_t dt`` along it.
+  Every step then keeps the per-step plausibility limits of
+  :func:`mind.metrics.prediction.plausible_steps` with margin: the change of speed per step is at
+  most ``a_max dt`` and the turn per metre at most ``kappa_max`` of the agent's type (checked
+  against the config in :class:`NetworkConfig`). The total turn is not bounded, so a path can
+  still loop (the metric's third check); zero controls are constant-velocity motion, so an
+  untrained network already extrapolates. The positional Gaussian is the same propagation as
+  below, with each step's action covariance (along-track ``sigma_x``, cross-track ``sigma_y``, at
+  most ``max_step_sigma_m``, correlation ``rho``, Bernstein-blended too) rotated into the step's
+  heading. The decoder runs in float32 under autocast.
 - ``"actions"`` (the paper's "single-integrator action Gaussians", the decoder of checkpoints
   written before ``trajectory`` existed): for every agent, mode and step ``t`` the head outputs an
   action Gaussian over the displacement ``u_t ~ N(mu_t, S_t)``; positions follow
@@ -56,6 +60,7 @@ Scene scores: masked mean and max of the decoder features over valid agents -> M
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
@@ -81,7 +86,14 @@ from mind.model.layers import (
     nearest_neighbors,
 )
 from mind.model.outputs import JointPrediction
-from mind.types import DT_S, MAX_CURVATURE_PER_M, NUM_FUTURE_STEPS, STATIONARY_MPS, ObjectType
+from mind.types import (
+    DT_S,
+    MAX_CURVATURE_PER_M,
+    MAX_LON_ACCEL_MPS2,
+    NUM_FUTURE_STEPS,
+    STATIONARY_MPS,
+    ObjectType,
+)
 from mind.utils.validate import check_numeric_fields
 
 ACTION_PARAMS = 5  # mu_x, mu_y, raw_sigma_x, raw_sigma_y, raw_rho  (kinematic: raw_a, raw_kappa, ...)
@@ -126,6 +138,8 @@ class NetworkConfig:
             plausibility limit (:data:`~mind.types.MAX_CURVATURE_PER_M`).
         free_curvature_per_m: ``"kinematic"``: curvature bound of the types without a limit
             (pedestrians, static and unknown objects; 1/m).
+        max_step_sigma_m: ``"kinematic"``: bound on the per-step action standard deviations (m),
+            which keeps the rotated covariances well inside float32 (their floor survives).
     """
 
     d_model: int = 64
@@ -155,6 +169,7 @@ class NetworkConfig:
     max_lat_accel_mps2: float = 8.0
     curvature_fraction: float = 0.95
     free_curvature_per_m: float = 2.0
+    max_step_sigma_m: float = 3.0
 
     def __post_init__(self) -> None:
         check_numeric_fields(self, "model.net.config")  # types before the range checks below
@@ -180,7 +195,7 @@ class NetworkConfig:
         if not 0.0 < self.rho_max < 1.0:
             raise ValueError(f"model config key 'rho_max' must be in (0, 1), got {self.rho_max}")
         for name in ("sigma_min_m", "pos_scale_m", "vel_scale_mps", "rpe_dist_scale_m", "dt_s", "max_accel_mps2",
-                     "max_lat_accel_mps2", "free_curvature_per_m"):
+                     "max_lat_accel_mps2", "free_curvature_per_m", "max_step_sigma_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"model config key {name!r} must be > 0, got {getattr(self, name)}")
         if self.trajectory not in TRAJECTORIES:
@@ -192,6 +207,18 @@ class NetworkConfig:
                              f"got {self.control_degree!r}")
         if not 0.0 < self.curvature_fraction <= 1.0:
             raise ValueError(f"model config key 'curvature_fraction' must be in (0, 1], got {self.curvature_fraction}")
+        if self.trajectory == "kinematic":
+            # the metric differences positions: a step that turns by h reads (1 / cos(h / 2)) times the
+            # speed change as longitudinal acceleration; the largest turn per step is dt sqrt(kappa a_lat)
+            kappa = max([self.free_curvature_per_m] + [self.curvature_fraction * v for v in MAX_CURVATURE_PER_M.values()])
+            turn = self.dt_s * math.sqrt(kappa * self.max_lat_accel_mps2)
+            worst = self.max_accel_mps2 / math.cos(min(0.5 * turn, 1.5))
+            if worst > MAX_LON_ACCEL_MPS2:
+                raise ValueError(
+                    f"model config keys 'max_accel_mps2' ({self.max_accel_mps2}), 'max_lat_accel_mps2' "
+                    f"({self.max_lat_accel_mps2}) and the curvature bounds allow {worst:.2f} m/s^2 of longitudinal "
+                    f"acceleration, above the plausibility limit {MAX_LON_ACCEL_MPS2}"
+                )
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> NetworkConfig:
@@ -377,9 +404,11 @@ class ScenePredictor(nn.Module):
         sx = F.softplus(raw_cov[0])
         sy = F.softplus(raw_cov[1])
         rho = self.config.rho_max * torch.tanh(raw_cov[2])
-        vx, vy, cxy = sx * sx, sy * sy, rho * sx * sy
         if cos_sin is None:
-            return vx, vy, cxy
+            return sx * sx, sy * sy, rho * sx * sy
+        cap = self.config.max_step_sigma_m
+        sx, sy = sx.clamp(max=cap), sy.clamp(max=cap)
+        vx, vy, cxy = sx * sx, sy * sy, rho * sx * sy
         c, s = cos_sin
         cc, ss, cs = c * c, s * s, c * s
         return vx * cc - 2 * cxy * cs + vy * ss, vx * ss + 2 * cxy * cs + vy * cc, (vx - vy) * cs + cxy * (cc - ss)
@@ -403,6 +432,12 @@ class ScenePredictor(nn.Module):
             heading_now: ``[B, A, 2]`` current local-frame heading (cos, sin) from the history.
             agent_type: ``[B, A]`` :class:`~mind.types.ObjectType` codes.
         """
+        with torch.autocast(ctrl.device.type, enabled=False):  # kinematics and Gaussians in float32
+            return self._integrate_kinematic(ctrl.float(), v_now.float(), heading_now.float(), agent_type)
+
+    def _integrate_kinematic(
+        self, ctrl: torch.Tensor, v_now: torch.Tensor, heading_now: torch.Tensor, agent_type: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         cfg = self.config
         dt = cfg.dt_s
         # channel-major per-step profiles [5, B, K, A, F]: every channel a contiguous block (strided
@@ -417,15 +452,19 @@ class ScenePredictor(nn.Module):
         s0 = torch.where(moving, speed_now, along_heading)[:, None, :, None]
         theta0 = torch.where(moving, torch.atan2(v_now[..., 1], v_now[..., 0]),
                              torch.atan2(heading_now[..., 1], heading_now[..., 0]))[:, None, :, None]
-        # speed at the middle of each step: trapezoid on the acceleration, never below zero
-        speed = (s0 + dt * (torch.cumsum(acc, dim=-1) - 0.5 * acc)).clamp(min=0.0)  # [B, K, A, F]
-        # arc between consecutive step midpoints (half a step for the first) times the curvature there
-        mean_speed = torch.cat([0.5 * speed[..., :1], 0.5 * (speed[..., 1:] + speed[..., :-1])], dim=-1)
+        # speed at the middle of each step: trapezoid on the acceleration, never below zero; the
+        # clamp's gradient is passed straight through (a clamped mode still learns to drive off)
+        raw_speed = s0 + dt * (torch.cumsum(acc, dim=-1) - 0.5 * acc)  # [B, K, A, F]
+        speed = raw_speed + (raw_speed.clamp(min=0.0) - raw_speed).detach()
+        # speed over the arc between consecutive step midpoints (the first arc: now -> mid-step 0, half
+        # a step at the first step's speed)
+        arc_speed = torch.cat([speed[..., :1], 0.5 * (speed[..., 1:] + speed[..., :-1])], dim=-1)
+        arc_len = torch.cat([0.5 * speed[..., :1], arc_speed[..., 1:]], dim=-1) * dt
         # the type's tightest turn, and no more lateral acceleration than the friction bound at speed
-        limit = torch.minimum(type_limit, cfg.max_lat_accel_mps2 / mean_speed.square().clamp(min=1e-6))
+        limit = torch.minimum(type_limit, cfg.max_lat_accel_mps2 / arc_speed.square().clamp(min=1e-6))
         kappa = limit * torch.tanh(steps[1])
-        heading = theta0 + torch.cumsum(kappa * mean_speed * dt, dim=-1)
+        heading = theta0 + torch.cumsum(kappa * arc_len, dim=-1)
         cos, sin = torch.cos(heading), torch.sin(heading)
-        arc_len = speed * dt
-        means = torch.stack([torch.cumsum(arc_len * cos, dim=-1), torch.cumsum(arc_len * sin, dim=-1)], dim=-1)
+        step_len = speed * dt
+        means = torch.stack([torch.cumsum(step_len * cos, dim=-1), torch.cumsum(step_len * sin, dim=-1)], dim=-1)
         return means, self._propagate_covs(self._action_cov_terms(steps[2:], (cos, sin)))
