@@ -26,8 +26,7 @@ Trajectory parameterisation (``trajectory``, DESIGN §4 leaves the choice open):
   ``max_lat_accel / s^2`` at speed ``s``, whichever is tighter. From the agent's current speed
   ``|v_now|`` and direction of travel (its velocity's, or its heading below
   :data:`~mind.types.STATIONARY_MPS`), the speed at the middle of step ``t`` is
-  ``s_t = max(0, |v_now| + dt (sum_{j<t} a_j + a_t / 2))`` (the clamp passes the gradient straight
-  through, so a mode that stands still can still learn to drive off), the heading turns by
+  ``s_t = max(0, |v_now| + dt (sum_{j<t} a_j + a_t / 2))``, the heading turns by
   ``kappa_t`` times the arc between consecutive midpoints, and the mean moves ``s_t dt`` along it.
   Every step then keeps the per-step plausibility limits of
   :func:`mind.metrics.prediction.plausible_steps` with margin: the change of speed per step is at
@@ -452,10 +451,10 @@ class ScenePredictor(nn.Module):
         s0 = torch.where(moving, speed_now, along_heading)[:, None, :, None]
         theta0 = torch.where(moving, torch.atan2(v_now[..., 1], v_now[..., 0]),
                              torch.atan2(heading_now[..., 1], heading_now[..., 0]))[:, None, :, None]
-        # speed at the middle of each step: trapezoid on the acceleration, never below zero; the
-        # clamp's gradient is passed straight through (a clamped mode still learns to drive off)
-        raw_speed = s0 + dt * (torch.cumsum(acc, dim=-1) - 0.5 * acc)  # [B, K, A, F]
-        speed = raw_speed + (raw_speed.clamp(min=0.0) - raw_speed).detach()
+        # speed at the middle of each step: trapezoid on the acceleration, never below zero. A step
+        # held at zero passes no gradient; a straight-through clamp was tried and trained worse (its
+        # gradient pushes a stopped mode to brake harder for nothing: checkpoints/README.md)
+        speed = (s0 + dt * (torch.cumsum(acc, dim=-1) - 0.5 * acc)).clamp(min=0.0)  # [B, K, A, F]
         # speed over the arc between consecutive step midpoints (the first arc: now -> mid-step 0, half
         # a step at the first step's speed)
         arc_speed = torch.cat([speed[..., :1], 0.5 * (speed[..., 1:] + speed[..., :-1])], dim=-1)

@@ -180,21 +180,6 @@ def test_kinematic_covariances_are_along_and_across_the_direction_of_travel() ->
     assert (eigval[:, -1] / eigval[:, 0] > 100).all()
 
 
-def test_a_standing_mode_that_should_drive_off_gets_a_gradient() -> None:
-    """The speed clamp at zero passes its gradient straight through: a mode whose acceleration
-    profile keeps a standing agent clamped still learns from a target that drives off."""
-    net = _build()
-    ctrl = torch.zeros(1, 1, 1, net.config.control_degree + 1, 5)
-    ctrl[..., 0] = -0.3  # gently braking from standstill: every step clamps at zero speed
-    ctrl.requires_grad_(True)
-    means, _ = net._decode_kinematic(ctrl, torch.zeros(1, 1, 2), torch.tensor([[[1.0, 0.0]]]),
-                                     torch.zeros(1, 1, dtype=torch.long))
-    assert means.abs().max() == 0  # the forward stands still
-    target = torch.stack([2.0 * DT_S * torch.arange(1, 61), torch.zeros(60)], -1)  # drives off at 2 m/s
-    ((means[0, 0, 0] - target) ** 2).sum().backward()
-    assert ctrl.grad[..., 0].abs().sum() > 0 and (ctrl.grad[..., 0] <= 0).all()  # more acceleration helps
-
-
 def test_kinematic_decoder_keeps_float32_under_autocast() -> None:
     net = _build()
     torch.manual_seed(1)
