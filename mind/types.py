@@ -64,6 +64,15 @@ MAX_CURVATURE_PER_M: Final[dict[ObjectType, float]] = {
 STATIONARY_MPS: Final[float] = 0.5
 
 
+def curvature_limits(unlimited: float = np.inf, fraction: float = 1.0) -> np.ndarray:
+    """Curvature bound per :class:`ObjectType` code, float64 ``[len(ObjectType)]`` (1/m):
+    ``fraction`` of :data:`MAX_CURVATURE_PER_M`, ``unlimited`` for the types it does not list."""
+    table = np.full(len(ObjectType), float(unlimited))
+    for kind, value in MAX_CURVATURE_PER_M.items():
+        table[int(kind)] = fraction * value
+    return table
+
+
 class TrackCategory(IntEnum):
     """Track categories, numerically identical to ``av2`` ``TrackCategory``."""
 

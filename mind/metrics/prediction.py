@@ -9,7 +9,7 @@ For each scenario the K predicted *worlds* (joint futures of all scored actors) 
 - ``brierMinFDE``: the lowest probability-weighted world FDE;
 - ``plausible``: the share of predicted mean steps (all K worlds, all scored actors) that a real
   road user could drive (:func:`plausible_steps`): longitudinal acceleration within
-  :data:`MAX_LON_ACCEL_MPS2`, path curvature within the type's :data:`MAX_CURVATURE_PER_M`, and
+  :data:`MAX_LON_ACCEL_MPS2`, path curvature within the type's :data:`~mind.types.MAX_CURVATURE_PER_M`, and
   no path that turns further than :data:`MAX_TURN_RAD` from its first heading (a loop).
 
 Scenario-level values are kept (:class:`ScenarioPredictionMetrics`); the dataset aggregate
@@ -27,7 +27,7 @@ from typing import Final
 import numpy as np
 from av2.datasets.motion_forecasting.eval import metrics as av2_metrics
 
-from mind.types import DT_S, MAX_CURVATURE_PER_M, MAX_LON_ACCEL_MPS2, STATIONARY_MPS, ObjectType
+from mind.types import DT_S, MAX_LON_ACCEL_MPS2, STATIONARY_MPS, ObjectType, curvature_limits
 
 MISS_THRESHOLD_M = 2.0
 COLLISION_THRESHOLD_M = 1.0
@@ -67,7 +67,7 @@ def plausible_steps(means: np.ndarray, v0: np.ndarray, types: np.ndarray, dt_s: 
     Returns:
         bool ``[M, K, F]``: step ``t`` is plausible when the longitudinal acceleration into it
         is within :data:`MAX_LON_ACCEL_MPS2` (not checked below :data:`STATIONARY_MPS`), the curvature between its displacement and the next one is within the type's
-        :data:`MAX_CURVATURE_PER_M` (where both displacements are at least
+        :data:`~mind.types.MAX_CURVATURE_PER_M` (where both displacements are at least
         :data:`MOVING_STEP_M`), and the path never turns further than :data:`MAX_TURN_RAD`
         from its first moving heading.
     """
@@ -94,9 +94,7 @@ def plausible_steps(means: np.ndarray, v0: np.ndarray, types: np.ndarray, dt_s: 
     both = moving[..., 1:] & moving[..., :-1]
     turn = np.where(both, np.angle(np.exp(1j * (heading[..., 1:] - heading[..., :-1]))), 0.0)  # [M, K, F-1]
     curvature = np.abs(turn) / np.maximum(0.5 * (length[..., 1:] + length[..., :-1]), 1e-9)
-    table = np.full(len(ObjectType) + 1, np.inf)  # the last slot: codes outside ObjectType (no limit)
-    for kind, value in MAX_CURVATURE_PER_M.items():
-        table[int(kind)] = value
+    table = np.append(curvature_limits(), np.inf)  # the last slot: codes outside ObjectType (no limit)
     codes = np.asarray(types, dtype=np.int64).reshape(-1)
     limit = table[np.where((codes >= 0) & (codes < len(ObjectType)), codes, len(ObjectType))][:, None, None]
     ok[..., :-1] &= curvature <= limit

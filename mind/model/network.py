@@ -87,11 +87,11 @@ from mind.model.layers import (
 from mind.model.outputs import JointPrediction
 from mind.types import (
     DT_S,
-    MAX_CURVATURE_PER_M,
     MAX_LON_ACCEL_MPS2,
     NUM_FUTURE_STEPS,
     STATIONARY_MPS,
     ObjectType,
+    curvature_limits,
 )
 from mind.utils.validate import check_numeric_fields
 
@@ -209,7 +209,7 @@ class NetworkConfig:
         if self.trajectory == "kinematic":
             # the metric differences positions: a step that turns by h reads (1 / cos(h / 2)) times the
             # speed change as longitudinal acceleration; the largest turn per step is dt sqrt(kappa a_lat)
-            kappa = max([self.free_curvature_per_m] + [self.curvature_fraction * v for v in MAX_CURVATURE_PER_M.values()])
+            kappa = float(curvature_limits(self.free_curvature_per_m, self.curvature_fraction).max())
             turn = self.dt_s * math.sqrt(kappa * self.max_lat_accel_mps2)
             worst = self.max_accel_mps2 / math.cos(min(0.5 * turn, 1.5))
             if worst > MAX_LON_ACCEL_MPS2:
@@ -288,10 +288,8 @@ class ScenePredictor(nn.Module):
         if cfg.trajectory == "kinematic":
             self.register_buffer("control_basis", bernstein_basis(cfg.control_degree, cfg.num_future_steps),
                                  persistent=False)
-            limit = torch.full((len(ObjectType),), cfg.free_curvature_per_m, dtype=torch.float32)
-            for kind, value in MAX_CURVATURE_PER_M.items():
-                limit[int(kind)] = cfg.curvature_fraction * value
-            self.register_buffer("curvature_limit", limit, persistent=False)
+            limit = curvature_limits(cfg.free_curvature_per_m, cfg.curvature_fraction)
+            self.register_buffer("curvature_limit", torch.as_tensor(limit, dtype=torch.float32), persistent=False)
 
     # ------------------------------------------------------------------------------------
     def encode(self, inputs: SceneInputs) -> torch.Tensor:
@@ -431,39 +429,35 @@ class ScenePredictor(nn.Module):
             heading_now: ``[B, A, 2]`` current local-frame heading (cos, sin) from the history.
             agent_type: ``[B, A]`` :class:`~mind.types.ObjectType` codes.
         """
-        with torch.autocast(ctrl.device.type, enabled=False):  # kinematics and Gaussians in float32
-            return self._integrate_kinematic(ctrl.float(), v_now.float(), heading_now.float(), agent_type)
-
-    def _integrate_kinematic(
-        self, ctrl: torch.Tensor, v_now: torch.Tensor, heading_now: torch.Tensor, agent_type: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor]:
         cfg = self.config
         dt = cfg.dt_s
-        # channel-major per-step profiles [5, B, K, A, F]: every channel a contiguous block (strided
-        # slices make the elementwise ops below several times slower on CPU)
-        steps = (ctrl.movedim(-1, 0) @ self.control_basis.to(ctrl.dtype).T).contiguous()
-        acc = cfg.max_accel_mps2 * torch.tanh(steps[0])
-        codes = agent_type.long().clamp(0, len(ObjectType) - 1)
-        type_limit = self.curvature_limit.to(ctrl.dtype)[codes][:, None, :, None]
-        speed_now = torch.linalg.norm(v_now, dim=-1)  # [B, A]
-        moving = speed_now > STATIONARY_MPS
-        along_heading = (v_now * heading_now).sum(-1).clamp(min=0.0)
-        s0 = torch.where(moving, speed_now, along_heading)[:, None, :, None]
-        theta0 = torch.where(moving, torch.atan2(v_now[..., 1], v_now[..., 0]),
-                             torch.atan2(heading_now[..., 1], heading_now[..., 0]))[:, None, :, None]
-        # speed at the middle of each step: trapezoid on the acceleration, never below zero. A step
-        # held at zero passes no gradient; a straight-through clamp was tried and trained worse (its
-        # gradient pushes a stopped mode to brake harder for nothing: checkpoints/README.md)
-        speed = (s0 + dt * (torch.cumsum(acc, dim=-1) - 0.5 * acc)).clamp(min=0.0)  # [B, K, A, F]
-        # speed over the arc between consecutive step midpoints (the first arc: now -> mid-step 0, half
-        # a step at the first step's speed)
-        arc_speed = torch.cat([speed[..., :1], 0.5 * (speed[..., 1:] + speed[..., :-1])], dim=-1)
-        arc_len = torch.cat([0.5 * speed[..., :1], arc_speed[..., 1:]], dim=-1) * dt
-        # the type's tightest turn, and no more lateral acceleration than the friction bound at speed
-        limit = torch.minimum(type_limit, cfg.max_lat_accel_mps2 / arc_speed.square().clamp(min=1e-6))
-        kappa = limit * torch.tanh(steps[1])
-        heading = theta0 + torch.cumsum(kappa * arc_len, dim=-1)
-        cos, sin = torch.cos(heading), torch.sin(heading)
-        step_len = speed * dt
-        means = torch.stack([torch.cumsum(step_len * cos, dim=-1), torch.cumsum(step_len * sin, dim=-1)], dim=-1)
-        return means, self._propagate_covs(self._action_cov_terms(steps[2:], (cos, sin)))
+        ctrl, v_now, heading_now = ctrl.float(), v_now.float(), heading_now.float()
+        with torch.autocast(ctrl.device.type, enabled=False):  # kinematics and Gaussians in float32
+            # channel-major per-step profiles [5, B, K, A, F]: every channel a contiguous block (strided
+            # slices make the elementwise ops below several times slower on CPU)
+            steps = (ctrl.movedim(-1, 0) @ self.control_basis.to(ctrl.dtype).T).contiguous()
+            acc = cfg.max_accel_mps2 * torch.tanh(steps[0])
+            codes = agent_type.long().clamp(0, len(ObjectType) - 1)
+            type_limit = self.curvature_limit.to(ctrl.dtype)[codes][:, None, :, None]
+            speed_now = torch.linalg.norm(v_now, dim=-1)  # [B, A]
+            moving = speed_now > STATIONARY_MPS
+            along_heading = (v_now * heading_now).sum(-1).clamp(min=0.0)
+            s0 = torch.where(moving, speed_now, along_heading)[:, None, :, None]
+            theta0 = torch.where(moving, torch.atan2(v_now[..., 1], v_now[..., 0]),
+                                 torch.atan2(heading_now[..., 1], heading_now[..., 0]))[:, None, :, None]
+            # speed at the middle of each step: trapezoid on the acceleration, never below zero. A step
+            # held at zero passes no gradient; a straight-through clamp was tried and trained worse (its
+            # gradient pushes a stopped mode to brake harder for nothing: checkpoints/README.md)
+            speed = (s0 + dt * (torch.cumsum(acc, dim=-1) - 0.5 * acc)).clamp(min=0.0)  # [B, K, A, F]
+            # speed over the arc between consecutive step midpoints (the first arc: now -> mid-step 0, half
+            # a step at the first step's speed)
+            arc_speed = torch.cat([speed[..., :1], 0.5 * (speed[..., 1:] + speed[..., :-1])], dim=-1)
+            arc_len = torch.cat([0.5 * speed[..., :1], arc_speed[..., 1:]], dim=-1) * dt
+            # the type's tightest turn, and no more lateral acceleration than the friction bound at speed
+            limit = torch.minimum(type_limit, cfg.max_lat_accel_mps2 / arc_speed.square().clamp(min=1e-6))
+            kappa = limit * torch.tanh(steps[1])
+            heading = theta0 + torch.cumsum(kappa * arc_len, dim=-1)
+            cos, sin = torch.cos(heading), torch.sin(heading)
+            step_len = speed * dt
+            means = torch.stack([torch.cumsum(step_len * cos, dim=-1), torch.cumsum(step_len * sin, dim=-1)], dim=-1)
+            return means, self._propagate_covs(self._action_cov_terms(steps[2:], (cos, sin)))
