@@ -1,5 +1,6 @@
-"""Per-cycle planning latency of each planner in closed loop (DESIGN §9; target: MIND median <= 300 ms
-per cycle on 2 CPU cores with the CPU-default network).
+"""Per-cycle planning latency of each planner in closed loop (DESIGN §9; targets on 2 CPU cores with
+the planner's network: MIND median <= 40 ms and p95 <= 80 ms per cycle with trees that branch,
+NN+CP and MB+CP <= 20 ms).
 
     python -m benchmarks.bench_closed_loop [--ckpt checkpoints/mind_cpu.ckpt] [--cycles 20] [--synthetic 3]
 
@@ -19,6 +20,7 @@ import argparse
 import logging
 import os
 import platform
+import resource
 import sys
 import time
 from dataclasses import replace
@@ -61,9 +63,36 @@ def _stats(values_s: list[float]) -> dict[str, float]:
     return {"median_ms": float(np.median(v)), "p95_ms": float(np.percentile(v, 95)), "mean_ms": float(v.mean())}
 
 
+class _TreeSizes:
+    """Passes planning cycles through and keeps each cycle's scenario-tree size (nodes, leaves)."""
+
+    def __init__(self, inner) -> None:
+        self.inner = inner
+        self.nodes: list[int] = []
+        self.leaves: list[int] = []
+
+    def plan(self, obs):
+        out = self.inner.plan(obs)
+        last = getattr(self.inner, "last", None)
+        if last is not None and getattr(last, "tree", None) is not None:
+            self.nodes.append(last.tree.num_nodes)
+            self.leaves.append(last.tree.num_leaves)
+        return out
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+def _counts(values: list[int]) -> dict[str, float]:
+    v = np.asarray(values, dtype=np.float64)
+    if not len(v):
+        return {"median": float("nan"), "p95": float("nan"), "mean": float("nan")}
+    return {"median": float(np.median(v)), "p95": float(np.percentile(v, 95)), "mean": float(v.mean())}
+
+
 def _episode(spec: EpisodeSpec, cycles: int, planner, suites: dict, guards: dict):
     """One closed-loop episode of ``cycles`` planning cycles inside the suite's guard (``guards``
-    empty: no guard), and its wall time (s)."""
+    empty: no guard), and its wall time (s); ``planner`` may be a :class:`_TreeSizes`."""
     scenario = ScenarioIndex(AV2).load_id(spec.scenario_id) if spec.source == "av2" else generate_scenario(spec.kind, spec.seed)
     suite = suites[spec.source]
     h = suite.config.handover_time_s
@@ -91,6 +120,7 @@ def main(argv: list[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("mind.planning.ilqr").setLevel(logging.ERROR)
     torch.set_num_threads(args.threads)
+    load_before = os.getloadavg()[0]
     predictor, net_label = _predictor(args.ckpt, args.compile)
     episodes: list[tuple[str, EpisodeSpec]] = []
     if AV2.is_dir():
@@ -110,13 +140,18 @@ def main(argv: list[str] | None = None) -> None:
         planner = part(**kwargs)
         guards = {s: replace(guard, ego_offset_m=suites[s].config.ego_box_offset_m) for s in suites} if guard else {}
         per_group: dict[str, dict[str, list[float]]] = {}
+        sized = _TreeSizes(planner)
 
         warmup_s = sum(_episode(spec, args.warmup_cycles, planner, suites, guards)[1] for _, spec in episodes) if args.warmup_cycles > 0 else 0.0
         if args.warmup_cycles > 0:
             log.info("%s: warm-up (%d cycles per episode) %.1f s", name, args.warmup_cycles, warmup_s)
         for group, spec in episodes:
-            outcome, wall_s = _episode(spec, args.cycles, planner, suites, guards)
-            acc = per_group.setdefault(group, {"total": [], **{s: [] for s in (*STAGES, STAGE_GUARD)}})
+            sized.nodes, sized.leaves = [], []
+            outcome, wall_s = _episode(spec, args.cycles, sized, suites, guards)
+            acc = per_group.setdefault(group, {"total": [], "nodes": [], "leaves": [],
+                                               **{s: [] for s in (*STAGES, STAGE_GUARD)}})
+            acc["nodes"] += sized.nodes
+            acc["leaves"] += sized.leaves
             acc["total"] += list(outcome.episode.plan_latency_s)
             for s in (*STAGES, STAGE_GUARD):
                 acc[s] += outcome.stage_s.get(s, [])
@@ -124,11 +159,14 @@ def main(argv: list[str] | None = None) -> None:
                      wall_s)
         for group, acc in per_group.items():
             rows.append({"planner": name, "scenes": group, "cycles": len(acc["total"]), "warmup_s": warmup_s,
+                         "nodes": _counts(acc["nodes"]), "leaves": _counts(acc["leaves"]),
                          "total": _stats(acc["total"]), **{s: _stats(acc[s]) for s in (*STAGES, STAGE_GUARD)}})
     meta = {"network": net_label, "threads": args.threads, "cycles_per_episode": args.cycles,
             "warmup_cycles": args.warmup_cycles,
             "bf_srch_depth": args.bf_depth, "machine": platform.processor() or platform.machine(),
-            "torch": torch.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+            "torch": torch.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+            "load_average_1min": os.getloadavg()[0] if load_before is None else load_before,
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.out / "closed_loop.json", {"meta": meta, "rows": rows})
     lines = [
@@ -139,15 +177,19 @@ def main(argv: list[str] | None = None) -> None:
         + (f"; {args.warmup_cycles} untimed warm-up cycles per episode first (per planner: "
            + ", ".join(f"{r['planner']} {r['warmup_s']:.0f} s" for r in rows if r["scenes"] == rows[0]["scenes"]) + ")"
            if args.warmup_cycles > 0 else ""),
-        f"- machine: {meta['machine']}, torch {meta['torch']}, {meta['date']}",
-        "- target: MIND (aime) median <= 300 ms per cycle on 2 CPU cores with the CPU-default network",
+        f"- machine: {meta['machine']}, torch {meta['torch']}, {meta['date']}; 1-min load average "
+        f"{meta['load_average_1min']:.2f} before the run; peak RSS of the benchmark process "
+        f"{meta['peak_rss_mb']:.0f} MB (every planner runs in this one process, one after the other)",
+        "- targets (2 CPU cores, the planner's network): MIND (aime) median <= 40 ms and p95 <= 80 ms per cycle "
+        "with trees that branch; NN+CP and MB+CP median <= 20 ms",
         "",
-        "| planner | scenes | cycles | total median (ms) | total p95 (ms) | tree median | optimisation median | selection median | guard median |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| planner | scenes | cycles | tree nodes median (p95) | leaves median | total median (ms) | total p95 (ms) | tree median | optimisation median | selection median | guard median |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in rows:
         lines.append(
-            f"| {r['planner']} | {r['scenes']} | {r['cycles']} | {r['total']['median_ms']:.0f} | {r['total']['p95_ms']:.0f} | "
+            f"| {r['planner']} | {r['scenes']} | {r['cycles']} | {r['nodes']['median']:.0f} ({r['nodes']['p95']:.0f}) | "
+            f"{r['leaves']['median']:.0f} | {r['total']['median_ms']:.0f} | {r['total']['p95_ms']:.0f} | "
             f"{r['tree_building']['median_ms']:.0f} | {r['trajectory_tree_optimisation']['median_ms']:.0f} | "
             f"{r['selection']['median_ms']:.1f} | {r[STAGE_GUARD]['median_ms']:.1f} |"
         )

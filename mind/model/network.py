@@ -292,13 +292,23 @@ class ScenePredictor(nn.Module):
             self.register_buffer("curvature_limit", torch.as_tensor(limit, dtype=torch.float32), persistent=False)
 
     # ------------------------------------------------------------------------------------
-    def encode(self, inputs: SceneInputs) -> torch.Tensor:
-        """Fused agent features ``[B, A, D]``."""
+    def encode(self, inputs: SceneInputs, lane_features: torch.Tensor | None = None) -> torch.Tensor:
+        """Fused agent features ``[B, A, D]``.
+
+        ``lane_features`` (``[B, L, D]``, optional) are :meth:`encode_lanes` of the inputs' map
+        tokens computed earlier (:class:`mind.model.map_cache.CachedMapPredictor` keeps them
+        across calls); ``None`` encodes them here.
+        """
         b, a, h, c = inputs.agent_hist.shape
         lanes = inputs.num_lanes
         agent_feat = self.agent_encoder((inputs.agent_hist * self.hist_scale).reshape(b * a, h, c)).view(b, a, -1)
         agent_feat = agent_feat + self.type_embedding(inputs.agent_type.clamp(0, len(ObjectType) - 1))
-        lane_feat = self.encode_lanes(inputs.lane_points, inputs.lane_attr) + self.lane_token
+        if lane_features is None:
+            lane_features = self.encode_lanes(inputs.lane_points, inputs.lane_attr)
+        elif lane_features.shape[:2] != inputs.lane_mask.shape:
+            raise ValueError(f"lane_features has shape {tuple(lane_features.shape)}, expected "
+                             f"[{b}, {lanes}, {self.config.d_model}] for the inputs' map tokens")
+        lane_feat = lane_features + self.lane_token
         tokens = torch.cat([agent_feat, lane_feat], dim=1)  # [B, N, D]
         key_mask = torch.cat([inputs.agent_mask, inputs.lane_mask], dim=1)
         n = a + lanes
@@ -343,19 +353,22 @@ class ScenePredictor(nn.Module):
         diffs = torch.diff(pts, dim=1, prepend=pts[:, :1])
         return self.route_inject(self.route_encoder(torch.cat([pts, diffs], dim=-1)))
 
-    def forward(self, inputs: SceneInputs, use_route: bool = True) -> JointPrediction:
+    def forward(
+        self, inputs: SceneInputs, use_route: bool = True, lane_features: torch.Tensor | None = None
+    ) -> JointPrediction:
         """Predict ``K`` joint scenes.
 
         Args:
             inputs: a batch of scenes.
             use_route: inject the ego route command where ``route_mask`` is set (also requires
                 the config's ``use_route``); ``False`` gives the unconditioned prediction.
+            lane_features: precomputed :meth:`encode_lanes` of the map tokens (see :meth:`encode`).
         Returns:
             :class:`JointPrediction` with means ``[B, K, A, F, 2]`` and covs ``[B, K, A, F, 2, 2]``
             in each agent's local frame (metres, m^2) and logits ``[B, K]``.
         """
         cfg = self.config
-        agent_feat = self.encode(inputs)  # [B, A, D]
+        agent_feat = self.encode(inputs, lane_features)  # [B, A, D]
         b, a, d = agent_feat.shape
         k = cfg.num_modes
         mixed = torch.cat(

@@ -58,3 +58,24 @@ def test_bf_with_the_network_has_k_pow_depth_leaves(av2_root, tiny_net):
     res = build_bf_tree(tiny_net, av2_root, tree_preset("bf_srch", max_depth=2, horizon_steps=20))
     assert res.tree.validate().num_leaves == tiny_net.config.num_modes**2
     assert res.stats.network_calls == (1, 1)
+
+
+def test_aime_tree_is_the_same_with_the_map_encodings_kept(av2_root, tiny_net):
+    """The planner's predictor keeps map-token encodings across calls: on a real map the AIME tree,
+    built twice (a second planning cycle), matches the plain network's tree to float tolerance and
+    the second build encodes no map token."""
+    from mind.model.map_cache import CachedMapPredictor
+
+    cfg = tree_preset("aime", beta=2.0, max_depth=3, merge=False)
+    cached = CachedMapPredictor(tiny_net)
+    with torch.no_grad():
+        plain = build_aime_tree(tiny_net, av2_root, cfg).tree
+        first = build_aime_tree(cached, av2_root, cfg).tree
+        misses = cached.misses
+        second = build_aime_tree(cached, av2_root, cfg).tree
+    assert cached.misses == misses and cached.hits > 0
+    for tree in (first, second):
+        assert tree.num_nodes == plain.num_nodes
+        np.testing.assert_allclose(tree.means, plain.means, atol=1e-4)
+        np.testing.assert_array_equal(tree.parent, plain.parent)
+        np.testing.assert_allclose(tree.prob, plain.prob, atol=1e-5)

@@ -12,6 +12,8 @@ import torch
 
 from mind.core.interfaces import Observation
 from mind.data.features import FeatureConfig, build_map_tokens
+from mind.model.map_cache import CachedMapPredictor
+from mind.model.network import ScenePredictor
 from mind.planning.planners.bridge import BridgeConfig
 from mind.planning.planners.contingency import ContingencyTreePlanner
 from mind.planning.planners.source import PlanContext, PlannerMemory
@@ -28,6 +30,10 @@ logger = logging.getLogger(__name__)
 @dataclass
 class NetworkTreeSource:
     """Scenario trees from the scene network with :func:`mind.tree.builder.build_tree`.
+
+    A :class:`~mind.model.network.ScenePredictor` is called through a
+    :class:`~mind.model.map_cache.CachedMapPredictor` kept with the map's tokens in the planner's
+    memory: each map token is encoded once per episode, not once per pseudo-observation and cycle.
 
     Attributes:
         predictor: ``forward(SceneInputs, use_route) -> JointPrediction`` (eval mode).
@@ -47,11 +53,13 @@ class NetworkTreeSource:
         mem = ctx.memory
         key = id(obs.scenario.map)
         if mem.map_key != key or mem.map_tokens is None:
-            mem = replace(mem, map_key=key, map_tokens=build_map_tokens(obs.scenario.map, self.features))
+            predictor = CachedMapPredictor(self.predictor) if isinstance(self.predictor, ScenePredictor) else None
+            mem = replace(mem, map_key=key, map_tokens=build_map_tokens(obs.scenario.map, self.features),
+                          map_predictor=predictor)
         root = root_observation_from_scenario(obs.scenario, self.features, route=ctx.route_xy, map_tokens=mem.map_tokens)
         cfg = self.tree if self.tree.horizon_steps >= ctx.horizon_steps else replace(self.tree, horizon_steps=ctx.horizon_steps)
         with torch.no_grad():
-            result = build_tree(self.predictor, root, cfg)
+            result = build_tree(self.predictor if mem.map_predictor is None else mem.map_predictor, root, cfg)
         logger.debug("%s tree: %d nodes, %d leaves, %d network calls", cfg.name, result.tree.num_nodes,
                      result.tree.num_leaves, result.stats.total_network_calls)
         return result.tree, mem

@@ -22,6 +22,8 @@ class PlannerMemory:
     Attributes:
         map_key: identity of the map the cached tokens belong to (``None``: nothing cached).
         map_tokens: cached map tokens of that map (network planners).
+        map_predictor: the network planners' predictor with that map's token encodings kept
+            (:class:`mind.model.map_cache.CachedMapPredictor`), or ``None``.
         lane_paths: cached lane paths of that map (:class:`mind.planning.model_based.lanes.LanePaths`, MB+CP).
         warm_controls: float64 ``[T, 2]`` controls of the executed policy along its most probable
             path at the plan step, or ``None``.
@@ -31,6 +33,7 @@ class PlannerMemory:
 
     map_key: int | None = None
     map_tokens: MapTokens | None = None
+    map_predictor: Any = None
     lane_paths: Any = None
     warm_controls: np.ndarray | None = None
     warm_time_s: float = math.nan
