@@ -194,8 +194,9 @@ class SymmetricFusionLayer(nn.Module):
     Forward:
         node ``[B, N, D]``; edge ``[B, N, M, E]`` (edge ``ij`` = token j seen from token i);
         key_mask bool ``[B, N]`` (True = real token); neighbors: ``None`` for full attention
-        (``M = N``) or int64 ``[B, N, M]`` token indices of each token's keys ->
-        (node ``[B, N, D]``, edge ``[B, N, M, E]``).
+        (``M = N``) or int64 ``[B, N, M]`` token indices of each token's keys; num_queries:
+        ``Q`` to update only the first ``Q`` tokens (all ``N`` stay keys), ``None`` for all ->
+        (node ``[B, Q, D]``, edge ``[B, Q, M, E]``).
     """
 
     def __init__(
@@ -233,11 +234,19 @@ class SymmetricFusionLayer(nn.Module):
             self.edge_norm = nn.LayerNorm(d_edge)
 
     def forward(
-        self, node: torch.Tensor, edge: torch.Tensor, key_mask: torch.Tensor, neighbors: torch.Tensor | None = None
+        self,
+        node: torch.Tensor,
+        edge: torch.Tensor,
+        key_mask: torch.Tensor,
+        neighbors: torch.Tensor | None = None,
+        num_queries: int | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
+        tgt = self.mem_tgt(node)  # every token is a key
+        if num_queries is not None:  # only the first tokens are updated (their rows of edge / neighbors)
+            node, edge = node[:, :num_queries], edge[:, :num_queries]
+            neighbors = None if neighbors is None else neighbors[:, :num_queries]
         b, n, d = node.shape
         h, dh = self.num_heads, self.head_dim
-        tgt = self.mem_tgt(node)
         if neighbors is None:
             tgt_j, mask_j = tgt[:, None], key_mask[:, None, :]  # [B, 1, N, D], [B, 1, N]
         else:
@@ -289,7 +298,10 @@ class FusionTransformer(nn.Module):
     """Stack of :class:`SymmetricFusionLayer`; the last layer does not update edges.
 
     Forward: node ``[B, N, D]``, edge ``[B, N, M, E]``, key_mask ``[B, N]``, neighbors (optional
-    int64 ``[B, N, M]``, see :func:`nearest_neighbors`) -> node ``[B, N, D]``.
+    int64 ``[B, N, M]``, see :func:`nearest_neighbors`), num_outputs (optional ``Q``) -> node
+    ``[B, Q, D]``: the first ``Q`` tokens (all ``N`` when ``None``). The last layer updates only
+    those, with every token as a key, so asking for the agent tokens alone skips the map tokens'
+    last update, which nothing reads.
     """
 
     def __init__(
@@ -306,8 +318,14 @@ class FusionTransformer(nn.Module):
         )
 
     def forward(
-        self, node: torch.Tensor, edge: torch.Tensor, key_mask: torch.Tensor, neighbors: torch.Tensor | None = None
+        self,
+        node: torch.Tensor,
+        edge: torch.Tensor,
+        key_mask: torch.Tensor,
+        neighbors: torch.Tensor | None = None,
+        num_outputs: int | None = None,
     ) -> torch.Tensor:
-        for layer in self.layers:
-            node, edge = layer(node, edge, key_mask, neighbors)
+        last = len(self.layers) - 1
+        for i, layer in enumerate(self.layers):
+            node, edge = layer(node, edge, key_mask, neighbors, num_queries=num_outputs if i == last else None)
         return node

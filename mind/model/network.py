@@ -322,8 +322,7 @@ class ScenePredictor(nn.Module):
         if neighbors is not None:
             rpe = rpe.gather(2, neighbors[..., None].expand(-1, -1, -1, rpe.shape[-1]))  # [B, N, M, 5]
         edge = self.rpe_encoder(rpe * self.rpe_scale)
-        fused = self.fusion(tokens, edge, key_mask, neighbors)
-        return fused[:, :a]
+        return self.fusion(tokens, edge, key_mask, neighbors, num_outputs=a)
 
     def encode_lanes(self, lane_points: torch.Tensor, lane_attr: torch.Tensor) -> torch.Tensor:
         """Map-token features ``[B, L, D]`` from ``lane_points [B, L, P, 4]`` and ``lane_attr [B, L, *]``.

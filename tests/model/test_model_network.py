@@ -289,3 +289,26 @@ def test_shared_map_tokens_get_the_gradient_of_every_scene() -> None:
         grads.append([p.grad.clone() for p in net.lane_encoder.parameters()])
     for a, b in zip(*grads):
         torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
+
+
+@pytest.mark.parametrize("neighbors", [None, 3])
+def test_fusion_updates_only_the_tokens_asked_for_with_every_token_a_key(neighbors) -> None:
+    """``num_outputs=Q``: the first ``Q`` tokens and their gradients equal the full stack's."""
+    from mind.model.layers import FusionTransformer, nearest_neighbors
+
+    torch.manual_seed(0)
+    fusion = FusionTransformer(16, 8, 2, 3, 32, 0.0)
+    b, n, q = 2, 9, 4
+    node = torch.randn(b, n, 16, requires_grad=True)
+    key_mask = torch.ones(b, n, dtype=torch.bool)
+    key_mask[1, -2:] = False
+    idx = None if neighbors is None else nearest_neighbors(torch.rand(b, n, n), key_mask, neighbors)
+    edge = torch.randn(b, n, n if idx is None else neighbors, 8)
+    full = fusion(node, edge, key_mask, idx)[:, :q]
+    (grad_full,) = torch.autograd.grad(full.square().sum(), node)
+    part = fusion(node, edge, key_mask, idx, num_outputs=q)
+    (grad_part,) = torch.autograd.grad(part.square().sum(), node)
+    assert part.shape == (b, q, 16)
+    torch.testing.assert_close(part, full, atol=1e-6, rtol=1e-6)
+    torch.testing.assert_close(grad_part, grad_full, atol=1e-6, rtol=1e-6)
+    assert grad_part[:, q:].abs().sum() > 0  # the other tokens still count, as keys
