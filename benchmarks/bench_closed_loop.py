@@ -172,7 +172,7 @@ def main(argv: list[str] | None = None) -> None:
     lines = [
         "# Closed-loop planning latency per cycle",
         "",
-        f"- command: `python -m benchmarks.bench_closed_loop {' '.join(argv)}`".rstrip(),
+        f"- command: `{' '.join(['python -m benchmarks.bench_closed_loop', *argv])}`",
         f"- network: {net_label}; torch threads: {args.threads}; {args.cycles} cycles per episode; BF-SRCH depth {args.bf_depth}"
         + (f"; {args.warmup_cycles} untimed warm-up cycles per episode first (per planner: "
            + ", ".join(f"{r['planner']} {r['warmup_s']:.0f} s" for r in rows if r["scenes"] == rows[0]["scenes"]) + ")"

@@ -14,7 +14,9 @@ root observation of every AV2 demo scenario):
 
 Every variant's tree is checked against ``plain``'s (same structure, means within 1e-3 m) before
 anything is timed. Reports the median tree-build and network wall time per variant and scene, and
-the speed-up over ``plain``. Writes ``results/benchmarks/reuse.{md,json}``.
+the speed-up over ``plain``; then the network forward alone, ``plain`` against ``agents_last``
+(interleaved), on the forward benchmark's scene (``benchmarks/bench_model.py``: 50 agents /
+150 map tokens) at batch 1 and 32. Writes ``results/benchmarks/reuse.{md,json}``.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -29,6 +32,7 @@ import numpy as np
 import torch
 from hydra.utils import instantiate
 
+from benchmarks.bench_model import random_scene_batch
 from mind.data.index import ScenarioIndex
 from mind.model.layers import FusionTransformer
 from mind.model.map_cache import CachedMapPredictor
@@ -80,6 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=5, help="timed builds per variant and scene")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--out", type=Path, default=OUT)
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(argv)
     from mind.model.lit_module import load_predictor
 
@@ -114,6 +119,17 @@ def main(argv: list[str] | None = None) -> None:
                     res = build_tree(predictors[v], root, tree_cfg)
                     times[v][scene].append(time.perf_counter() - t0)
                     net_times[v][scene].append(sum(res.stats.network_time_s))
+        forward = {}
+        for batch in (1, 32):
+            x = random_scene_batch(batch)
+            torch.testing.assert_close(predictors["plain"](x).means, net(x).means, atol=1e-4, rtol=1e-4)
+            ts = {"plain": [], "agents_last": []}
+            for _ in range(3 * args.repeats + 2):
+                for v in ts:
+                    t0 = time.perf_counter()
+                    predictors[v](x)
+                    ts[v].append(time.perf_counter() - t0)
+            forward[batch] = {v: float(np.median(t[2:])) * 1e3 for v, t in ts.items()}
     med = lambda xs: float(np.median(xs)) * 1e3  # noqa: E731
     rows = [{"scene": s, "nodes": nodes[s], **{f"{v}_ms": med(times[v][s]) for v in VARIANTS},
              **{f"{v}_network_ms": med(net_times[v][s]) for v in VARIANTS}} for s in roots]
@@ -122,11 +138,12 @@ def main(argv: list[str] | None = None) -> None:
             "machine": platform.processor() or platform.machine(), "torch": torch.__version__,
             "date": time.strftime("%Y-%m-%d %H:%M:%S")}
     args.out.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(args.out / "reuse.json", {"meta": meta, "rows": rows, "overall_ms": overall})
+    atomic_write_json(args.out / "reuse.json", {"meta": meta, "rows": rows, "overall_ms": overall,
+                                                "forward_ms": forward})
     lines = [
         "# Tree building: what the network re-uses (A/B, interleaved)",
         "",
-        f"- command: `python -m benchmarks.bench_reuse {' '.join(argv or [])}`".rstrip(),
+        f"- command: `{' '.join(['python -m benchmarks.bench_reuse', *(argv or [])])}`",
         f"- network: {args.ckpt.name}; torch threads {args.threads}; {args.repeats} timed builds per variant and scene, "
         f"interleaved; the MIND planner's tree settings (`conf/planner/aime.yaml`), root of each AV2 demo",
         f"- machine: {meta['machine']}, torch {meta['torch']}, {meta['date']}; 1-min load average {load_before:.2f} before the run",
@@ -140,6 +157,10 @@ def main(argv: list[str] | None = None) -> None:
                      + " | ".join(f"{r[f'{v}_ms']:.0f} ({r[f'{v}_network_ms']:.0f})" for v in VARIANTS) + " |")
     lines += ["", "Median over every scene and repeat: "
               + ", ".join(f"{v} {overall[v]:.0f} ms ({overall['plain'] / overall[v]:.2f}x plain)" for v in VARIANTS) + "."]
+    lines += ["", f"Network forward alone (50 agents / 150 map tokens, median of {3 * args.repeats} interleaved calls):", "",
+              "| batch | plain (ms) | agents_last (ms) | agents_last / plain |", "| ---: | ---: | ---: | ---: |"]
+    for batch, f in forward.items():
+        lines.append(f"| {batch} | {f['plain']:.1f} | {f['agents_last']:.1f} | {f['agents_last'] / f['plain']:.2f} |")
     atomic_write_text(args.out / "reuse.md", "\n".join(lines) + "\n")
     print("\n".join(lines))
 
