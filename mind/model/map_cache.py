@@ -81,7 +81,7 @@ class CachedMapPredictor:
             gen = torch.Generator().manual_seed(0)
             self._proj = torch.randn(rows.shape[1], generator=gen, dtype=torch.float64).to(rows.device)
             self.clear()
-        keys = rows.double() @ self._proj  # [R]
+        keys = (rows.double() * self._proj).sum(-1)  # [R]; row by row, so a token's key is the same at any position
         unique, inverse = torch.unique(keys, return_inverse=True)
         slots = [self._index.get(k, -1) for k in unique.tolist()]
         slot = torch.tensor(slots, dtype=torch.int64, device=rows.device)
