@@ -30,6 +30,8 @@ def commands(ckpt: Path | None, quick: bool) -> list[list[str]]:
         ["benchmarks.ipopt_reference"],
         ["benchmarks.bench_tree", *with_ckpt, *(["--max-scenes", "1", "--bf-depth", "2"] if quick else [])],
         ["benchmarks.bench_closed_loop", *with_ckpt, *(["--cycles", "3", "--synthetic", "1"] if quick else [])],
+        *([["benchmarks.bench_reuse", *with_ckpt,
+            *(["--repeats", "1", "--out", "/tmp/mind-quick-reuse"] if quick else [])]] if ckpt is not None else []),
         ["benchmarks.bench_scaling", *with_ckpt,
          *(["--agents", "8,32", "--lanes", "32", "--repeats", "2", "--out", "/tmp/mind-quick-scaling"] if quick else [])],
         # Table II diagnostics on the shipped network (Table II's settings): only with a checkpoint
