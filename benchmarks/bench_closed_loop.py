@@ -165,8 +165,8 @@ def main(argv: list[str] | None = None) -> None:
             "warmup_cycles": args.warmup_cycles,
             "bf_srch_depth": args.bf_depth, "machine": platform.processor() or platform.machine(),
             "torch": torch.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
-            "load_average_1min": os.getloadavg()[0] if load_before is None else load_before,
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+            "load_average_1min": load_before,
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}  # kB on Linux
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.out / "closed_loop.json", {"meta": meta, "rows": rows})
     lines = [

@@ -11,35 +11,43 @@ stay the same; its predictions equal the plain forward's to float tolerance
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import math
 
 import torch
+from torch import nn
 
 from mind.data.batch import SceneInputs
 from mind.model.network import ScenePredictor
 from mind.model.outputs import JointPrediction
 
 
-class CachedMapPredictor:
+class CachedMapPredictor(nn.Module):
     """A :class:`~mind.model.network.ScenePredictor` whose map-token encodings persist across calls.
 
-    Tokens are matched by content (a float64 random projection of the token's raw points and
-    attributes, then an exact comparison of the stored token with the new one); a call whose tokens
-    collide with different stored ones is encoded without the cache, so the cache never changes a
-    prediction. The stored encodings are dropped when any weight of the network changes (an
-    optimiser step or a ``load_state_dict``), when the input dtype or device changes, and when more
-    than ``max_tokens`` distinct tokens have been stored. Under autograd (training) every call takes
-    the plain path.
+    Tokens are matched by content: an exact integer key of each token's raw float32 bits (their
+    sum weighted by fixed random coefficients small enough for int64 not to overflow, so the same at any
+    position and on any device), then a bitwise comparison of the stored token with the new one; a call
+    whose tokens collide with different stored ones is encoded without the cache, so the cache
+    never changes a prediction. The stored encodings are dropped when a weight of the network
+    changes through autograd-visible in-place ops or is replaced (an optimiser step,
+    ``load_state_dict``, ``param.data = ...``), and when the input dtype or device changes; a
+    write through ``param.data.<op>_()`` is invisible to that check, so call :meth:`clear` after
+    one. Under autograd (training) or autocast every call takes the plain path. A network compiled
+    in place (``load_predictor(compile=True)``) is cached too; its forward with precomputed map
+    features is its own compiled shape family.
 
     Args:
         net: the network (eval mode).
-        max_tokens: most distinct map tokens kept (one map's tokens are a few thousand at most).
+        max_tokens: most distinct map tokens kept (one map's tokens are a few thousand at most);
+            tokens beyond it are encoded per call.
 
     Call: ``(inputs, use_route=True) -> JointPrediction``, as the network (the
-    :class:`~mind.tree.builder.Predictor` contract).
+    :class:`~mind.tree.builder.Predictor` contract). ``hits`` / ``misses`` count distinct tokens
+    per call found in / added to the cache.
     """
 
     def __init__(self, net: ScenePredictor, max_tokens: int = 20_000) -> None:
+        super().__init__()
         if not isinstance(net, ScenePredictor):
             raise TypeError(f"CachedMapPredictor wraps a ScenePredictor, got {type(net).__name__}")
         if max_tokens < 1:
@@ -48,70 +56,71 @@ class CachedMapPredictor:
         self.max_tokens = int(max_tokens)
         self.hits = 0
         self.misses = 0
-        self._index: dict[float, int] = {}
-        self._raw: torch.Tensor | None = None  # [S, C] stored token contents
+        self._index: dict[int, int] = {}
+        self._bits: torch.Tensor | None = None  # [S, C] int32 bits of the stored tokens
         self._feat: torch.Tensor | None = None  # [S, D] their encodings
-        self._proj: torch.Tensor | None = None
+        self._coef: torch.Tensor | None = None
         self._stamp: tuple = ()
 
     # -- the Predictor contract ---------------------------------------------------------------
-    def __call__(self, inputs: SceneInputs, use_route: bool = True) -> JointPrediction:
-        if torch.is_grad_enabled():
+    def forward(self, inputs: SceneInputs, use_route: bool = True) -> JointPrediction:
+        if torch.is_grad_enabled() or torch.is_autocast_enabled(inputs.lane_points.device.type):
             return self.net(inputs, use_route=use_route)
         return self.net(inputs, use_route=use_route, lane_features=self.lane_features(inputs))
 
-    def parameters(self) -> Iterator[torch.nn.Parameter]:
-        """The wrapped network's parameters (its device is the predictor's device)."""
-        return self.net.parameters()
-
     def clear(self) -> None:
         """Drop every stored encoding."""
-        self._index, self._raw, self._feat = {}, None, None
+        self._index, self._bits, self._feat = {}, None, None
 
     # -- the cache ------------------------------------------------------------------------------
     def lane_features(self, inputs: SceneInputs) -> torch.Tensor:
         """:meth:`ScenePredictor.encode_lanes` of ``inputs``' map tokens, ``[B, L, D]``, from the cache
         where it holds them (the rest are encoded in one call and stored)."""
         b, n_lanes, p, c = inputs.lane_points.shape
+        if b * n_lanes == 0 or inputs.lane_points.dtype != torch.float32:
+            return self.net.encode_lanes(inputs.lane_points, inputs.lane_attr)
         rows = torch.cat([inputs.lane_points.reshape(b * n_lanes, p * c), inputs.lane_attr.reshape(b * n_lanes, -1)], -1)
-        if rows.shape[0] == 0:
+        if rows.dtype != torch.float32:  # float64 map attributes: keys are over float32 bits
             return self.net.encode_lanes(inputs.lane_points, inputs.lane_attr)
         self._check_stamp(rows)
-        if self._proj is None or self._proj.shape[0] != rows.shape[1] or self._proj.device != rows.device:
+        bits = rows.contiguous().view(torch.int32)
+        if self._coef is None or self._coef.shape[0] != bits.shape[1] or self._coef.device != bits.device:
             gen = torch.Generator().manual_seed(0)
-            self._proj = torch.randn(rows.shape[1], generator=gen, dtype=torch.float64).to(rows.device)
+            top = 2 ** (62 - 31 - math.ceil(math.log2(bits.shape[1] + 1)))  # no int64 overflow in the sum
+            self._coef = torch.randint(1, top, (bits.shape[1],), generator=gen, dtype=torch.int64).to(bits.device)
             self.clear()
-        keys = (rows.double() * self._proj).sum(-1)  # [R]; row by row, so a token's key is the same at any position
+        keys = (bits.long() * self._coef).sum(-1)  # [R] int64, |key| < 2^62: exact in any order
         unique, inverse = torch.unique(keys, return_inverse=True)
-        slots = [self._index.get(k, -1) for k in unique.tolist()]
-        slot = torch.tensor(slots, dtype=torch.int64, device=rows.device)
+        slot = torch.tensor([self._index.get(k, -1) for k in unique.tolist()], dtype=torch.int64, device=rows.device)
         first = torch.full((len(unique),), rows.shape[0], dtype=torch.int64, device=rows.device)
         first = first.scatter_reduce(0, inverse, torch.arange(rows.shape[0], device=rows.device), reduce="amin")
         new = slot < 0
-        if bool(new.any()):
-            if self._raw is not None and self._raw.shape[0] + int(new.sum()) > self.max_tokens:
-                self.clear()
-                slot = torch.full_like(slot, -1)
-                new = torch.ones_like(new)
+        n_new = int(new.sum())
+        stored = 0 if self._bits is None else self._bits.shape[0]
+        if n_new and stored + n_new > self.max_tokens:
+            self.clear()
+            slot, new, n_new, stored = torch.full_like(slot, -1), torch.ones_like(new), len(unique), 0
+            if n_new > self.max_tokens:  # more distinct tokens in one call than the cache holds
+                return self.net.encode_lanes(inputs.lane_points, inputs.lane_attr)
+        if n_new:
             fresh = rows[first[new]]
-            feat = self.net.encode_lanes(fresh[:, : p * c].view(-1, p, c)[None], fresh[:, p * c:][None])[0]
-            start = 0 if self._raw is None else self._raw.shape[0]
-            self._raw = fresh if self._raw is None else torch.cat([self._raw, fresh])
+            feat = self.net.encode_lanes(fresh[:, : p * c].view(1, n_new, p, c), fresh[:, p * c:][None])[0]
+            self._bits = bits[first[new]] if self._bits is None else torch.cat([self._bits, bits[first[new]]])
             self._feat = feat if self._feat is None else torch.cat([self._feat, feat])
-            ids = torch.arange(start, start + len(fresh), device=rows.device)
+            ids = torch.arange(stored, stored + n_new, device=rows.device)
             slot = slot.masked_scatter(new, ids)
-            for k, i in zip(unique[new].tolist(), ids.tolist()):
-                self._index[k] = i
-        self.misses += int(new.sum())
-        self.hits += int((~new).sum())
+            self._index.update(zip(unique[new].tolist(), ids.tolist()))
         per_row = slot[inverse]
-        if not bool((self._raw[per_row] == rows).all()):  # a projection collision: never guess
+        if not bool((self._bits[per_row] == bits).all()):  # a key collision: never guess
             return self.net.encode_lanes(inputs.lane_points, inputs.lane_attr)
+        self.misses += n_new
+        self.hits += len(unique) - n_new
         return self._feat[per_row].view(b, n_lanes, -1)
 
     def _check_stamp(self, rows: torch.Tensor) -> None:
-        stamp = (rows.dtype, rows.device, tuple(p._version for p in self.net.parameters()),
-                 tuple(id(p) for p in self.net.parameters()))
+        params = list(self.net.parameters())
+        stamp = (rows.device, tuple(p._version for p in params), tuple(p.data_ptr() for p in params),
+                 tuple(id(p) for p in params))
         if stamp != self._stamp:
             self.clear()
             self._stamp = stamp

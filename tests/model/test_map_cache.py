@@ -62,8 +62,10 @@ def test_a_weight_change_drops_the_stored_encodings() -> None:
         cached(scene)
         net.load_state_dict(other.state_dict())
         _assert_same(cached(scene), other(scene))
-        with torch.no_grad():
-            next(net.lane_encoder.parameters()).add_(0.5)  # an in-place update, as an optimiser step
+        next(net.lane_encoder.parameters()).add_(0.5)  # an in-place update, as an optimiser step
+        _assert_same(cached(scene), net(scene))
+        first = next(net.lane_encoder.parameters())
+        first.data = first.data * 0.5  # a replaced tensor
         _assert_same(cached(scene), net(scene))
 
 
@@ -74,19 +76,39 @@ def test_the_cache_is_bounded_and_never_guesses_on_a_collision() -> None:
     with torch.no_grad():
         for s in scenes:
             _assert_same(cached(s), net(s))
-            assert cached._raw.shape[0] <= 8
-        # a projection that maps every token to one key: the cache must fall back to the plain path
-        cached._proj = torch.zeros_like(cached._proj)
+            assert cached._bits.shape[0] <= 8
+        # coefficients that give every token one key: the cache must fall back to the plain path
+        cached._coef = torch.zeros_like(cached._coef)
         cached.clear()
         _assert_same(cached(scenes[0]), net(scenes[0]))
+        # more distinct tokens in one call than the cache holds: encoded, not stored
+        small = CachedMapPredictor(net, max_tokens=2)
+        _assert_same(small(scenes[1]), net(scenes[1]))
+        assert small._bits is None or small._bits.shape[0] <= 2
 
 
-def test_training_calls_take_the_plain_path() -> None:
+def test_training_and_autocast_calls_take_the_plain_path() -> None:
     net = _net().train()
     scene = make_scene_inputs(batch=2, agents=4, lanes=6, seed=4)
     cached = CachedMapPredictor(net)
     out = cached(scene)
     out.means.sum().backward()
     assert cached.misses == 0 and next(net.lane_encoder.parameters()).grad is not None
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        cached(scene)
+    assert cached.misses == 0 and cached._feat is None
+
+
+def test_the_wrapper_is_on_the_network_s_device_and_takes_empty_maps() -> None:
+    from mind.utils.torch_utils import module_device
+
+    net = _net()
+    assert module_device(CachedMapPredictor(_net().to("meta"))) == torch.device("meta")
+    scene = make_scene_inputs(batch=2, agents=4, lanes=6, seed=5)
+    empty = scene.replace(lane_points=scene.lane_points[:, :0], lane_attr=scene.lane_attr[:, :0],
+                          lane_pose=scene.lane_pose[:, :0], lane_mask=scene.lane_mask[:, :0],
+                          rpe=scene.rpe[:, :4, :4])
+    with torch.no_grad():
+        _assert_same(CachedMapPredictor(net)(empty), net(empty))
     with pytest.raises(TypeError, match="ScenePredictor"):
         CachedMapPredictor(torch.nn.Linear(2, 2))

@@ -389,3 +389,33 @@ def test_marc_lane_change_policies_follow_their_own_lane_and_route():
                              0.2, BridgeConfig())
     np.testing.assert_allclose(pol.problem.route.numpy(), tree.policy_route, atol=1e-9)  # each tree its own route
     assert model_based_tree(obs, route, paths, dc_replace(cfg, ego_lane_change_s=0.0), 50).policy_route is None
+
+
+def test_network_planner_encodes_each_map_token_once_per_episode(tiny_net, optim, av2_observations):
+    """The MIND planner keeps its map's token encodings from cycle to cycle (one cache per map and
+    network, dropped by ``reset``), and its plan equals the plan of a planner without them."""
+    from mind.model.map_cache import CachedMapPredictor
+
+    obs = av2_observations[0]
+    planner = make_planner("aime", tiny_net, optim)
+    first = planner.plan(obs)
+    cache = planner.memory.map_predictor
+    assert isinstance(cache, CachedMapPredictor) and cache.net is tiny_net and cache.misses > 0
+    misses = cache.misses
+    planner.plan(obs)
+    assert planner.memory.map_predictor is cache and cache.misses == misses  # nothing new to encode
+    planner.reset()
+    assert planner.memory.map_predictor is None
+    plain = make_planner("aime", tiny_net, optim)
+    plain.source.predictor = _Uncached(tiny_net)
+    np.testing.assert_allclose(plain.plan(obs).control, first.control, atol=1e-4)
+
+
+class _Uncached:
+    """The network behind a plain callable: the planner cannot wrap it."""
+
+    def __init__(self, net) -> None:
+        self.net = net
+
+    def __call__(self, inputs, use_route=True):
+        return self.net(inputs, use_route=use_route)

@@ -53,9 +53,10 @@ class NetworkTreeSource:
         mem = ctx.memory
         key = id(obs.scenario.map)
         if mem.map_key != key or mem.map_tokens is None:
-            predictor = CachedMapPredictor(self.predictor) if isinstance(self.predictor, ScenePredictor) else None
             mem = replace(mem, map_key=key, map_tokens=build_map_tokens(obs.scenario.map, self.features),
-                          map_predictor=predictor)
+                          map_predictor=None)
+        if isinstance(self.predictor, ScenePredictor) and getattr(mem.map_predictor, "net", None) is not self.predictor:
+            mem = replace(mem, map_predictor=CachedMapPredictor(self.predictor))
         root = root_observation_from_scenario(obs.scenario, self.features, route=ctx.route_xy, map_tokens=mem.map_tokens)
         cfg = self.tree if self.tree.horizon_steps >= ctx.horizon_steps else replace(self.tree, horizon_steps=ctx.horizon_steps)
         with torch.no_grad():
