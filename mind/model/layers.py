@@ -328,4 +328,4 @@ class FusionTransformer(nn.Module):
         last = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
             node, edge = layer(node, edge, key_mask, neighbors, num_queries=num_outputs if i == last else None)
-        return node
+        return node if num_outputs is None else node[:, :num_outputs]  # (a no-op unless there are no layers)
