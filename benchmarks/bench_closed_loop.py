@@ -56,11 +56,13 @@ def _predictor(ckpt: Path | None, compile: bool = False):
     return net, "CPU-default network (conf/model/cpu.yaml), random weights" + (" (compiled)" if compile else "")
 
 
-def _stats(values_s: list[float]) -> dict[str, float]:
-    v = np.asarray(values_s, dtype=np.float64) * 1e3
+def _stats(values: list[float], scale: float = 1e3, suffix: str = "_ms") -> dict[str, float]:
+    """Median / p95 / mean of ``values`` times ``scale`` (default: seconds to ``*_ms``); NaN when empty."""
+    v = np.asarray(values, dtype=np.float64) * scale
     if not len(v):
-        return {"median_ms": float("nan"), "p95_ms": float("nan"), "mean_ms": float("nan")}
-    return {"median_ms": float(np.median(v)), "p95_ms": float(np.percentile(v, 95)), "mean_ms": float(v.mean())}
+        return {f"{k}{suffix}": float("nan") for k in ("median", "p95", "mean")}
+    return {f"median{suffix}": float(np.median(v)), f"p95{suffix}": float(np.percentile(v, 95)),
+            f"mean{suffix}": float(v.mean())}
 
 
 class _TreeSizes:
@@ -81,13 +83,6 @@ class _TreeSizes:
 
     def __getattr__(self, name):
         return getattr(self.inner, name)
-
-
-def _counts(values: list[int]) -> dict[str, float]:
-    v = np.asarray(values, dtype=np.float64)
-    if not len(v):
-        return {"median": float("nan"), "p95": float("nan"), "mean": float("nan")}
-    return {"median": float(np.median(v)), "p95": float(np.percentile(v, 95)), "mean": float(v.mean())}
 
 
 def _episode(spec: EpisodeSpec, cycles: int, planner, suites: dict, guards: dict):
@@ -159,7 +154,7 @@ def main(argv: list[str] | None = None) -> None:
                      wall_s)
         for group, acc in per_group.items():
             rows.append({"planner": name, "scenes": group, "cycles": len(acc["total"]), "warmup_s": warmup_s,
-                         "nodes": _counts(acc["nodes"]), "leaves": _counts(acc["leaves"]),
+                         "nodes": _stats(acc["nodes"], 1.0, ""), "leaves": _stats(acc["leaves"], 1.0, ""),
                          "total": _stats(acc["total"]), **{s: _stats(acc[s]) for s in (*STAGES, STAGE_GUARD)}})
     meta = {"network": net_label, "threads": args.threads, "cycles_per_episode": args.cycles,
             "warmup_cycles": args.warmup_cycles,

@@ -77,10 +77,10 @@ class CachedMapPredictor(nn.Module):
         """:meth:`ScenePredictor.encode_lanes` of ``inputs``' map tokens, ``[B, L, D]``, from the cache
         where it holds them (the rest are encoded in one call and stored)."""
         b, n_lanes, p, c = inputs.lane_points.shape
-        if b * n_lanes == 0 or inputs.lane_points.dtype != torch.float32:
+        if b * n_lanes == 0:
             return self.net.encode_lanes(inputs.lane_points, inputs.lane_attr)
         rows = torch.cat([inputs.lane_points.reshape(b * n_lanes, p * c), inputs.lane_attr.reshape(b * n_lanes, -1)], -1)
-        if rows.dtype != torch.float32:  # float64 map attributes: keys are over float32 bits
+        if rows.dtype != torch.float32:  # keys are over float32 bits
             return self.net.encode_lanes(inputs.lane_points, inputs.lane_attr)
         self._check_stamp(rows)
         bits = rows.contiguous().view(torch.int32)
