@@ -116,6 +116,8 @@ class NetworkConfig:
         num_future_steps: predicted steps ``F`` (60 at 10 Hz).
         agent_channels: channels of the history-encoder pyramid scales.
         agent_blocks_per_scale: conv residual blocks per scale.
+        history_steps: most recent history steps the agent encoder reads; 0 = all the inputs have.
+            The encoder's cost grows linearly with it (``model=planner`` reads the last 2 s).
         lane_hidden: PointNet width of the lane and route encoders.
         num_decoder_blocks: residual MLP blocks after mode/agent aggregation.
         use_route: whether the route command is injected at all.
@@ -152,6 +154,7 @@ class NetworkConfig:
     num_future_steps: int = NUM_FUTURE_STEPS
     agent_channels: tuple[int, ...] = (32, 64)
     agent_blocks_per_scale: int = 1
+    history_steps: int = 0
     lane_hidden: int = 64
     num_decoder_blocks: int = 2
     use_route: bool = True
@@ -179,8 +182,10 @@ class NetworkConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"model config key {name!r} must be a positive integer, got {value!r}")
-        if not isinstance(self.num_neighbors, int) or self.num_neighbors < 0:
-            raise ValueError(f"model config key 'num_neighbors' must be an integer >= 0, got {self.num_neighbors!r}")
+        for name in ("num_neighbors", "history_steps"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+                raise ValueError(f"model config key {name!r} must be an integer >= 0, got {value!r}")
         if self.num_decoder_blocks < 0:
             raise ValueError(f"model config key 'num_decoder_blocks' must be >= 0, got {self.num_decoder_blocks}")
         if self.d_model % self.num_heads != 0:
@@ -299,9 +304,12 @@ class ScenePredictor(nn.Module):
         tokens computed earlier (:class:`mind.model.map_cache.CachedMapPredictor` keeps them
         across calls); ``None`` encodes them here.
         """
-        b, a, h, c = inputs.agent_hist.shape
+        hist = inputs.agent_hist
+        if self.config.history_steps:
+            hist = hist[:, :, -self.config.history_steps:]
+        b, a, h, c = hist.shape
         lanes = inputs.num_lanes
-        agent_feat = self.agent_encoder((inputs.agent_hist * self.hist_scale).reshape(b * a, h, c)).view(b, a, -1)
+        agent_feat = self.agent_encoder((hist * self.hist_scale).reshape(b * a, h, c)).view(b, a, -1)
         agent_feat = agent_feat + self.type_embedding(inputs.agent_type.clamp(0, len(ObjectType) - 1))
         if lane_features is None:
             lane_features = self.encode_lanes(inputs.lane_points, inputs.lane_attr)

@@ -46,7 +46,8 @@ def test_every_config_group_option_composes(override: str, tmp_path: Path) -> No
         assert isinstance(module, ScenePredictionModule)
         assert module.loss_config.assignment == ("marginal" if option == "marginal" else "joint")
         assert module.net.config.num_modes == 6
-        expected = {"cpu": (64, 2, 4), "marginal": (64, 2, 4), "cpu_large": (96, 3, 4), "paper": (128, 6, 8)}[option]
+        expected = {"cpu": (64, 2, 4), "marginal": (64, 2, 4), "cpu_large": (96, 3, 4), "paper": (128, 6, 8),
+                    "planner": (32, 2, 2)}[option]
         c = module.net.config
         assert (c.d_model, c.num_fusion_layers, c.num_heads) == expected
     elif group == "logger":

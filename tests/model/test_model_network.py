@@ -50,6 +50,20 @@ def test_prediction_invariant_to_rigid_motion_of_scene(num_neighbors: int) -> No
     torch.testing.assert_close(out.logits, ref.logits, atol=1e-5, rtol=0)
 
 
+def test_history_steps_reads_only_the_most_recent_steps() -> None:
+    net = _build(history_steps=7)
+    x = make_scene_inputs(batch=2, agents=5, lanes=6, seed=8)
+    plain = _build()  # the same weights (same seed), reading the whole history
+    older = x.agent_hist.clone()
+    older[:, :, :-7, :6] += torch.randn(older[:, :, :-7, :6].shape, generator=torch.Generator().manual_seed(1))
+    with torch.no_grad():
+        out = net(x)
+        torch.testing.assert_close(net(x.replace(agent_hist=older)).means, out.means)  # older steps unread
+        ref = plain(x.replace(agent_hist=x.agent_hist[:, :, -7:]))
+    torch.testing.assert_close(out.means, ref.means)
+    torch.testing.assert_close(out.logits, ref.logits)
+
+
 def test_padding_tokens_do_not_influence_real_agents() -> None:
     net = _build(num_neighbors=6)
     x = make_scene_inputs(batch=2, agents=6, lanes=8, seed=4)
@@ -215,6 +229,8 @@ def test_network_config_errors_name_the_key() -> None:
         NetworkConfig(d_model=30, num_heads=4)
     with pytest.raises(ValueError, match="'num_neighbors'"):
         NetworkConfig(num_neighbors=-1)
+    with pytest.raises(ValueError, match="'history_steps'"):
+        NetworkConfig(history_steps=-2)
     with pytest.raises(ValueError, match="'trajectory'"):
         NetworkConfig(trajectory="bezier")
     with pytest.raises(ValueError, match="'control_degree'"):
