@@ -239,9 +239,14 @@ def test_numpy_cost_equals_torch_cost(ego_offset_m: float, compiled: bool) -> No
     np_cost, np_t = NumpyMindCost(cost, compiled=compiled), NumpyCostTargets.from_targets(t)
     np.testing.assert_allclose(np_cost.value(np_t, x.numpy(), u.numpy()), cost.value(t, x, u).numpy(),
                                rtol=1e-12, atol=1e-12)
-    xb, ub = torch.stack((x, x + 0.3)), torch.stack((u, -u))  # a batch of line-search candidates [nA, S, ...]
+    # a batch of line-search candidates [nA, S, ...]; the third beyond every limit, its yaw wrapping
+    wild = x + torch.as_tensor(rng.normal(0.0, 1.0, x.shape)) * torch.tensor([2.0, 2.0, 20.0, 9.0, 6.0, 0.8],
+                                                                               dtype=x.dtype)
+    xb, ub = torch.stack((x, x + 0.3, wild)), torch.stack((u, -u, 3 * u))
+    assert bool((wild[:, 2] > config.limits.speed_max_mps).any() and (wild[:, 5].abs() > config.limits.steer_max_rad).any())
     np.testing.assert_allclose(np_cost.value(np_t, xb.numpy(), ub.numpy()), cost.value(t, xb, ub).numpy(),
                                rtol=1e-12, atol=1e-12)
-    d_np, d_t = np_cost.derivatives(np_t, x.numpy(), u.numpy()), cost.derivatives(t, x, u)
-    for name in ("lx", "lxx", "lu", "luu"):
-        np.testing.assert_allclose(getattr(d_np, name), getattr(d_t, name).numpy(), rtol=1e-12, atol=1e-12)
+    for xs, us in ((x, u), (wild, 3 * u)):
+        d_np, d_t = np_cost.derivatives(np_t, xs.numpy(), us.numpy()), cost.derivatives(t, xs, us)
+        for name in ("lx", "lxx", "lu", "luu"):
+            np.testing.assert_allclose(getattr(d_np, name), getattr(d_t, name).numpy(), rtol=1e-12, atol=1e-12)

@@ -1,9 +1,10 @@
 """Compiled loops of the numpy MIND cost (:class:`mind.planning.costs.numpy_cost.NumpyMindCost`).
 
-The nearest route segment and the collision term (value, gradient, Gauss-Newton Hessian) per step
-without the ``[S, C, A]`` intermediate arrays, skipping the (ego circle, agent) pairs whose hinge
-is zero (numba, ``cache=True``, ``error_model="numpy"``: a division by zero gives inf/NaN, caught
-by the solver's finiteness tests, instead of raising). Same arithmetic as the numpy array code.
+The weighted step cost and its gradient and Gauss-Newton Hessian, each in one pass over the steps:
+no ``[N, S]`` temporaries per term and no ``[S, C, A]`` intermediates of the collision term, whose
+(ego circle, agent) pairs with a zero hinge are skipped (numba, ``cache=True``,
+``error_model="numpy"``: a division by zero gives inf/NaN, caught by the solver's finiteness tests,
+instead of raising). Same arithmetic as the numpy array code, in the order of its terms.
 """
 
 from __future__ import annotations
@@ -17,40 +18,32 @@ from mind.core.state import S
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def route_nearest_kernel(pos, seg_start, seg_dir, seg_inv_len2, res_out, d2_out, idx_out):  # pragma: no cover
-    """Nearest route segment of ``pos [N, S, 2]`` among ``seg_* [S, K, ...]``: residual ``res_out [N, S, 2]``,
-    squared distance ``d2_out [N, S]``, index ``idx_out [N, S]`` (first minimum, as ``argmin``)."""
-    n_rows, n_steps, n_seg = pos.shape[0], pos.shape[1], seg_start.shape[1]
-    for n in range(n_rows):
-        for s in range(n_steps):
-            px = pos[n, s, 0]
-            py = pos[n, s, 1]
-            best = 0.0
-            bx = 0.0
-            by = 0.0
-            bi = 0
-            for k in range(n_seg):
-                rx = px - seg_start[s, k, 0]
-                ry = py - seg_start[s, k, 1]
-                dx = seg_dir[s, k, 0]
-                dy = seg_dir[s, k, 1]
-                proj = (rx * dx + ry * dy) * seg_inv_len2[s, k]
-                if proj < 0.0:
-                    proj = 0.0
-                elif proj > 1.0:
-                    proj = 1.0
-                ex = rx - proj * dx
-                ey = ry - proj * dy
-                d2 = ex * ex + ey * ey
-                if k == 0 or d2 < best:
-                    best = d2
-                    bx = ex
-                    by = ey
-                    bi = k
-            res_out[n, s, 0] = bx
-            res_out[n, s, 1] = by
-            d2_out[n, s] = best
-            idx_out[n, s] = bi
+def _nearest_segment(px, py, s, seg_start, seg_dir, seg_inv_len2):  # pragma: no cover
+    """Nearest route segment of step ``s`` (``seg_* [S, K, ...]``) to ``(px, py)``: squared distance, residual
+    ``(x, y)`` and index (the first minimum, as ``argmin``)."""
+    best = 0.0
+    bx = 0.0
+    by = 0.0
+    bi = 0
+    for k in range(seg_start.shape[1]):
+        rx = px - seg_start[s, k, 0]
+        ry = py - seg_start[s, k, 1]
+        dx = seg_dir[s, k, 0]
+        dy = seg_dir[s, k, 1]
+        proj = (rx * dx + ry * dy) * seg_inv_len2[s, k]
+        if proj < 0.0:
+            proj = 0.0
+        elif proj > 1.0:
+            proj = 1.0
+        ex = rx - proj * dx
+        ey = ry - proj * dy
+        d2 = ex * ex + ey * ey
+        if k == 0 or d2 < best:
+            best = d2
+            bx = ex
+            by = ey
+            bi = k
+    return best, bx, by, bi
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -64,29 +57,26 @@ def _mahalanobis(cx, cy, s, a, mean, p00, p01, p11, eps):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def collision_value_kernel(x, offsets, mean, p00, p01, p11, active, d_bnd, eps, out):  # pragma: no cover
-    """``out [N, S]`` = Σ over ego circles and agents of ``hinge^2``, ``hinge = relu(D_bnd - D) * active``,
-    with ``D`` the Mahalanobis distance of the circle centre ``p + offset (cos yaw, sin yaw)`` of
-    ``x [N, S, 6]`` to the agent Gaussian (``mean [S, A, 2]``, precision entries ``p** [S, A]``)."""
-    n_rows, n_steps, n_agents = x.shape[0], x.shape[1], mean.shape[1]
-    for n in range(n_rows):
-        for s in range(n_steps):
-            cos_y = math.cos(x[n, s, S.YAW])
-            sin_y = math.sin(x[n, s, S.YAW])
-            acc = 0.0
-            for c in range(offsets.shape[0]):
-                cx = x[n, s, S.X] + offsets[c] * cos_y
-                cy = x[n, s, S.Y] + offsets[c] * sin_y
-                for a in range(n_agents):
-                    w = active[s, a]
-                    if w == 0.0:
-                        continue
-                    _, _, dist = _mahalanobis(cx, cy, s, a, mean, p00, p01, p11, eps)
-                    h = d_bnd - dist
-                    if not h <= 0.0:  # NaN propagates
-                        h *= w
-                        acc += h * h
-            out[n, s] = acc
+def _collision_sum(px, py, yaw, s, offsets, mean, p00, p01, p11, active, d_bnd, eps):  # pragma: no cover
+    """Σ over ego circles and agents of ``hinge^2``, ``hinge = relu(D_bnd - D) * active``, with ``D`` the
+    Mahalanobis distance of the circle centre ``(px, py) + offset (cos yaw, sin yaw)`` to the agent
+    Gaussian of step ``s`` (``mean [S, A, 2]``, precision entries ``p** [S, A]``)."""
+    cos_y = math.cos(yaw)
+    sin_y = math.sin(yaw)
+    acc = 0.0
+    for c in range(offsets.shape[0]):
+        cx = px + offsets[c] * cos_y
+        cy = py + offsets[c] * sin_y
+        for a in range(mean.shape[1]):
+            w = active[s, a]
+            if w == 0.0:
+                continue
+            _, _, dist = _mahalanobis(cx, cy, s, a, mean, p00, p01, p11, eps)
+            h = d_bnd - dist
+            if not h <= 0.0:  # NaN propagates
+                h *= w
+                acc += h * h
+    return acc
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -123,3 +113,112 @@ def collision_derivative_kernel(x, offsets, mean, p00, p01, p11, active, d_bnd, 
                     for j in range(3):
                         rj = j if j < 2 else 3
                         lxx[s, ri, rj] += wc * g[i] * g[j]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def step_value_kernel(x, u, seg_start, seg_dir, seg_inv_len2, seg_heading, target_speed, ego_mean, ego_p00, ego_p01,
+                      ego_p11, step_weight, offsets, mean, p00, p01, p11, active, d_bnd, eps, w, lim, inv_wheelbase,
+                      out):  # pragma: no cover
+    """The whole weighted step cost ``out [N, S]`` of ``x [N, S, 6]``, ``u [N, S, 2]`` in one pass (the
+    terms of :meth:`NumpyMindCost.value`, without its ``[N, S]`` temporaries).
+
+    ``w``: float64 ``[11]`` weights (route_lateral, route_heading, speed, accel, jerk, steer_rate, steer,
+    lateral_accel, limits, decision, collision); ``lim``: float64 ``[5]`` (speed_min, speed_max,
+    accel_min, accel_max, steer_max)."""
+    n_rows, n_steps = x.shape[0], x.shape[1]
+    v_mid, v_half = 0.5 * (lim[1] + lim[0]), 0.5 * (lim[1] - lim[0])
+    a_mid, a_half = 0.5 * (lim[3] + lim[2]), 0.5 * (lim[3] - lim[2])
+    two_pi = 2.0 * math.pi
+    for n in range(n_rows):
+        for s in range(n_steps):
+            px = x[n, s, S.X]
+            py = x[n, s, S.Y]
+            best, _, _, bi = _nearest_segment(px, py, s, seg_start, seg_dir, seg_inv_len2)
+            v = x[n, s, S.V]
+            yaw = x[n, s, S.YAW]
+            acc = x[n, s, S.ACC]
+            steer = x[n, s, S.STEER]
+            head_res = (yaw - seg_heading[s, bi] + math.pi) % two_pi - math.pi
+            dv = v - target_speed[s]
+            lat = v * v * math.tan(steer) * inv_wheelbase
+            jerk = u[n, s, 0]
+            rate = u[n, s, 1]
+            total = (w[0] * best + w[1] * head_res * head_res + w[2] * dv * dv + w[3] * acc * acc
+                     + w[4] * jerk * jerk + w[5] * rate * rate + w[6] * steer * steer + w[7] * lat * lat)
+            e_v = max(abs(v - v_mid) - v_half, 0.0)
+            e_a = max(abs(acc - a_mid) - a_half, 0.0)
+            e_s = max(abs(steer) - lim[4], 0.0)
+            ex = px - ego_mean[s, 0]
+            ey = py - ego_mean[s, 1]
+            decision = ego_p00[s] * ex * ex + 2.0 * ego_p01[s] * ex * ey + ego_p11[s] * ey * ey
+            col = _collision_sum(px, py, yaw, s, offsets, mean, p00, p01, p11, active, d_bnd, eps)
+            total = total + w[8] * (e_v * e_v + e_a * e_a + e_s * e_s) + w[9] * decision + w[10] * col
+            out[n, s] = total * step_weight[s]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def step_derivative_kernel(x, u, seg_start, seg_dir, seg_inv_len2, seg_heading, seg_normal, target_speed, ego_mean,
+                           ego_p00, ego_p01, ego_p11, step_weight, offsets, mean, p00, p01, p11, active, d_bnd, eps, w,
+                           lim, inv_wheelbase, lx, lxx, lu, luu):  # pragma: no cover
+    """The weighted gradient and Gauss-Newton Hessian of the step cost at ``x [S, 6]``, ``u [S, 2]`` in one
+    pass (the terms of :meth:`NumpyMindCost.derivatives`), written into the zeroed ``lx [S, 6]``,
+    ``lxx [S, 6, 6]``, ``lu [S, 2]``, ``luu [S, 2, 2]``; ``w`` and ``lim`` as in :func:`step_value_kernel`."""
+    n_steps = x.shape[0]
+    two_pi = 2.0 * math.pi
+    wr, gd, wl, wlim = 2.0 * w[0], 2.0 * w[9], 2.0 * w[7], 2.0 * w[8]
+    for s in range(n_steps):
+        px = x[s, S.X]
+        py = x[s, S.Y]
+        _, bx, by, bi = _nearest_segment(px, py, s, seg_start, seg_dir, seg_inv_len2)
+        n0 = seg_normal[s, bi, 0]
+        n1 = seg_normal[s, bi, 1]
+        v = x[s, S.V]
+        yaw = x[s, S.YAW]
+        acc = x[s, S.ACC]
+        steer = x[s, S.STEER]
+        head_res = (yaw - seg_heading[s, bi] + math.pi) % two_pi - math.pi
+        ex = px - ego_mean[s, 0]
+        ey = py - ego_mean[s, 1]
+        lx[s, S.X] = wr * bx + gd * (ego_p00[s] * ex + ego_p01[s] * ey)
+        lx[s, S.Y] = wr * by + gd * (ego_p01[s] * ex + ego_p11[s] * ey)
+        lxx[s, S.X, S.X] = wr * n0 * n0 + gd * ego_p00[s]
+        hxy = wr * n0 * n1 + gd * ego_p01[s]
+        lxx[s, S.X, S.Y] = hxy
+        lxx[s, S.Y, S.X] = hxy
+        lxx[s, S.Y, S.Y] = wr * n1 * n1 + gd * ego_p11[s]
+        tan_st = math.tan(steer)
+        lat = v * v * tan_st * inv_wheelbase
+        j_v = 2.0 * v * tan_st * inv_wheelbase
+        j_st = v * v * (1.0 + tan_st * tan_st) * inv_wheelbase
+        v_hi = max(v - lim[1], 0.0)
+        v_lo = max(lim[0] - v, 0.0)
+        a_hi = max(acc - lim[3], 0.0)
+        a_lo = max(lim[2] - acc, 0.0)
+        st_ex = max(abs(steer) - lim[4], 0.0)
+        sign = 1.0 if steer > 0.0 else (-1.0 if steer < 0.0 else 0.0)
+        lx[s, S.V] = 2.0 * w[2] * (v - target_speed[s]) + wl * lat * j_v + wlim * (v_hi - v_lo)
+        lx[s, S.YAW] = 2.0 * w[1] * head_res
+        lx[s, S.ACC] = 2.0 * w[3] * acc + wlim * (a_hi - a_lo)
+        lx[s, S.STEER] = 2.0 * w[6] * steer + wl * lat * j_st + wlim * st_ex * sign
+        lxx[s, S.V, S.V] = 2.0 * w[2] + wl * j_v * j_v + (wlim if (v_hi > 0.0 or v_lo > 0.0) else 0.0)
+        cross = wl * j_v * j_st
+        lxx[s, S.V, S.STEER] = cross
+        lxx[s, S.STEER, S.V] = cross
+        lxx[s, S.YAW, S.YAW] = 2.0 * w[1]
+        lxx[s, S.ACC, S.ACC] = 2.0 * w[3] + (wlim if (a_hi > 0.0 or a_lo > 0.0) else 0.0)
+        lxx[s, S.STEER, S.STEER] = 2.0 * w[6] + wl * j_st * j_st + (wlim if st_ex > 0.0 else 0.0)
+        lu[s, 0] = 2.0 * w[4] * u[s, 0]
+        lu[s, 1] = 2.0 * w[5] * u[s, 1]
+        luu[s, 0, 0] = 2.0 * w[4]
+        luu[s, 1, 1] = 2.0 * w[5]
+    collision_derivative_kernel(x, offsets, mean, p00, p01, p11, active, d_bnd, eps, 2.0 * w[10], lx, lxx)
+    for s in range(n_steps):  # the per-step weight
+        ws = step_weight[s]
+        for i in range(lx.shape[1]):
+            lx[s, i] *= ws
+            for j in range(lxx.shape[2]):
+                lxx[s, i, j] *= ws
+        for i in range(lu.shape[1]):
+            lu[s, i] *= ws
+            for j in range(luu.shape[2]):
+                luu[s, i, j] *= ws

@@ -3,8 +3,8 @@
 Used by the tree iLQR on the CPU (:mod:`mind.planning.ilqr.numpy_kernel`), where numpy's
 per-operation overhead (about 1 µs) is several times smaller than torch's on these small arrays.
 Same formulas as :class:`~mind.planning.costs.torch_cost.MindCost` (checked equal to it in
-``tests/planning/test_costs.py``); with ``compiled`` the nearest route segment and the collision
-term run as the compiled loops of :mod:`mind.planning.costs.compiled`.
+``tests/planning/test_costs.py``); with ``compiled`` the value and the derivatives each run as one
+compiled pass over the steps (:mod:`mind.planning.costs.compiled`).
 """
 
 from __future__ import annotations
@@ -16,11 +16,7 @@ import numpy as np
 import torch
 
 from mind.core.state import CONTROL_DIM, STATE_DIM, S, U
-from mind.planning.costs.compiled import (
-    collision_derivative_kernel,
-    collision_value_kernel,
-    route_nearest_kernel,
-)
+from mind.planning.costs.compiled import step_derivative_kernel, step_value_kernel
 from mind.planning.costs.torch_cost import CostDerivatives, CostTargets, MindCost
 
 
@@ -84,18 +80,12 @@ class NumpyMindCost:
         self.wheelbase_m = cost.wheelbase_m
         self.d_bnd = cost.d_bnd
         self.circle_offsets = cost.circle_offsets
-        self.compiled = compiled  # nearest route segment and collision term as compiled loops (mind.planning.costs.compiled)
-
-    def _route_compiled(self, t: NumpyCostTargets, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Nearest segment's residual ``[..., S, 2]``, squared distance ``[..., S]``, index ``[..., S]``."""
-        if t.seg_start.shape[0] != pos.shape[-2] or t.seg_inv_len2.shape != t.seg_start.shape[:2]:
-            raise ValueError(f"route segments {t.seg_start.shape} do not match {pos.shape[-2]} steps")
-        flat = np.ascontiguousarray(pos.reshape(-1, *pos.shape[-2:]))
-        res, d2 = np.empty_like(flat), np.empty(flat.shape[:-1])
-        idx = np.empty(flat.shape[:-1], dtype=np.int64)
-        route_nearest_kernel(flat, t.seg_start, t.seg_dir, t.seg_inv_len2, res, d2, idx)
-        lead = pos.shape[:-1]
-        return res.reshape(pos.shape), d2.reshape(lead), idx.reshape(lead)
+        self.compiled = compiled  # value and derivatives as one compiled pass each (mind.planning.costs.compiled)
+        w, lim = cost.weights, cost.limits
+        self._value_weights = np.array([w.route_lateral, w.route_heading, w.speed, w.accel, w.jerk, w.steer_rate, w.steer,
+                                        w.lateral_accel, w.limits, w.decision, w.collision], dtype=np.float64)
+        self._value_limits = np.array([lim.speed_min_mps, lim.speed_max_mps, lim.accel_min_mps2, lim.accel_max_mps2,
+                                       lim.steer_max_rad], dtype=np.float64)
 
     def _collision_args(self, t: NumpyCostTargets) -> tuple:
         if t.agent_mean.shape[:2] != t.agent_p00.shape or t.agent_active.shape != t.agent_p00.shape:
@@ -135,10 +125,12 @@ class NumpyMindCost:
 
     def value(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Weighted per-step cost ``[..., S]`` of ``x [..., S, 6]``, ``u [..., S, 2]``."""
+        if self.compiled:
+            return self._value_compiled(t, x, u)
         w, lim = self.weights, self.limits
         pos = x[..., S.X : S.Y + 1]
         v, yaw, acc, steer = x[..., S.V], x[..., S.YAW], x[..., S.ACC], x[..., S.STEER]
-        _, d2min, idx = self._route_compiled(t, pos) if self.compiled else self._route(t, pos)
+        _, d2min, idx = self._route(t, pos)
         heading = t.seg_heading[..., 0] if t.seg_heading.shape[-1] == 1 else np.take_along_axis(
             np.broadcast_to(t.seg_heading, (*idx.shape, t.seg_heading.shape[-1])), idx[..., None], -1)[..., 0]
         head_res = np.remainder(yaw - heading + math.pi, 2 * math.pi) - math.pi
@@ -157,19 +149,29 @@ class NumpyMindCost:
         excess = e_v * e_v + e_a * e_a + e_s * e_s
         ex, ey = pos[..., 0] - t.ego_mean[:, 0], pos[..., 1] - t.ego_mean[:, 1]
         decision = t.ego_p00 * ex * ex + 2.0 * t.ego_p01 * ex * ey + t.ego_p11 * ey * ey
-        if self.compiled:
-            flat = np.ascontiguousarray(x.reshape(-1, *x.shape[-2:]))
-            col = np.empty(flat.shape[:-1])
-            collision_value_kernel(flat, *self._collision_args(t), col)
-            col = col.reshape(x.shape[:-1])
-        else:
-            _, _, _, hinge = self._collision(t, self.circle_centres(x))
-            col = (hinge * hinge).sum((-1, -2))
+        _, _, _, hinge = self._collision(t, self.circle_centres(x))
+        col = (hinge * hinge).sum((-1, -2))
         total = total + w.limits * excess + w.decision * decision + w.collision * col
         return total * t.weight
 
+    def _value_compiled(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """:meth:`value` as one compiled pass over the steps (:func:`step_value_kernel`)."""
+        if t.seg_start.shape[0] != x.shape[-2] or t.seg_inv_len2.shape != t.seg_start.shape[:2]:
+            raise ValueError(f"route segments {t.seg_start.shape} do not match {x.shape[-2]} steps")
+        if x.shape[:-1] != u.shape[:-1]:
+            raise ValueError(f"states {x.shape} and controls {u.shape} disagree")
+        flat_x = np.ascontiguousarray(x.reshape(-1, *x.shape[-2:]), dtype=np.float64)
+        flat_u = np.ascontiguousarray(u.reshape(-1, *u.shape[-2:]), dtype=np.float64)
+        out = np.empty(flat_x.shape[:-1])
+        step_value_kernel(flat_x, flat_u, t.seg_start, t.seg_dir, t.seg_inv_len2, np.ascontiguousarray(t.seg_heading),
+                          t.target_speed, t.ego_mean, t.ego_p00, t.ego_p01, t.ego_p11, t.weight,
+                          *self._collision_args(t), self._value_weights, self._value_limits, 1.0 / self.wheelbase_m, out)
+        return out.reshape(x.shape[:-1])
+
     def derivatives(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> CostDerivatives:
         """Weighted gradient and Gauss–Newton Hessian (numpy arrays in a :class:`CostDerivatives`)."""
+        if self.compiled:
+            return self._derivatives_compiled(t, x, u)
         w, lim = self.weights, self.limits
         n_steps = x.shape[0]
         pos = x[:, S.X : S.Y + 1]
@@ -178,11 +180,8 @@ class NumpyMindCost:
         lxx = np.zeros((n_steps, STATE_DIM, STATE_DIM))
 
         rows = np.arange(n_steps)
-        if self.compiled:
-            r_min, _, idx = self._route_compiled(t, pos)
-        else:
-            res, _, idx = self._route(t, pos)
-            r_min = res[rows, idx]
+        res, _, idx = self._route(t, pos)
+        r_min = res[rows, idx]
         normal = t.seg_normal[rows, idx]
         heading = t.seg_heading[rows, idx]
         head_res = np.remainder(yaw - heading + math.pi, 2 * math.pi) - math.pi
@@ -220,9 +219,6 @@ class NumpyMindCost:
         lxx[:, S.STEER, S.STEER] = 2.0 * w.steer + wl * j_st * j_st + wlim * (st_ex > 0)
 
         # collision per circle and agent (chain rule through dp_c/dyaw = d_c (-sin yaw, cos yaw))
-        if self.compiled:
-            collision_derivative_kernel(np.ascontiguousarray(x), *self._collision_args(t), 2.0 * w.collision, lx, lxx)
-            return self._finish_derivatives(t, u, lx, lxx)
         pdx, pdy, dist, hinge = self._collision(t, self.circle_centres(x))
         inv_d = 1.0 / dist
         gx, gy = pdx * inv_d, pdy * inv_d  # dD/dp [S, C, A]
@@ -242,6 +238,20 @@ class NumpyMindCost:
                 if i != j:
                     lxx[:, j, i] += h
         return self._finish_derivatives(t, u, lx, lxx)
+
+    def _derivatives_compiled(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> CostDerivatives:
+        """:meth:`derivatives` as one compiled pass over the steps (:func:`step_derivative_kernel`)."""
+        n_steps = x.shape[0]
+        if t.seg_start.shape[0] != n_steps or t.seg_inv_len2.shape != t.seg_start.shape[:2]:
+            raise ValueError(f"route segments {t.seg_start.shape} do not match {n_steps} steps")
+        lx, lxx = np.zeros((n_steps, STATE_DIM)), np.zeros((n_steps, STATE_DIM, STATE_DIM))
+        lu, luu = np.zeros((n_steps, CONTROL_DIM)), np.zeros((n_steps, CONTROL_DIM, CONTROL_DIM))
+        step_derivative_kernel(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(u, dtype=np.float64),
+                               t.seg_start, t.seg_dir, t.seg_inv_len2, np.ascontiguousarray(t.seg_heading),
+                               np.ascontiguousarray(t.seg_normal), t.target_speed, t.ego_mean, t.ego_p00, t.ego_p01,
+                               t.ego_p11, t.weight, *self._collision_args(t), self._value_weights, self._value_limits,
+                               1.0 / self.wheelbase_m, lx, lxx, lu, luu)
+        return CostDerivatives(lx=lx, lxx=lxx, lu=lu, luu=luu)
 
     def _finish_derivatives(self, t: NumpyCostTargets, u: np.ndarray, lx: np.ndarray, lxx: np.ndarray) -> CostDerivatives:
         """Control terms and the per-step weight."""
