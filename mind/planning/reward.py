@@ -36,6 +36,7 @@ from pathlib import Path
 import torch
 
 from mind.core.state import S, U
+from mind.planning.costs.torch_cost import CostTargets
 from mind.planning.ilqr import ILQRConfig, ILQRResult, TreeILQR, WarmStart
 from mind.planning.ilqr.reduce import tree_sum
 from mind.planning.trajectory_tree import TrajectoryTreeProblem
@@ -133,9 +134,11 @@ def tree_rewards(
     controls: torch.Tensor,
     reward: RewardConfig,
     solver: TreeILQR,
+    targets: CostTargets | None = None,
 ) -> RewardTerms:
-    """``Q(tau)`` of every tree for ``states [S, 6]``, ``controls [S, 2]``."""
-    targets = solver.cost.prepare(problem)
+    """``Q(tau)`` of every tree for ``states [S, 6]``, ``controls [S, 2]``; ``targets``: the problem's
+    ``solver.cost.prepare(problem)`` when the solve already made it."""
+    targets = solver.cost.prepare(problem) if targets is None else targets
     centres = solver.cost.circle_centres(states)  # [S, C, 2]
     diff = centres[:, :, None, :] - targets.agent_mean[:, None]  # [S, C, A, 2]
     q = (diff * (targets.agent_prec[:, None] @ diff[..., None]).squeeze(-1)).sum(-1)
@@ -244,7 +247,7 @@ class ContingencyPlanner:
         t0 = time.perf_counter()
         result = self.solver.solve(problem, warm_start=warm_start)
         t1 = time.perf_counter()
-        terms = tree_rewards(problem, result.states, result.controls, self.config.reward, self.solver)
+        terms = tree_rewards(problem, result.states, result.controls, self.config.reward, self.solver, result.targets)
         score = torch.where(result.fallback, torch.full_like(terms.total, -math.inf), terms.total)
         best = int(torch.argmax(score)) if bool(torch.isfinite(score).any()) else 0
         first = result.first_controls(problem)[best]

@@ -53,6 +53,10 @@ def test_selection_prefers_the_policy_that_fits_its_scenarios() -> None:
     torch.testing.assert_close(rewards.total, rewards.safe + rewards.efficiency + rewards.comfort)
     assert rewards.safe[1] >= rewards.safe[0]  # yielding keeps more Mahalanobis margin
     torch.testing.assert_close(sel.first_control, sel.result.first_controls(problem)[sel.best_tree])
+    # the selection reuses the solve's cost data; preparing them afresh gives the same rewards
+    assert sel.result.targets is not None
+    fresh = tree_rewards(problem, sel.result.states, sel.result.controls, planner.config.reward, planner.solver)
+    torch.testing.assert_close(fresh.total, rewards.total, rtol=0, atol=0)
     assert sel.total_ms >= sel.solve_ms > 0
     # efficiency alone picks the faster policy, safety alone the yielding one
     only_eff = dataclasses.replace(planner.config.reward, lambda_safe=0.0, lambda_comf=0.0)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import torch
 
+from mind.planning.costs.torch_cost import CostTargets
 from mind.planning.trajectory_tree import TrajectoryTreeProblem
 
 
@@ -32,6 +33,8 @@ class ILQRResult:
         cost: ``[B]`` final cost per tree; initial_cost: ``[B]`` cost of the initial guess.
         iterations: int64 ``[B]``; converged: bool ``[B]``; fallback: bool ``[B]`` (braking plan).
         timings: :class:`SolveTimings`.
+        targets: the problem's per-step cost data the solve used (``MindCost.prepare``), for reuse by
+            the policy reward; ``None`` for other costs.
     """
 
     states: torch.Tensor
@@ -42,6 +45,7 @@ class ILQRResult:
     converged: torch.Tensor
     fallback: torch.Tensor
     timings: SolveTimings
+    targets: CostTargets | None = None
 
     def first_controls(self, problem: TrajectoryTreeProblem) -> torch.Tensor:
         """``[B, 2]`` control of each tree's first step (shared by all its branches)."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -161,15 +162,20 @@ class TreeILQR:
         compiled = self.config.solver.compiled
         kernel = NumpyTreeKernel(problem, dyn.dt_s, dyn.wheelbase_m, dyn.steer_limit_rad, dyn.speed_floor_mps,
                                  compiled=compiled)
+        np_cost, np_targets = NumpyMindCost(self.cost, compiled=compiled), NumpyCostTargets.from_targets(targets)
         with np.errstate(all="ignore"):
-            out = kernel.solve(NumpyMindCost(self.cost, compiled=compiled), NumpyCostTargets.from_targets(targets),
-                               x0.numpy(), cands.numpy(), bad.numpy(), self.config.solver)
+            out = kernel.solve(np_cost, np_targets, x0.numpy(), cands.numpy(), bad.numpy(), self.config.solver)
         t_setup, t_deriv, t_back, t_fwd, t_ls = out.times
+
+        def step_cost(x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+            with np.errstate(all="ignore"):
+                return torch.from_numpy(np_cost.value(np_targets, x.numpy(), u.numpy()))
+
         return self._finalize(
             problem, targets, torch.from_numpy(out.states), torch.from_numpy(out.controls),
             torch.from_numpy(out.cost), torch.from_numpy(out.initial_cost), torch.from_numpy(out.iterations),
             torch.from_numpy(out.converged), torch.from_numpy(out.bad), out.n_iter, t_start,
-            ((t_prep - t_start) + t_setup, t_deriv, t_back, t_fwd, t_ls),
+            ((t_prep - t_start) + t_setup, t_deriv, t_back, t_fwd, t_ls), step_cost,
         )
 
     def _solve_torch(self, problem: TrajectoryTreeProblem, targets: CostTargets, x0: torch.Tensor, cands: torch.Tensor,
@@ -340,10 +346,11 @@ class TreeILQR:
     # ------------------------------------------------------------------ result
     def _effective_controls(
         self, problem: TrajectoryTreeProblem, targets: CostTargets, states: torch.Tensor, controls: torch.Tensor,
-        cost: torch.Tensor,
+        cost: torch.Tensor, step_cost: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Steer rates of steps whose steering hit the hard limit replaced by the applied ones
-        ``(steer' - steer) / dt`` (what the vehicle should execute); those trees' costs recomputed."""
+        ``(steer' - steer) / dt`` (what the vehicle should execute); those trees' costs recomputed, by
+        ``step_cost(states, controls) -> [S]`` (the solve's own cost backend) or ``self.cost.value``."""
         dyn = self.dynamics
         if not isinstance(dyn, KinematicBicycle) or not math.isfinite(dyn.steer_limit_rad):
             return states, controls, cost
@@ -356,7 +363,8 @@ class TreeILQR:
         controls = controls.clone()
         controls[:, U.STEER_RATE] = torch.where(hit, applied, controls[:, U.STEER_RATE])
         n_trees = problem.num_trees
-        new_cost = tree_sum(self.cost.value(targets, states, controls), problem.step_tree, n_trees)
+        step = self.cost.value(targets, states, controls) if step_cost is None else step_cost(states, controls)
+        new_cost = tree_sum(step, problem.step_tree, n_trees)
         changed = tree_any(hit, problem.step_tree, n_trees)
         return states, controls, torch.where(changed, new_cost, cost)
 
@@ -374,14 +382,16 @@ class TreeILQR:
         n_iter: int,
         t_start: float,
         stage_s: tuple[float, float, float, float, float],
+        step_cost: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
     ) -> ILQRResult:
         """Sanity check, braking fallback of rejected trees, timings -> :class:`ILQRResult`.
 
-        ``stage_s``: setup, derivatives, backward, forward and line-search times (s).
+        ``stage_s``: setup, derivatives, backward, forward and line-search times (s); ``step_cost``: as in
+        :meth:`_effective_controls`.
         """
         tree, n_trees, dev = problem.step_tree, problem.num_trees, problem.device
         t5 = time.perf_counter()
-        states, controls, cost = self._effective_controls(problem, targets, states, controls, cost)
+        states, controls, cost = self._effective_controls(problem, targets, states, controls, cost, step_cost)
         fallback = bad | unsane_trees(problem, states, controls, self.config.fallback, self.dynamics.state_dim)
         fallback = fallback | ~torch.isfinite(cost)
         if bool(fallback.any()):
@@ -416,4 +426,5 @@ class TreeILQR:
             converged=converged,
             fallback=fallback,
             timings=timings,
+            targets=targets if isinstance(targets, CostTargets) else None,
         )
