@@ -228,8 +228,12 @@ def test_numpy_cost_equals_torch_cost(ego_offset_m: float, compiled: bool) -> No
 
     config = load_planner_config().ilqr
     problem = build_problem(forest_segments(split_leaves(9, 3)), ego_lateral_offset_m=0.5, ego_yaw_rad=0.03)
-    cost = MindCost(dataclasses.replace(config.costs, ego_offset_m=ego_offset_m), config.limits,
-                    config.dynamics.wheelbase_m)
+    # distinct weights, so that no two terms can trade places unnoticed
+    terms = ("route_lateral", "route_heading", "speed", "accel", "jerk", "steer_rate", "steer", "lateral_accel",
+             "limits", "decision", "collision")
+    weights = dataclasses.replace(config.costs, ego_offset_m=ego_offset_m,
+                                  **{k: getattr(config.costs, k) * (1.0 + 0.07 * i) for i, k in enumerate(terms)})
+    cost = MindCost(weights, config.limits, config.dynamics.wheelbase_m)
     rng = np.random.default_rng(0)
     u = torch.as_tensor(rng.normal(0.0, 0.5, (problem.num_steps, 2)))
     x = TreeILQR(config).rollout(problem, u)
@@ -246,6 +250,11 @@ def test_numpy_cost_equals_torch_cost(ego_offset_m: float, compiled: bool) -> No
     assert bool((wild[:, 2] > config.limits.speed_max_mps).any() and (wild[:, 5].abs() > config.limits.steer_max_rad).any())
     np.testing.assert_allclose(np_cost.value(np_t, xb.numpy(), ub.numpy()), cost.value(t, xb, ub).numpy(),
                                rtol=1e-12, atol=1e-12)
+    if compiled:
+        with pytest.raises(ValueError, match="target_speed"):
+            np_cost.value(dataclasses.replace(np_t, target_speed=np_t.target_speed[:5]), x.numpy(), u.numpy())
+        with pytest.raises(ValueError, match="controls"):
+            np_cost.derivatives(np_t, x.numpy(), u.numpy()[:-2])
     for xs, us in ((x, u), (wild, 3 * u)):
         d_np, d_t = np_cost.derivatives(np_t, xs.numpy(), us.numpy()), cost.derivatives(t, xs, us)
         for name in ("lx", "lxx", "lu", "luu"):

@@ -4,7 +4,7 @@ The weighted step cost and its gradient and Gauss-Newton Hessian, each in one pa
 no ``[N, S]`` temporaries per term and no ``[S, C, A]`` intermediates of the collision term, whose
 (ego circle, agent) pairs with a zero hinge are skipped (numba, ``cache=True``,
 ``error_model="numpy"``: a division by zero gives inf/NaN, caught by the solver's finiteness tests,
-instead of raising). Same arithmetic as the numpy array code, in the order of its terms.
+instead of raising). Same formulas as the numpy array code, term by term (equal to rounding).
 """
 
 from __future__ import annotations

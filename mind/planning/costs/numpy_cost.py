@@ -154,12 +154,24 @@ class NumpyMindCost:
         total = total + w.limits * excess + w.decision * decision + w.collision * col
         return total * t.weight
 
+    @staticmethod
+    def _check_compiled_inputs(t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> None:
+        """The shapes the compiled kernels read without bounds checks: one error naming each mismatch."""
+        n_steps, segs = x.shape[-2], t.seg_start.shape[:2]
+        expected = {
+            "states": (x.shape, x.shape[:-1] + (STATE_DIM,)), "controls": (u.shape, x.shape[:-1] + (CONTROL_DIM,)),
+            **{k: (getattr(t, k).shape, (n_steps,)) for k in ("weight", "target_speed", "ego_p00", "ego_p01", "ego_p11")},
+            "ego_mean": (t.ego_mean.shape, (n_steps, 2)), "seg_start": (t.seg_start.shape, (n_steps, segs[1], 2)),
+            "seg_dir": (t.seg_dir.shape, segs + (2,)), "seg_normal": (t.seg_normal.shape, segs + (2,)),
+            "seg_inv_len2": (t.seg_inv_len2.shape, segs), "seg_heading": (t.seg_heading.shape, segs),
+        }
+        bad = [f"{k} {got} (expected {want})" for k, (got, want) in expected.items() if got != want]
+        if bad:
+            raise ValueError(f"compiled MIND cost inputs disagree with {n_steps} steps: " + "; ".join(bad))
+
     def _value_compiled(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """:meth:`value` as one compiled pass over the steps (:func:`step_value_kernel`)."""
-        if t.seg_start.shape[0] != x.shape[-2] or t.seg_inv_len2.shape != t.seg_start.shape[:2]:
-            raise ValueError(f"route segments {t.seg_start.shape} do not match {x.shape[-2]} steps")
-        if x.shape[:-1] != u.shape[:-1]:
-            raise ValueError(f"states {x.shape} and controls {u.shape} disagree")
+        self._check_compiled_inputs(t, x, u)
         flat_x = np.ascontiguousarray(x.reshape(-1, *x.shape[-2:]), dtype=np.float64)
         flat_u = np.ascontiguousarray(u.reshape(-1, *u.shape[-2:]), dtype=np.float64)
         out = np.empty(flat_x.shape[:-1])
@@ -241,9 +253,8 @@ class NumpyMindCost:
 
     def _derivatives_compiled(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> CostDerivatives:
         """:meth:`derivatives` as one compiled pass over the steps (:func:`step_derivative_kernel`)."""
+        self._check_compiled_inputs(t, x, u)
         n_steps = x.shape[0]
-        if t.seg_start.shape[0] != n_steps or t.seg_inv_len2.shape != t.seg_start.shape[:2]:
-            raise ValueError(f"route segments {t.seg_start.shape} do not match {n_steps} steps")
         lx, lxx = np.zeros((n_steps, STATE_DIM)), np.zeros((n_steps, STATE_DIM, STATE_DIM))
         lu, luu = np.zeros((n_steps, CONTROL_DIM)), np.zeros((n_steps, CONTROL_DIM, CONTROL_DIM))
         step_derivative_kernel(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(u, dtype=np.float64),
