@@ -35,6 +35,8 @@ def pseudo_history(
     Returns:
         :class:`AgentHistory` with ``M`` scenes and ``H`` steps, map frame.
     """
+    # a window ends at step t0 and every term is causal (fit, heading fill), so later steps are never read
+    path = path[:, :, : int(np.max(t0))] if len(t0) else path
     m, a, t_max, _ = path.shape
     h = root_history.num_steps
     c, s = np.cos(origin0[2]), np.sin(origin0[2])
@@ -76,7 +78,7 @@ def _fitted_velocities(pos: np.ndarray, hist_valid: np.ndarray, cfg: TreeConfig)
     t_max = pos.shape[2] - h
     one_step = (pos[:, :, h:] - pos[:, :, h - 1 : -1]) / cfg.dt_s
     w = cfg.velocity_window_steps
-    if w <= 1:
+    if w <= 1 or pos.shape[2] < w:  # (no window fits: every step takes the one-step difference)
         return one_step
     coef = savgol_coeffs(w, cfg.velocity_fit_order, deriv=1, delta=cfg.dt_s, pos=w - 1, use="dot")  # [w]
     windows = np.lib.stride_tricks.sliding_window_view(pos[:, :, max(h - w + 1, 0) :], w, axis=2)

@@ -214,6 +214,14 @@ def test_pseudo_history_shifts_and_appends_means():
     # a standing agent keeps its last observed heading
     np.testing.assert_allclose(out.headings[0, 1, 3:], hist.headings[0, 1, -1])
     assert out.valid[0, :2].all() and not out.valid[0, 2, 2:].any()
+    # steps after the latest window's end are never read (the fit and the heading fill are causal)
+    later = path.copy()
+    later[:, :, 3:] = np.nan
+    two = np.array([3, 2])
+    got = pseudo_history(hist, origin0, two, np.repeat(later, 2, 0), cfg)
+    want = pseudo_history(hist, origin0, two, np.repeat(path, 2, 0), cfg)
+    for name in ("positions", "headings", "velocities", "valid"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
 
 
 def _straight_history(h: int, a: int, positions: np.ndarray) -> AgentHistory:
