@@ -251,6 +251,15 @@ def test_numpy_cost_equals_torch_cost(ego_offset_m: float, compiled: bool) -> No
     np.testing.assert_allclose(np_cost.value(np_t, xb.numpy(), ub.numpy()), cost.value(t, xb, ub).numpy(),
                                rtol=1e-12, atol=1e-12)
     if compiled:
+        # bitwise the numpy path's numbers, so that the solver's iterates do not depend on the backend; the
+        # collision sums are left out (the compiled loop adds the circle-agent pairs in its own order)
+        free = MindCost(dataclasses.replace(weights, collision=0.0), config.limits, config.dynamics.wheelbase_m)
+        fast, plain = NumpyMindCost(free, compiled=True), NumpyMindCost(free, compiled=False)
+        for xs, us in ((xb, ub), (x, u)):
+            np.testing.assert_array_equal(fast.value(np_t, xs.numpy(), us.numpy()), plain.value(np_t, xs.numpy(), us.numpy()))
+        d_c, d_p = fast.derivatives(np_t, wild.numpy(), u.numpy()), plain.derivatives(np_t, wild.numpy(), u.numpy())
+        for name in ("lx", "lxx", "lu", "luu"):
+            np.testing.assert_array_equal(getattr(d_c, name), getattr(d_p, name))
         with pytest.raises(ValueError, match="target_speed"):
             np_cost.value(dataclasses.replace(np_t, target_speed=np_t.target_speed[:5]), x.numpy(), u.numpy())
         with pytest.raises(ValueError, match="controls"):

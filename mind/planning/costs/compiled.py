@@ -116,11 +116,13 @@ def collision_derivative_kernel(x, offsets, mean, p00, p01, p11, active, d_bnd, 
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_value_kernel(x, u, seg_start, seg_dir, seg_inv_len2, seg_heading, target_speed, ego_mean, ego_p00, ego_p01,
-                      ego_p11, step_weight, offsets, mean, p00, p01, p11, active, d_bnd, eps, w, lim, inv_wheelbase,
+def step_value_kernel(x, u, tan_steer, seg_start, seg_dir, seg_inv_len2, seg_heading, target_speed, ego_mean, ego_p00, ego_p01,
+                      ego_p11, step_weight, offsets, mean, p00, p01, p11, active, d_bnd, eps, w, lim, wheelbase,
                       out):  # pragma: no cover
     """The whole weighted step cost ``out [N, S]`` of ``x [N, S, 6]``, ``u [N, S, 2]`` in one pass (the
-    terms of :meth:`NumpyMindCost.value`, without its ``[N, S]`` temporaries).
+    terms of :meth:`NumpyMindCost.value`, without its ``[N, S]`` temporaries). ``tan_steer [N, S]`` is
+    numpy's ``tan`` of the steering angle (``math.tan`` differs from it in the last bit for about 1 in
+    150 angles, which would make the solver's iterates differ from the numpy path's).
 
     ``w``: float64 ``[11]`` weights (route_lateral, route_heading, speed, accel, jerk, steer_rate, steer,
     lateral_accel, limits, decision, collision); ``lim``: float64 ``[5]`` (speed_min, speed_max,
@@ -140,7 +142,7 @@ def step_value_kernel(x, u, seg_start, seg_dir, seg_inv_len2, seg_heading, targe
             steer = x[n, s, S.STEER]
             head_res = (yaw - seg_heading[s, bi] + math.pi) % two_pi - math.pi
             dv = v - target_speed[s]
-            lat = v * v * math.tan(steer) * inv_wheelbase
+            lat = v * v * tan_steer[n, s] / wheelbase
             jerk = u[n, s, 0]
             rate = u[n, s, 1]
             total = (w[0] * best + w[1] * head_res * head_res + w[2] * dv * dv + w[3] * acc * acc
@@ -157,12 +159,13 @@ def step_value_kernel(x, u, seg_start, seg_dir, seg_inv_len2, seg_heading, targe
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_derivative_kernel(x, u, seg_start, seg_dir, seg_inv_len2, seg_heading, seg_normal, target_speed, ego_mean,
+def step_derivative_kernel(x, u, tan_steer, seg_start, seg_dir, seg_inv_len2, seg_heading, seg_normal, target_speed, ego_mean,
                            ego_p00, ego_p01, ego_p11, step_weight, offsets, mean, p00, p01, p11, active, d_bnd, eps, w,
                            lim, inv_wheelbase, lx, lxx, lu, luu):  # pragma: no cover
     """The weighted gradient and Gauss-Newton Hessian of the step cost at ``x [S, 6]``, ``u [S, 2]`` in one
     pass (the terms of :meth:`NumpyMindCost.derivatives`), written into the zeroed ``lx [S, 6]``,
-    ``lxx [S, 6, 6]``, ``lu [S, 2]``, ``luu [S, 2, 2]``; ``w`` and ``lim`` as in :func:`step_value_kernel`."""
+    ``lxx [S, 6, 6]``, ``lu [S, 2]``, ``luu [S, 2, 2]``; ``tan_steer [S]``, ``w`` and ``lim`` as in
+    :func:`step_value_kernel`."""
     n_steps = x.shape[0]
     two_pi = 2.0 * math.pi
     wr, gd, wl, wlim = 2.0 * w[0], 2.0 * w[9], 2.0 * w[7], 2.0 * w[8]
@@ -186,7 +189,7 @@ def step_derivative_kernel(x, u, seg_start, seg_dir, seg_inv_len2, seg_heading, 
         lxx[s, S.X, S.Y] = hxy
         lxx[s, S.Y, S.X] = hxy
         lxx[s, S.Y, S.Y] = wr * n1 * n1 + gd * ego_p11[s]
-        tan_st = math.tan(steer)
+        tan_st = tan_steer[s]
         lat = v * v * tan_st * inv_wheelbase
         j_v = 2.0 * v * tan_st * inv_wheelbase
         j_st = v * v * (1.0 + tan_st * tan_st) * inv_wheelbase

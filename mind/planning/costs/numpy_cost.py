@@ -175,9 +175,9 @@ class NumpyMindCost:
         flat_x = np.ascontiguousarray(x.reshape(-1, *x.shape[-2:]), dtype=np.float64)
         flat_u = np.ascontiguousarray(u.reshape(-1, *u.shape[-2:]), dtype=np.float64)
         out = np.empty(flat_x.shape[:-1])
-        step_value_kernel(flat_x, flat_u, t.seg_start, t.seg_dir, t.seg_inv_len2, np.ascontiguousarray(t.seg_heading),
+        step_value_kernel(flat_x, flat_u, np.tan(flat_x[..., S.STEER]), t.seg_start, t.seg_dir, t.seg_inv_len2, np.ascontiguousarray(t.seg_heading),
                           t.target_speed, t.ego_mean, t.ego_p00, t.ego_p01, t.ego_p11, t.weight,
-                          *self._collision_args(t), self._value_weights, self._value_limits, 1.0 / self.wheelbase_m, out)
+                          *self._collision_args(t), self._value_weights, self._value_limits, self.wheelbase_m, out)
         return out.reshape(x.shape[:-1])
 
     def derivatives(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> CostDerivatives:
@@ -257,8 +257,9 @@ class NumpyMindCost:
         n_steps = x.shape[0]
         lx, lxx = np.zeros((n_steps, STATE_DIM)), np.zeros((n_steps, STATE_DIM, STATE_DIM))
         lu, luu = np.zeros((n_steps, CONTROL_DIM)), np.zeros((n_steps, CONTROL_DIM, CONTROL_DIM))
-        step_derivative_kernel(np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(u, dtype=np.float64),
-                               t.seg_start, t.seg_dir, t.seg_inv_len2, np.ascontiguousarray(t.seg_heading),
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        step_derivative_kernel(x, np.ascontiguousarray(u, dtype=np.float64), np.tan(x[:, S.STEER]), t.seg_start,
+                               t.seg_dir, t.seg_inv_len2, np.ascontiguousarray(t.seg_heading),
                                np.ascontiguousarray(t.seg_normal), t.target_speed, t.ego_mean, t.ego_p00, t.ego_p01,
                                t.ego_p11, t.weight, *self._collision_args(t), self._value_weights, self._value_limits,
                                1.0 / self.wheelbase_m, lx, lxx, lu, luu)

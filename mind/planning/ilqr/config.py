@@ -29,8 +29,9 @@ class SolverConfig:
         rel_tolerance: converged when the relative cost decrease of an accepted step (or the
             predicted decrease of a full step) falls below this.
         line_search_steps: step sizes, largest first.
-        line_search: ``backtracking`` (default: the steps are tried one after the other and each
-            tree takes the first that passes the Armijo test, so a full step costs one rollout) or
+        line_search: ``backtracking`` (default: each tree takes the first step that passes the
+            Armijo test; the CPU kernel rolls out the full step, then the shorter ones together, the
+            torch path one after the other, so a full step costs one rollout) or
             ``parallel`` (all steps rolled out together and each tree takes the lowest passing cost;
             more work per iteration but no sequential dependence, for wide GPU batches).
         armijo: accepted if actual decrease > armijo * predicted decrease.

@@ -296,11 +296,17 @@ class NumpyTreeKernel:
         controls ``[S, 2]`` and states ``[S, 6]`` of the passing steps and the rollout time (s)."""
         nb, nx, tree = self.n_trees, STATE_DIM, self.tree
         step_idx = np.arange(self.n_steps)
-        groups = [np.arange(len(alphas))] if cfg.line_search == "parallel" else [[i] for i in range(len(alphas))]
+        parallel = cfg.line_search == "parallel"
+        n_alpha = len(alphas)
+        # backtracking: the full step first, then every shorter one in one batched rollout, where each tree
+        # takes its first passing step: the step that trying them one by one would take (trees are
+        # independent), for at most two rollouts per iteration
+        groups = [np.arange(n_alpha)] if parallel else [np.arange(1), np.arange(1, n_alpha)][: min(n_alpha, 2)]
         best_cost = np.full(nb, math.inf)
         u_new, x_new = it.u.copy(), it.x[nb:].copy()
         t_f = 0.0
-        for group in groups:  # backtracking: one step size per rollout until every searching tree passed
+        trees = np.arange(nb)
+        for group in groups:  # until every searching tree passed
             ta = time.perf_counter()
             base = it.u[None] - alphas[group, None, None] * gains[None, :, :, nx]
             xs_new, us_new = self.rollout(x0, base, gains[:, :, :nx], x_par)
@@ -309,10 +315,9 @@ class NumpyTreeKernel:
             cost_new = np.where(np.isfinite(cost_new), cost_new, math.inf)
             decrease = it.cost[None] - cost_new
             ok = (decrease > cfg.armijo * np.maximum(predicted[group], 0.0)) & (decrease > 0)
-            masked = np.where(ok, cost_new, math.inf)
-            pick = masked.argmin(0)
-            found = searching & np.isfinite(masked[pick, np.arange(nb)])
-            best_cost = np.where(found, masked[pick, np.arange(nb)], best_cost)
+            pick = np.where(ok, cost_new, math.inf).argmin(0) if parallel else ok.argmax(0)  # lowest / first passing
+            found = searching & ok[pick, trees]
+            best_cost = np.where(found, cost_new[pick, trees], best_cost)
             step_found = found[tree]
             sel = pick[tree]
             u_new = np.where(step_found[:, None], us_new[sel, step_idx], u_new)
