@@ -30,6 +30,7 @@ import numpy as np
 import torch
 from hydra.utils import instantiate
 
+from benchmarks import quiet
 from mind.data.index import ScenarioIndex
 from mind.data.synthetic import generate_scenario
 from mind.planning.planners import STAGES
@@ -111,11 +112,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("overrides", nargs="*", help="Hydra overrides for every planner (e.g. planner.tree.max_branch_nodes=8)")
     argv = sys.argv[1:] if argv is None else list(argv)
+    quiet.add_argument(parser)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger("mind.planning.ilqr").setLevel(logging.ERROR)
     torch.set_num_threads(args.threads)
-    load_before = os.getloadavg()[0]
+    load_before = quiet.wait_for_quiet(args.quiet_load, args.quiet_timeout)
     predictor, net_label = _predictor(args.ckpt, args.compile)
     episodes: list[tuple[str, EpisodeSpec]] = []
     if AV2.is_dir():

@@ -16,7 +16,6 @@ import argparse
 import json
 import logging
 import math
-import os
 import platform
 import resource
 import statistics
@@ -28,6 +27,7 @@ import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
+from benchmarks import quiet
 from mind.data.batch import AGENT_FEAT_DIM, LANE_ATTR_DIM, LANE_POINT_FEAT_DIM, ROUTE_FEAT_DIM, SceneInputs
 from mind.data.features import relative_pose_encoding
 from mind.model.losses import prediction_loss
@@ -156,12 +156,13 @@ def bench_training(steps: int, batch_size: int, num_train: int, num_workers: int
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="fewer repeats (smoke run)")
+    quiet.add_argument(parser)
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(2)
     repeats = 5 if args.quick else 30
     t_start = time.perf_counter()
-    load_before = os.getloadavg()[0]
+    load_before = quiet.wait_for_quiet(args.quiet_load, args.quiet_timeout)
     forward = [bench_forward("cpu", (1, 32), repeats), bench_forward("paper", (1,), max(3, repeats // 3))]
     steps, num_train = (6, 48) if args.quick else (30, 96)
     training = bench_training(steps=steps, batch_size=8, num_train=num_train)

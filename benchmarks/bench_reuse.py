@@ -32,6 +32,7 @@ import numpy as np
 import torch
 from hydra.utils import instantiate
 
+from benchmarks import quiet
 from benchmarks.bench_model import random_scene_batch
 from mind.data.index import ScenarioIndex
 from mind.model.layers import FusionTransformer
@@ -85,11 +86,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--out", type=Path, default=OUT)
     argv = sys.argv[1:] if argv is None else list(argv)
+    quiet.add_argument(parser)
     args = parser.parse_args(argv)
     from mind.model.lit_module import load_predictor
 
     torch.set_num_threads(args.threads)
-    load_before = os.getloadavg()[0]
+    load_before = quiet.wait_for_quiet(args.quiet_load, args.quiet_timeout)
     net = load_predictor(args.ckpt).eval()
     cfg = compose_closed_loop(["planner=aime", "predictor=constant_velocity"])
     node, _ = split_planner_guard(cfg)
