@@ -3,8 +3,8 @@
     python -m benchmarks.bench_model [--quick]
 
 Forward latency: one scene of 50 agents / 150 lanes (the DESIGN §9 budget: well under 50 ms
-on a laptop CPU core pair), at batch 1 and 32, ``torch.set_num_threads(2)``, eval mode, no
-grad. Training throughput: AdamW steps of the CPU model on cached synthetic scenes from
+on a laptop CPU core pair), ``model=cpu`` and the closed-loop planners' ``model=planner`` at batch 1
+and 32, ``model=paper`` at batch 1, ``torch.set_num_threads(2)``, eval mode, no grad. Training throughput: AdamW steps of the CPU model on cached synthetic scenes from
 ``mind.data.datamodule.SceneDataModule`` (data-loading share = time waiting for the next batch
 / total step time; with ``num_workers=0`` and with one prefetching worker). Peak memory: the process's max RSS. Writes
 results/benchmarks/model.md and model.json.
@@ -90,7 +90,8 @@ def bench_forward(model: str, batches: tuple[int, ...], repeats: int) -> dict:
     c = net.config
     out = {"model": model, "params": sum(p.numel() for p in net.parameters()), "forward": {},
            "config": {"d_model": c.d_model, "d_edge": c.d_edge, "num_fusion_layers": c.num_fusion_layers,
-                      "num_heads": c.num_heads, "num_neighbors": c.num_neighbors, "num_modes": c.num_modes}}
+                      "num_heads": c.num_heads, "num_neighbors": c.num_neighbors, "num_modes": c.num_modes,
+                      "history_steps": c.history_steps}}
     for b in batches:
         x = random_scene_batch(b)
         with torch.inference_mode():
@@ -163,7 +164,8 @@ def main() -> None:
     repeats = 5 if args.quick else 30
     t_start = time.perf_counter()
     load_before = quiet.wait_for_quiet(args.quiet_load, args.quiet_timeout)
-    forward = [bench_forward("cpu", (1, 32), repeats), bench_forward("paper", (1,), max(3, repeats // 3))]
+    forward = [bench_forward("cpu", (1, 32), repeats), bench_forward("planner", (1, 32), repeats),
+               bench_forward("paper", (1,), max(3, repeats // 3))]
     steps, num_train = (6, 48) if args.quick else (30, 96)
     training = bench_training(steps=steps, batch_size=8, num_train=num_train)
     training_workers = bench_training(steps=steps, batch_size=8, num_train=num_train, num_workers=1)
@@ -194,7 +196,8 @@ def main() -> None:
     lines += ["", "Configs: " + "; ".join(
         f"`{f['model']}` d={f['config']['d_model']}, edge={f['config']['d_edge']}, "
         f"{f['config']['num_fusion_layers']} fusion layers x {f['config']['num_heads']} heads, "
-        f"keys/token={f['config']['num_neighbors'] or 'all'}, K={f['config']['num_modes']}" for f in forward)]
+        f"keys/token={f['config']['num_neighbors'] or 'all'}, history steps={f['config']['history_steps'] or 'all'}, "
+        f"K={f['config']['num_modes']}" for f in forward)]
     lines += ["", "Training (CPU model, AdamW, cached synthetic scenes):", ""]
     for tr in (training, training_workers):
         lines += [
