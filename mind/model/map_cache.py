@@ -28,8 +28,9 @@ class CachedMapPredictor(nn.Module):
     sum weighted by fixed random coefficients small enough for int64 not to overflow, so the same at any
     position and on any device), then a bitwise comparison of the stored token with the new one; a call
     whose tokens collide with different stored ones is encoded without the cache, so the cache
-    never changes a prediction. The stored encodings are dropped when a weight of the network
-    changes through autograd-visible in-place ops or is replaced (an optimiser step,
+    never changes a prediction. The stored encodings are dropped when a weight of the map encoder
+    (``net.lane_encoder``, the only weights they depend on) changes through autograd-visible in-place
+    ops or is replaced, or the encoder itself is (an optimiser step,
     ``load_state_dict``, ``param.data = ...``), and when the input dtype or device changes; a
     write through ``param.data.<op>_()`` is invisible to that check, so call :meth:`clear` after
     one. Under autograd (training) or autocast every call takes the plain path. A network compiled
@@ -118,8 +119,12 @@ class CachedMapPredictor(nn.Module):
         return self._feat[per_row].view(b, n_lanes, -1)
 
     def _check_stamp(self, rows: torch.Tensor) -> None:
-        params = list(self.net.parameters())
-        stamp = (rows.device, tuple(p._version for p in params), tuple(p.data_ptr() for p in params),
+        # the stored encodings are encode_lanes' outputs: only the map encoder's weights (and the buffer
+        # lane_scale, fixed by the config) make them, so only those are watched (walking every
+        # parameter of the network cost more than a small network's map encoding)
+        encoder = self.net.lane_encoder
+        params = list(encoder.parameters())
+        stamp = (rows.device, id(encoder), tuple(p._version for p in params), tuple(p.data_ptr() for p in params),
                  tuple(id(p) for p in params))
         if stamp != self._stamp:
             self.clear()

@@ -67,6 +67,13 @@ def test_a_weight_change_drops_the_stored_encodings() -> None:
         first = next(net.lane_encoder.parameters())
         first.data = first.data * 0.5  # a replaced tensor
         _assert_same(cached(scene), net(scene))
+        net.lane_encoder = other.lane_encoder  # a replaced map encoder
+        _assert_same(cached(scene), net(scene))
+        # weights outside the map encoder do not make the stored encodings: they are kept
+        misses = cached.misses
+        next(net.fusion.parameters()).add_(0.5)
+        _assert_same(cached(scene), net(scene))
+        assert cached.misses == misses and cached.hits > 0
 
 
 def test_the_cache_is_bounded_and_never_guesses_on_a_collision() -> None:
