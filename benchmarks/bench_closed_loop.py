@@ -125,7 +125,9 @@ def main(argv: list[str] | None = None) -> None:
     episodes += [("synthetic", EpisodeSpec("synthetic", None, 9000 + k)) for k in range(args.synthetic)]
     rows = []
     for name in args.planners.split(","):
-        cfg = compose_closed_loop([f"planner={name}", "predictor=constant_velocity", *args.overrides])
+        # no drawing data (only a rendered episode needs it; the closed-loop task turns it off otherwise)
+        cfg = compose_closed_loop([f"planner={name}", "predictor=constant_velocity", "planner.bridge.overlay=false",
+                                   *args.overrides])
         suites = {s: instantiate(cfg.sim[s]) for s in ("av2", "synthetic")}
         node, guard = split_planner_guard(cfg)
         part = instantiate(node)

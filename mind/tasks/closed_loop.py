@@ -271,7 +271,7 @@ def split_planner_guard(cfg: DictConfig) -> tuple[DictConfig, EmergencyBrakeConf
 
 
 def planner_factory(cfg: DictConfig, predictor_loader: Callable[[], Any], ego_offset_m: float | None = None,
-                    sim: SimConfig | None = None) -> Callable[[], Planner]:
+                    sim: SimConfig | None = None, overlay: bool | None = None) -> Callable[[], Planner]:
     """A function that builds a fresh planner from ``cfg.planner``.
 
     The ``planner`` node is a ``_partial_`` ``_target_``; the runtime arguments it takes among
@@ -282,7 +282,8 @@ def planner_factory(cfg: DictConfig, predictor_loader: Callable[[], Any], ego_of
     A ``planner.guard`` node (:class:`~mind.planning.safety.EmergencyBrakeConfig`) wraps the planner
     in the emergency braking guard when enabled (its ego box offset set the same way). ``sim``, when
     given, sets the planner's actuation bounds (``bridge.max_jerk_mps3`` / ``max_steer_rate_radps``)
-    and the guard's jerk bound to the simulator's.
+    and the guard's jerk bound to the simulator's. ``overlay``, when given, sets ``bridge.overlay``
+    (the drawing data of each plan: only a rendered episode needs it).
     """
     node, guard = split_planner_guard(cfg)
     if guard is not None and ego_offset_m is not None:
@@ -292,9 +293,14 @@ def planner_factory(cfg: DictConfig, predictor_loader: Callable[[], Any], ego_of
     overrides: dict[str, Any] = {}
     if ego_offset_m is not None and OmegaConf.select(node, "optim.ilqr.costs") is not None:
         overrides["optim"] = {"ilqr": {"costs": {"ego_offset_m": float(ego_offset_m)}}}
-    if sim is not None and OmegaConf.select(node, "bridge") is not None:
-        overrides["bridge"] = {"max_jerk_mps3": float(sim.max_jerk_mps3),
-                               "max_steer_rate_radps": float(sim.max_steer_rate_radps)}
+    if OmegaConf.select(node, "bridge") is not None:
+        bridge: dict[str, Any] = {}
+        if sim is not None:
+            bridge.update(max_jerk_mps3=float(sim.max_jerk_mps3), max_steer_rate_radps=float(sim.max_steer_rate_radps))
+        if overlay is not None:
+            bridge["overlay"] = bool(overlay)
+        if bridge:
+            overrides["bridge"] = bridge
     part = instantiate(node, **overrides)
     if not isinstance(part, functools.partial):
         raise ValueError("planner: the planner config must set `_partial_: true` (it needs runtime arguments)")
@@ -524,7 +530,8 @@ def run_study(cfg: DictConfig, out_dir: Path, predictor: Any | None = None) -> d
         scenario = load_episode_scenario(spec, root)
         suite = suites[spec.source]
         if spec.source not in planners:
-            planners[spec.source] = planner_factory(cfg, loader, suite.config.ego_box_offset_m, suite.config)()
+            planners[spec.source] = planner_factory(cfg, loader, suite.config.ego_box_offset_m, suite.config,
+                                                    overlay=render)()
         planner = planners[spec.source]
         keep = render and i == 0
         outcome = simulate(spec, scenario, planner, suite, progress=bool(cfg.task.get("progress", False)), keep_overlays=keep)

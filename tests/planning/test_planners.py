@@ -320,6 +320,9 @@ def test_closed_loop_planner_takes_the_simulator_ego_box_offset():
         assert costs.ego_offset_m == suite.config.ego_box_offset_m
         # the middle circle sits on the simulator's box centre
         np.testing.assert_allclose(np.median(planner.contingency.solver.cost.circle_offsets), costs.ego_offset_m)
+    # drawing data only where an episode is rendered (the task asks for it with overlay=render)
+    assert planner.bridge.overlay
+    assert not planner_factory(cfg, lambda: None, 0.0, overlay=False)().bridge.overlay
 
 
 def test_input_budget_caps_the_network_input(tiny_net, optim, av2_observations):
