@@ -116,9 +116,9 @@ def collision_derivative_kernel(x, offsets, mean, p00, p01, p11, active, d_bnd, 
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_value_kernel(x, u, tan_steer, seg_start, seg_dir, seg_inv_len2, seg_heading, target_speed, ego_mean, ego_p00, ego_p01,
-                      ego_p11, step_weight, offsets, mean, p00, p01, p11, active, d_bnd, eps, w, lim, wheelbase,
-                      out):  # pragma: no cover
+def step_value_kernel(x, u, tan_steer, seg_start, seg_dir, seg_inv_len2, seg_heading, target_speed, ego_mean,
+                      ego_p00, ego_p01, ego_p11, step_weight, offsets, mean, p00, p01, p11, active, d_bnd, eps, w, lim,
+                      wheelbase, out):  # pragma: no cover
     """The whole weighted step cost ``out [N, S]`` of ``x [N, S, 6]``, ``u [N, S, 2]`` in one pass (the
     terms of :meth:`NumpyMindCost.value`, without its ``[N, S]`` temporaries). ``tan_steer [N, S]`` is
     numpy's ``tan`` of the steering angle (``math.tan`` differs from it in the last bit for about 1 in
@@ -126,7 +126,8 @@ def step_value_kernel(x, u, tan_steer, seg_start, seg_dir, seg_inv_len2, seg_hea
 
     ``w``: float64 ``[11]`` weights (route_lateral, route_heading, speed, accel, jerk, steer_rate, steer,
     lateral_accel, limits, decision, collision); ``lim``: float64 ``[5]`` (speed_min, speed_max,
-    accel_min, accel_max, steer_max)."""
+    accel_min, accel_max, steer_max). ``wheelbase`` divides where the numpy value divides (the
+    derivatives multiply by its inverse, as the numpy derivatives do): the same rounding."""
     n_rows, n_steps = x.shape[0], x.shape[1]
     v_mid, v_half = 0.5 * (lim[1] + lim[0]), 0.5 * (lim[1] - lim[0])
     a_mid, a_half = 0.5 * (lim[3] + lim[2]), 0.5 * (lim[3] - lim[2])
@@ -159,9 +160,9 @@ def step_value_kernel(x, u, tan_steer, seg_start, seg_dir, seg_inv_len2, seg_hea
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_derivative_kernel(x, u, tan_steer, seg_start, seg_dir, seg_inv_len2, seg_heading, seg_normal, target_speed, ego_mean,
-                           ego_p00, ego_p01, ego_p11, step_weight, offsets, mean, p00, p01, p11, active, d_bnd, eps, w,
-                           lim, inv_wheelbase, lx, lxx, lu, luu):  # pragma: no cover
+def step_derivative_kernel(x, u, tan_steer, seg_normal, seg_start, seg_dir, seg_inv_len2, seg_heading, target_speed,
+                           ego_mean, ego_p00, ego_p01, ego_p11, step_weight, offsets, mean, p00, p01, p11, active, d_bnd,
+                           eps, w, lim, inv_wheelbase, lx, lxx, lu, luu):  # pragma: no cover
     """The weighted gradient and Gauss-Newton Hessian of the step cost at ``x [S, 6]``, ``u [S, 2]`` in one
     pass (the terms of :meth:`NumpyMindCost.derivatives`), written into the zeroed ``lx [S, 6]``,
     ``lxx [S, 6, 6]``, ``lu [S, 2]``, ``luu [S, 2, 2]``; ``tan_steer [S]``, ``w`` and ``lim`` as in

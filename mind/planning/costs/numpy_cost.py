@@ -82,9 +82,9 @@ class NumpyMindCost:
         self.circle_offsets = cost.circle_offsets
         self.compiled = compiled  # value and derivatives as one compiled pass each (mind.planning.costs.compiled)
         w, lim = cost.weights, cost.limits
-        self._value_weights = np.array([w.route_lateral, w.route_heading, w.speed, w.accel, w.jerk, w.steer_rate, w.steer,
+        self._kernel_weights = np.array([w.route_lateral, w.route_heading, w.speed, w.accel, w.jerk, w.steer_rate, w.steer,
                                         w.lateral_accel, w.limits, w.decision, w.collision], dtype=np.float64)
-        self._value_limits = np.array([lim.speed_min_mps, lim.speed_max_mps, lim.accel_min_mps2, lim.accel_max_mps2,
+        self._kernel_limits = np.array([lim.speed_min_mps, lim.speed_max_mps, lim.accel_min_mps2, lim.accel_max_mps2,
                                        lim.steer_max_rad], dtype=np.float64)
 
     def _collision_args(self, t: NumpyCostTargets) -> tuple:
@@ -169,15 +169,19 @@ class NumpyMindCost:
         if bad:
             raise ValueError(f"compiled MIND cost inputs disagree with {n_steps} steps: " + "; ".join(bad))
 
+    def _step_args(self, t: NumpyCostTargets) -> tuple:
+        """The per-step targets, collision data, weights and limits both compiled kernels read, in their order."""
+        return (t.seg_start, t.seg_dir, t.seg_inv_len2, np.ascontiguousarray(t.seg_heading), t.target_speed,
+                t.ego_mean, t.ego_p00, t.ego_p01, t.ego_p11, t.weight, *self._collision_args(t), self._kernel_weights,
+                self._kernel_limits)
+
     def _value_compiled(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """:meth:`value` as one compiled pass over the steps (:func:`step_value_kernel`)."""
         self._check_compiled_inputs(t, x, u)
         flat_x = np.ascontiguousarray(x.reshape(-1, *x.shape[-2:]), dtype=np.float64)
         flat_u = np.ascontiguousarray(u.reshape(-1, *u.shape[-2:]), dtype=np.float64)
         out = np.empty(flat_x.shape[:-1])
-        step_value_kernel(flat_x, flat_u, np.tan(flat_x[..., S.STEER]), t.seg_start, t.seg_dir, t.seg_inv_len2, np.ascontiguousarray(t.seg_heading),
-                          t.target_speed, t.ego_mean, t.ego_p00, t.ego_p01, t.ego_p11, t.weight,
-                          *self._collision_args(t), self._value_weights, self._value_limits, self.wheelbase_m, out)
+        step_value_kernel(flat_x, flat_u, np.tan(flat_x[..., S.STEER]), *self._step_args(t), self.wheelbase_m, out)
         return out.reshape(x.shape[:-1])
 
     def derivatives(self, t: NumpyCostTargets, x: np.ndarray, u: np.ndarray) -> CostDerivatives:
@@ -258,11 +262,9 @@ class NumpyMindCost:
         lx, lxx = np.zeros((n_steps, STATE_DIM)), np.zeros((n_steps, STATE_DIM, STATE_DIM))
         lu, luu = np.zeros((n_steps, CONTROL_DIM)), np.zeros((n_steps, CONTROL_DIM, CONTROL_DIM))
         x = np.ascontiguousarray(x, dtype=np.float64)
-        step_derivative_kernel(x, np.ascontiguousarray(u, dtype=np.float64), np.tan(x[:, S.STEER]), t.seg_start,
-                               t.seg_dir, t.seg_inv_len2, np.ascontiguousarray(t.seg_heading),
-                               np.ascontiguousarray(t.seg_normal), t.target_speed, t.ego_mean, t.ego_p00, t.ego_p01,
-                               t.ego_p11, t.weight, *self._collision_args(t), self._value_weights, self._value_limits,
-                               1.0 / self.wheelbase_m, lx, lxx, lu, luu)
+        step_derivative_kernel(x, np.ascontiguousarray(u, dtype=np.float64), np.tan(x[:, S.STEER]),
+                               np.ascontiguousarray(t.seg_normal), *self._step_args(t), 1.0 / self.wheelbase_m,
+                               lx, lxx, lu, luu)
         return CostDerivatives(lx=lx, lxx=lxx, lu=lu, luu=luu)
 
     def _finish_derivatives(self, t: NumpyCostTargets, u: np.ndarray, lx: np.ndarray, lxx: np.ndarray) -> CostDerivatives:
