@@ -268,3 +268,53 @@ def test_numpy_cost_equals_torch_cost(ego_offset_m: float, compiled: bool) -> No
         d_np, d_t = np_cost.derivatives(np_t, xs.numpy(), us.numpy()), cost.derivatives(t, xs, us)
         for name in ("lx", "lxx", "lu", "luu"):
             np.testing.assert_allclose(getattr(d_np, name), getattr(d_t, name).numpy(), rtol=1e-12, atol=1e-12)
+
+
+def test_compiled_cost_skips_only_what_cannot_matter() -> None:
+    """The compiled kernels skip far route segments and far agents before computing any distance
+    (``seg_mid`` / ``seg_half``, ``agent_reach_scale``): the results are bitwise those with nothing
+    skipped, every agent with a non-zero hinge is kept, and far ones are in fact skipped."""
+    from mind.planning.costs.compiled import _near_agents, _nearest_segment
+    from mind.planning.examples import forest_segments, split_leaves
+    from mind.planning.ilqr import TreeILQR
+    from mind.planning.reward import load_planner_config
+
+    config = load_planner_config().ilqr
+    problem = build_problem(forest_segments(split_leaves(9, 3)), ego_lateral_offset_m=0.5, ego_yaw_rad=0.03)
+    weights = dataclasses.replace(config.costs, ego_offset_m=AV2_OFFSET_M)
+    cost = MindCost(weights, config.limits, config.dynamics.wheelbase_m)
+    rng = np.random.default_rng(1)
+    u = torch.as_tensor(rng.normal(0.0, 0.5, (problem.num_steps, 2)))
+    x = TreeILQR(config).rollout(problem, u)
+    xb = torch.stack((x, x + torch.as_tensor(rng.normal(0.0, 1.5, x.shape))))
+    ub = torch.stack((u, -u))
+    t = cost.prepare(problem)
+    np_t = NumpyCostTargets.from_targets(t)
+    everything = dataclasses.replace(np_t, seg_half=np.full_like(np_t.seg_half, np.inf),
+                                     agent_reach_scale=np.full_like(np_t.agent_reach_scale, np.inf))
+    fast = NumpyMindCost(cost, compiled=True)
+    np.testing.assert_array_equal(fast.value(np_t, xb.numpy(), ub.numpy()), fast.value(everything, xb.numpy(), ub.numpy()))
+    for xs in (x, xb[1]):
+        d_skip, d_all = fast.derivatives(np_t, xs.numpy(), u.numpy()), fast.derivatives(everything, xs.numpy(), u.numpy())
+        for name in ("lx", "lxx", "lu", "luu"):
+            np.testing.assert_array_equal(getattr(d_skip, name), getattr(d_all, name))
+    # the agents kept per step are a superset of those with a non-zero hinge, and a strict subset somewhere
+    hinge = cost._collision(t, cost.circle_centres(xb[1]))[2].numpy()  # [S, C, A]
+    assert (hinge > 0).any()
+    near = np.empty(np_t.agent_p00.shape[1], dtype=np.int64)
+    max_offset = float(np.abs(cost.circle_offsets).max())
+    active = np.ascontiguousarray(np_t.agent_active, dtype=np.float64)
+    kept, total = 0, 0
+    for s, state in enumerate(xb[1].numpy()):
+        n = _near_agents(state[S.X], state[S.Y], s, np_t.agent_mean, active, np_t.agent_reach_scale, max_offset,
+                         float(cost.d_bnd), near)
+        assert set(np.flatnonzero((hinge[s] > 0).any(0))) <= set(near[:n].tolist())
+        kept, total = kept + n, total + int((active[s] > 0).sum())
+    assert 0 < kept < total
+    # the nearest segment does not depend on the hint it starts from
+    seg = (np_t.seg_start, np_t.seg_dir, np_t.seg_inv_len2, np_t.seg_mid, np_t.seg_half)
+    states = xb[1].numpy()
+    for s in range(0, problem.num_steps, max(problem.num_steps // 16, 1)):
+        state = states[s]
+        answers = {_nearest_segment(state[S.X], state[S.Y], s, hint, *seg) for hint in range(np_t.seg_start.shape[1])}
+        assert len(answers) == 1

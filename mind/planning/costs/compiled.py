@@ -2,8 +2,9 @@
 
 The weighted step cost and its gradient and Gauss-Newton Hessian, each in one pass over the steps:
 no ``[N, S]`` temporaries per term and no ``[S, C, A]`` intermediates of the collision term, whose
-(ego circle, agent) pairs with a zero hinge are skipped (numba, ``cache=True``,
-``error_model="numpy"``: a division by zero gives inf/NaN, caught by the solver's finiteness tests,
+(ego circle, agent) pairs with a zero hinge are skipped; so are, before any distance is computed, the
+route segments and agents that provably cannot matter (:func:`_nearest_segment`, :func:`_near_agents`).
+Numba, ``cache=True``, ``error_model="numpy"``: a division by zero gives inf/NaN, caught by the solver's finiteness tests,
 instead of raising). Same formulas as the numpy array code, term by term (equal to rounding).
 """
 
@@ -18,31 +19,51 @@ from mind.core.state import S
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _nearest_segment(px, py, s, seg_start, seg_dir, seg_inv_len2):  # pragma: no cover
+def _segment_residual(px, py, s, k, seg_start, seg_dir, seg_inv_len2):  # pragma: no cover
+    """Residual ``(x, y)`` from the nearest point of route segment ``k`` of step ``s`` to ``(px, py)``."""
+    rx = px - seg_start[s, k, 0]
+    ry = py - seg_start[s, k, 1]
+    dx = seg_dir[s, k, 0]
+    dy = seg_dir[s, k, 1]
+    proj = (rx * dx + ry * dy) * seg_inv_len2[s, k]
+    if proj < 0.0:
+        proj = 0.0
+    elif proj > 1.0:
+        proj = 1.0
+    return rx - proj * dx, ry - proj * dy
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _nearest_segment(px, py, s, hint, seg_start, seg_dir, seg_inv_len2, seg_mid, seg_half):  # pragma: no cover
     """Nearest route segment of step ``s`` (``seg_* [S, K, ...]``) to ``(px, py)``: squared distance, residual
-    ``(x, y)`` and index (the first minimum, as ``argmin``)."""
+    ``(x, y)`` and index (the first minimum, as ``argmin``).
+
+    Exact pruning: segment ``hint`` (any index; the previous step's answer) bounds the distance from above,
+    and a segment whose midpoint is farther than that bound plus its half length (``seg_mid``, ``seg_half``),
+    with a margin far above rounding, cannot be nearest and is skipped. The others are tried in index order
+    as without pruning, so the answer is the same to the bit (NaN positions prune nothing)."""
+    ex, ey = _segment_residual(px, py, s, hint, seg_start, seg_dir, seg_inv_len2)
+    bound = math.sqrt(ex * ex + ey * ey)
     best = 0.0
     bx = 0.0
     by = 0.0
     bi = 0
+    first = True
     for k in range(seg_start.shape[1]):
-        rx = px - seg_start[s, k, 0]
-        ry = py - seg_start[s, k, 1]
-        dx = seg_dir[s, k, 0]
-        dy = seg_dir[s, k, 1]
-        proj = (rx * dx + ry * dy) * seg_inv_len2[s, k]
-        if proj < 0.0:
-            proj = 0.0
-        elif proj > 1.0:
-            proj = 1.0
-        ex = rx - proj * dx
-        ey = ry - proj * dy
+        mx = px - seg_mid[s, k, 0]
+        my = py - seg_mid[s, k, 1]
+        reach = (bound + seg_half[s, k]) * (1.0 + 1e-9) + 1e-9
+        if mx * mx + my * my > reach * reach:
+            continue
+        ex, ey = _segment_residual(px, py, s, k, seg_start, seg_dir, seg_inv_len2)
         d2 = ex * ex + ey * ey
-        if k == 0 or d2 < best:
+        if first or d2 < best:
             best = d2
             bx = ex
             by = ey
             bi = k
+            first = False
+            bound = min(bound, math.sqrt(d2))
     return best, bx, by, bi
 
 
@@ -57,20 +78,44 @@ def _mahalanobis(cx, cy, s, a, mean, p00, p01, p11, eps):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _collision_sum(px, py, yaw, s, offsets, mean, p00, p01, p11, active, d_bnd, eps):  # pragma: no cover
+def _near_agents(px, py, s, mean, active, reach_scale, max_offset, d_bnd, near):  # pragma: no cover
+    """Writes into ``near`` the active agents of step ``s`` whose hinge can be non-zero for some ego circle,
+    in index order, and returns their count.
+
+    Exact: with ``λ_min`` the smaller eigenvalue of an agent's precision, every circle centre lies within
+    ``max_offset`` of ``(px, py)``, so ``D >= sqrt(λ_min) (|p - mean| - max_offset)``; an agent farther than
+    ``max_offset + d_bnd / sqrt(λ_min)`` (``reach_scale [S, A] = 1 / sqrt(λ_min)``, slightly enlarged, ``inf``
+    where ``λ_min`` is not positive) has ``D >= d_bnd`` at every circle, a zero hinge, and is skipped, as the
+    zero hinges are skipped anyway. NaN distances are kept."""
+    count = 0
+    for a in range(mean.shape[1]):
+        if active[s, a] == 0.0:
+            continue
+        dx = px - mean[s, a, 0]
+        dy = py - mean[s, a, 1]
+        reach = (max_offset + d_bnd * reach_scale[s, a]) * (1.0 + 1e-9) + 1e-9
+        if dx * dx + dy * dy > reach * reach:
+            continue
+        near[count] = a
+        count += 1
+    return count
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _collision_sum(px, py, yaw, s, offsets, mean, p00, p01, p11, active, d_bnd, eps, near, n_near):  # pragma: no cover
     """Σ over ego circles and agents of ``hinge^2``, ``hinge = relu(D_bnd - D) * active``, with ``D`` the
     Mahalanobis distance of the circle centre ``(px, py) + offset (cos yaw, sin yaw)`` to the agent
-    Gaussian of step ``s`` (``mean [S, A, 2]``, precision entries ``p** [S, A]``)."""
+    Gaussian of step ``s`` (``mean [S, A, 2]``, precision entries ``p** [S, A]``); only the agents
+    ``near[:n_near]`` (:func:`_near_agents`) can contribute."""
     cos_y = math.cos(yaw)
     sin_y = math.sin(yaw)
     acc = 0.0
     for c in range(offsets.shape[0]):
         cx = px + offsets[c] * cos_y
         cy = py + offsets[c] * sin_y
-        for a in range(mean.shape[1]):
+        for i in range(n_near):
+            a = near[i]
             w = active[s, a]
-            if w == 0.0:
-                continue
             _, _, dist = _mahalanobis(cx, cy, s, a, mean, p00, p01, p11, eps)
             h = d_bnd - dist
             if not h <= 0.0:  # NaN propagates
@@ -80,23 +125,29 @@ def _collision_sum(px, py, yaw, s, offsets, mean, p00, p01, p11, active, d_bnd, 
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def collision_derivative_kernel(x, offsets, mean, p00, p01, p11, active, d_bnd, eps, wc, lx, lxx):  # pragma: no cover
+def collision_derivative_kernel(x, offsets, mean, p00, p01, p11, active, reach_scale, d_bnd, eps, wc, lx,
+                                lxx):  # pragma: no cover
     """Adds the collision term's gradient and Gauss-Newton Hessian (``wc = 2 w_col``) into ``lx [S, 6]``,
     ``lxx [S, 6, 6]`` for states ``x [S, 6]``: ``-wc h ∇D`` and ``wc ∇D ∇D^T`` over the active hinges, with
-    ``∇D`` in ``(x, y, yaw)`` (``dp_c/dyaw = offset (-sin yaw, cos yaw)``)."""
-    n_steps, n_agents = x.shape[0], mean.shape[1]
+    ``∇D`` in ``(x, y, yaw)`` (``dp_c/dyaw = offset (-sin yaw, cos yaw)``); agents that cannot reach the
+    bound are skipped (:func:`_near_agents`)."""
+    n_steps = x.shape[0]
     g = np.empty(3)
+    near = np.empty(mean.shape[1], dtype=np.int64)
+    max_offset = np.abs(offsets).max() if offsets.shape[0] else 0.0
     for s in range(n_steps):
+        n_near = _near_agents(x[s, S.X], x[s, S.Y], s, mean, active, reach_scale, max_offset, d_bnd, near)
+        if n_near == 0:
+            continue
         cos_y = math.cos(x[s, S.YAW])
         sin_y = math.sin(x[s, S.YAW])
         for c in range(offsets.shape[0]):
             d = offsets[c]
             cx = x[s, S.X] + d * cos_y
             cy = x[s, S.Y] + d * sin_y
-            for a in range(n_agents):
+            for i_near in range(n_near):
+                a = near[i_near]
                 w = active[s, a]
-                if w == 0.0:
-                    continue
                 pdx, pdy, dist = _mahalanobis(cx, cy, s, a, mean, p00, p01, p11, eps)
                 h = (d_bnd - dist) * w
                 if h <= 0.0:
@@ -116,9 +167,9 @@ def collision_derivative_kernel(x, offsets, mean, p00, p01, p11, active, d_bnd, 
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_value_kernel(x, u, tan_steer, seg_start, seg_dir, seg_inv_len2, seg_heading, target_speed, ego_mean,
-                      ego_p00, ego_p01, ego_p11, step_weight, offsets, mean, p00, p01, p11, active, d_bnd, eps, w, lim,
-                      wheelbase, out):  # pragma: no cover
+def step_value_kernel(x, u, tan_steer, seg_start, seg_dir, seg_inv_len2, seg_heading, seg_mid, seg_half, target_speed,
+                      ego_mean, ego_p00, ego_p01, ego_p11, step_weight, offsets, mean, p00, p01, p11, active,
+                      reach_scale, d_bnd, eps, w, lim, wheelbase, out):  # pragma: no cover
     """The whole weighted step cost ``out [N, S]`` of ``x [N, S, 6]``, ``u [N, S, 2]`` in one pass (the
     terms of :meth:`NumpyMindCost.value`, without its ``[N, S]`` temporaries). ``tan_steer [N, S]`` is
     numpy's ``tan`` of the steering angle (``math.tan`` differs from it in the last bit for about 1 in
@@ -132,11 +183,14 @@ def step_value_kernel(x, u, tan_steer, seg_start, seg_dir, seg_inv_len2, seg_hea
     v_mid, v_half = 0.5 * (lim[1] + lim[0]), 0.5 * (lim[1] - lim[0])
     a_mid, a_half = 0.5 * (lim[3] + lim[2]), 0.5 * (lim[3] - lim[2])
     two_pi = 2.0 * math.pi
+    near = np.empty(mean.shape[1], dtype=np.int64)
+    max_offset = np.abs(offsets).max() if offsets.shape[0] else 0.0
+    bi = 0
     for n in range(n_rows):
         for s in range(n_steps):
             px = x[n, s, S.X]
             py = x[n, s, S.Y]
-            best, _, _, bi = _nearest_segment(px, py, s, seg_start, seg_dir, seg_inv_len2)
+            best, _, _, bi = _nearest_segment(px, py, s, bi, seg_start, seg_dir, seg_inv_len2, seg_mid, seg_half)
             v = x[n, s, S.V]
             yaw = x[n, s, S.YAW]
             acc = x[n, s, S.ACC]
@@ -154,15 +208,17 @@ def step_value_kernel(x, u, tan_steer, seg_start, seg_dir, seg_inv_len2, seg_hea
             ex = px - ego_mean[s, 0]
             ey = py - ego_mean[s, 1]
             decision = ego_p00[s] * ex * ex + 2.0 * ego_p01[s] * ex * ey + ego_p11[s] * ey * ey
-            col = _collision_sum(px, py, yaw, s, offsets, mean, p00, p01, p11, active, d_bnd, eps)
+            n_near = _near_agents(px, py, s, mean, active, reach_scale, max_offset, d_bnd, near)
+            col = _collision_sum(px, py, yaw, s, offsets, mean, p00, p01, p11, active, d_bnd, eps, near, n_near)
             total = total + w[8] * (e_v * e_v + e_a * e_a + e_s * e_s) + w[9] * decision + w[10] * col
             out[n, s] = total * step_weight[s]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def step_derivative_kernel(x, u, tan_steer, seg_normal, seg_start, seg_dir, seg_inv_len2, seg_heading, target_speed,
-                           ego_mean, ego_p00, ego_p01, ego_p11, step_weight, offsets, mean, p00, p01, p11, active, d_bnd,
-                           eps, w, lim, inv_wheelbase, lx, lxx, lu, luu):  # pragma: no cover
+def step_derivative_kernel(x, u, tan_steer, seg_normal, seg_start, seg_dir, seg_inv_len2, seg_heading, seg_mid,
+                           seg_half, target_speed, ego_mean, ego_p00, ego_p01, ego_p11, step_weight, offsets, mean, p00,
+                           p01, p11, active, reach_scale, d_bnd, eps, w, lim, inv_wheelbase, lx, lxx, lu,
+                           luu):  # pragma: no cover
     """The weighted gradient and Gauss-Newton Hessian of the step cost at ``x [S, 6]``, ``u [S, 2]`` in one
     pass (the terms of :meth:`NumpyMindCost.derivatives`), written into the zeroed ``lx [S, 6]``,
     ``lxx [S, 6, 6]``, ``lu [S, 2]``, ``luu [S, 2, 2]``; ``tan_steer [S]``, ``w`` and ``lim`` as in
@@ -170,10 +226,11 @@ def step_derivative_kernel(x, u, tan_steer, seg_normal, seg_start, seg_dir, seg_
     n_steps = x.shape[0]
     two_pi = 2.0 * math.pi
     wr, gd, wl, wlim = 2.0 * w[0], 2.0 * w[9], 2.0 * w[7], 2.0 * w[8]
+    bi = 0
     for s in range(n_steps):
         px = x[s, S.X]
         py = x[s, S.Y]
-        _, bx, by, bi = _nearest_segment(px, py, s, seg_start, seg_dir, seg_inv_len2)
+        _, bx, by, bi = _nearest_segment(px, py, s, bi, seg_start, seg_dir, seg_inv_len2, seg_mid, seg_half)
         n0 = seg_normal[s, bi, 0]
         n1 = seg_normal[s, bi, 1]
         v = x[s, S.V]
@@ -215,7 +272,7 @@ def step_derivative_kernel(x, u, tan_steer, seg_normal, seg_start, seg_dir, seg_
         lu[s, 1] = 2.0 * w[5] * u[s, 1]
         luu[s, 0, 0] = 2.0 * w[4]
         luu[s, 1, 1] = 2.0 * w[5]
-    collision_derivative_kernel(x, offsets, mean, p00, p01, p11, active, d_bnd, eps, 2.0 * w[10], lx, lxx)
+    collision_derivative_kernel(x, offsets, mean, p00, p01, p11, active, reach_scale, d_bnd, eps, 2.0 * w[10], lx, lxx)
     for s in range(n_steps):  # the per-step weight
         ws = step_weight[s]
         for i in range(lx.shape[1]):

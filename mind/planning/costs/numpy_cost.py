@@ -25,7 +25,10 @@ class NumpyCostTargets:
     """:class:`CostTargets` as numpy arrays (same fields and shapes), for the CPU solver path.
 
     ``ego_prec`` is stored as its three entries ``p00, p01, p11`` (``[S]`` each), ``agent_prec``
-    likewise (``[S, A]`` each).
+    likewise (``[S, A]`` each). Three derived arrays let the compiled kernels skip what cannot matter
+    (:mod:`mind.planning.costs.compiled`): route segment midpoints ``seg_mid [S, K, 2]`` and half lengths
+    ``seg_half [S, K]``, and ``agent_reach_scale [S, A]``, ``1 / sqrt`` of the smaller eigenvalue of each
+    agent precision (enlarged by 1e-9; ``inf`` where that eigenvalue is not positive or not finite).
     """
 
     weight: np.ndarray
@@ -44,20 +47,30 @@ class NumpyCostTargets:
     seg_heading: np.ndarray
     seg_normal: np.ndarray
     target_speed: np.ndarray
+    seg_mid: np.ndarray
+    seg_half: np.ndarray
+    agent_reach_scale: np.ndarray
 
     @classmethod
     def from_targets(cls, t: CostTargets) -> NumpyCostTargets:
         def n(a: torch.Tensor) -> np.ndarray:
             return np.ascontiguousarray(a.detach().cpu().numpy())
 
+        seg_start, seg_dir = n(t.seg_start), n(t.seg_dir)
+        p00, p01, p11 = n(t.agent_prec[..., 0, 0]), n(t.agent_prec[..., 0, 1]), n(t.agent_prec[..., 1, 1])
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            # the smaller eigenvalue as det / larger one (no cancellation), shrunk by 1e-9 against rounding
+            lam_max = 0.5 * (p00 + p11 + np.sqrt((p00 - p11) ** 2 + 4.0 * p01 * p01))
+            lam_min = (p00 * p11 - p01 * p01) / lam_max * (1.0 - 1e-9)
+            reach = np.where(np.isfinite(lam_min) & (lam_min > 0), 1.0 / np.sqrt(lam_min), np.inf)
         return cls(
             weight=n(t.weight), ego_mean=n(t.ego_mean), ego_p00=n(t.ego_prec[:, 0, 0]),
             ego_p01=n(0.5 * (t.ego_prec[:, 0, 1] + t.ego_prec[:, 1, 0])), ego_p11=n(t.ego_prec[:, 1, 1]),
-            agent_mean=n(t.agent_mean), agent_p00=n(t.agent_prec[..., 0, 0]),
-            agent_p01=n(t.agent_prec[..., 0, 1]), agent_p11=n(t.agent_prec[..., 1, 1]),
-            agent_active=n(t.agent_active), seg_start=n(t.seg_start), seg_dir=n(t.seg_dir),
+            agent_mean=n(t.agent_mean), agent_p00=p00, agent_p01=p01, agent_p11=p11,
+            agent_active=n(t.agent_active), seg_start=seg_start, seg_dir=seg_dir,
             seg_inv_len2=n(t.seg_inv_len2), seg_heading=n(t.seg_heading), seg_normal=n(t.seg_normal),
-            target_speed=n(t.target_speed),
+            target_speed=n(t.target_speed), seg_mid=seg_start + 0.5 * seg_dir,
+            seg_half=0.5 * np.sqrt((seg_dir * seg_dir).sum(-1)), agent_reach_scale=np.ascontiguousarray(reach),
         )
 
 
@@ -88,10 +101,13 @@ class NumpyMindCost:
                                        lim.steer_max_rad], dtype=np.float64)
 
     def _collision_args(self, t: NumpyCostTargets) -> tuple:
-        if t.agent_mean.shape[:2] != t.agent_p00.shape or t.agent_active.shape != t.agent_p00.shape:
-            raise ValueError(f"agent targets {t.agent_mean.shape}, {t.agent_p00.shape}, {t.agent_active.shape} disagree")
+        shapes = (t.agent_mean.shape[:2], t.agent_active.shape, t.agent_reach_scale.shape)
+        if any(shape != t.agent_p00.shape for shape in shapes):
+            raise ValueError(f"agent targets {t.agent_mean.shape}, {t.agent_p00.shape}, {t.agent_active.shape}, "
+                             f"{t.agent_reach_scale.shape} disagree")
         return (np.ascontiguousarray(self.circle_offsets, dtype=np.float64), t.agent_mean, t.agent_p00, t.agent_p01,
-                t.agent_p11, np.ascontiguousarray(t.agent_active, dtype=np.float64), float(self.d_bnd),
+                t.agent_p11, np.ascontiguousarray(t.agent_active, dtype=np.float64), t.agent_reach_scale,
+                float(self.d_bnd),
                 float(self.weights.distance_eps))
 
     def circle_centres(self, x: np.ndarray) -> np.ndarray:
@@ -164,6 +180,7 @@ class NumpyMindCost:
             "ego_mean": (t.ego_mean.shape, (n_steps, 2)), "seg_start": (t.seg_start.shape, (n_steps, segs[1], 2)),
             "seg_dir": (t.seg_dir.shape, segs + (2,)), "seg_normal": (t.seg_normal.shape, segs + (2,)),
             "seg_inv_len2": (t.seg_inv_len2.shape, segs), "seg_heading": (t.seg_heading.shape, segs),
+            "seg_mid": (t.seg_mid.shape, segs + (2,)), "seg_half": (t.seg_half.shape, segs),
         }
         bad = [f"{k} {got} (expected {want})" for k, (got, want) in expected.items() if got != want]
         if bad:
@@ -171,7 +188,8 @@ class NumpyMindCost:
 
     def _step_args(self, t: NumpyCostTargets) -> tuple:
         """The per-step targets, collision data, weights and limits both compiled kernels read, in their order."""
-        return (t.seg_start, t.seg_dir, t.seg_inv_len2, np.ascontiguousarray(t.seg_heading), t.target_speed,
+        return (t.seg_start, t.seg_dir, t.seg_inv_len2, np.ascontiguousarray(t.seg_heading), t.seg_mid, t.seg_half,
+                t.target_speed,
                 t.ego_mean, t.ego_p00, t.ego_p01, t.ego_p11, t.weight, *self._collision_args(t), self._kernel_weights,
                 self._kernel_limits)
 
