@@ -19,6 +19,9 @@ task:
 
 hydra:
   sweep:
-    dir: multirun/${task_name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    # one fixed dir per study, so that a stopped study resumes: the seeded sampler proposes the same
+    # trials again, each finished trial is read back from its record (skip_complete: same config) and
+    # a trial stopped part-way goes on after its last finished episode
+    dir: multirun/${task_name}
     # trial number (the trial's parameters are in its .hydra/overrides.yaml)
     subdir: ${hydra.job.num}
