@@ -1,7 +1,8 @@
 # @package _global_
 # One tuning procedure for every planner (experiment=tune_<planner>): Optuna TPE (seeded) over the
-# shared search space of hydra/sweeper/optuna_planner.yaml (cost and reward weights, collision
-# margin) plus the planner's own structural knobs where it has them, the same trial budget, on the
+# shared search space of hydra/sweeper/optuna_planner.yaml (cost and reward weights; no collision
+# clearance, which the paper's cost does not have) plus the planner's own structural knobs where it
+# has them, the same trial budget, on the
 # `tune` seeds only (task.aliases in conf/task/closed_loop.yaml: 3,500,000.., apart from Table III's
 # suites and every training / validation / test seed), maximising sim/score = avgSpd
 # - 10 * collision share - rmsAcc. Best values: <sweep dir>/optimization_results.yaml.

@@ -142,8 +142,7 @@ def test_prediction_run_logs_metrics_and_scenarios_to_wandb_and_tensorboard(tmp_
 
 TREE_KNOBS = ("planner.tree.beta", "planner.tree.delta_rad", "planner.tree.max_depth")
 SHARED_WEIGHTS = ("planner.optim.ilqr.costs.decision", "planner.optim.ilqr.costs.collision",
-                  "planner.optim.ilqr.costs.collision_margin_m", "planner.optim.reward.lambda_safe",
-                  "planner.optim.reward.lambda_eff")
+                  "planner.optim.reward.lambda_safe", "planner.optim.reward.lambda_eff")
 
 
 def test_every_planner_is_tuned_with_the_same_procedure() -> None:

@@ -18,9 +18,10 @@ max_failure_rate: 0.25
 params:
   # gamma of the ego-decision cost term (paper: not tuned; optimiser default 0.2)
   planner.optim.ilqr.costs.decision: interval(0.0, 0.5)
-  # weight and clearance (m) of the collision cost (closed-loop value today: 1000, planner/mixin/closed_loop.yaml)
+  # weight of the collision cost (closed-loop value today: 1000, planner/mixin/closed_loop.yaml). Its
+  # clearance is not searched: the tuned planners are Table III's main rows, the paper's setting, whose
+  # cost has none; a clearance is an ablation row (planner=<base>_margin)
   planner.optim.ilqr.costs.collision: tag(log, interval(200.0, 3000.0))
-  planner.optim.ilqr.costs.collision_margin_m: interval(0.0, 1.0)
   # reward weights of the policy selection (safety, efficiency)
   planner.optim.reward.lambda_safe: tag(log, interval(1.0, 30.0))
   planner.optim.reward.lambda_eff: interval(0.1, 2.0)

@@ -1,0 +1,164 @@
+"""Report of a planner tuning study (``python evaluate.py -m experiment=tune_<planner>``).
+
+    python -m mind.report.tuning multirun/tune_mb_cp [--out results/tuning]
+
+Reads every trial of the study's sweep dir (``<n>/.hydra/overrides.yaml``, ``<n>/record.json``,
+``<n>/metrics.json``) and its ``optimization_results.yaml``, and writes ``<out>/<study>.md`` (command,
+revisions, episodes, the chosen values, the best trials with their collision share and its Wilson
+interval) and ``<out>/<study>.png`` (the objective per trial with the best so far, and speed against
+collisions). The chosen values are the sampler's best trial; the planner's config names them and
+links this report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from omegaconf import OmegaConf
+
+from mind.metrics.intervals import wilson_interval
+from mind.report.records import atomic_write_text
+
+METRICS = {"sim/score": "score", "sim/collisions": "collisions", "sim/avg_speed_mps": "avgSpd (m/s)",
+           "sim/rms_acc_mps2": "rmsAcc (m/s²)", "sim/num_episodes": "episodes"}
+NOT_PARAMS = ("experiment", "task_name", "hydra.")
+
+
+def read_study(sweep: Path | str) -> pd.DataFrame:
+    """One row per trial dir: ``trial``, ``status``, ``git_revision``, ``git_dirty``, the tuned parameters
+    (their override keys) and the :data:`METRICS` (NaN for a trial without metrics).
+
+    Raises ``ValueError`` naming ``sweep`` when it holds no trial."""
+    sweep = Path(sweep)
+    rows = []
+    for job in sorted((p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: int(p.name)):
+        overrides = job / ".hydra" / "overrides.yaml"
+        if not overrides.is_file():
+            continue
+        row: dict = {"trial": int(job.name)}
+        for item in OmegaConf.load(overrides):
+            key, _, value = str(item).partition("=")
+            if not key.startswith(NOT_PARAMS):
+                row[key] = float(value) if _is_number(value) else value
+        record = json.loads((job / "record.json").read_text()) if (job / "record.json").is_file() else {}
+        row.update(status=record.get("status", "not started"), git_revision=record.get("git_revision"),
+                   git_dirty=record.get("git_dirty"))
+        metrics = json.loads((job / "metrics.json").read_text()) if (job / "metrics.json").is_file() else {}
+        row.update({k: float(metrics.get(k, math.nan)) for k in METRICS})
+        rows.append(row)
+    if not rows:
+        raise ValueError(f"{sweep}: no trial dirs (<n>/.hydra/overrides.yaml) in this sweep dir")
+    return pd.DataFrame(rows)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _fmt(value: object) -> str:
+    if isinstance(value, float):
+        return f"{value:.0f}" if value.is_integer() and abs(value) < 1e6 else f"{value:.4g}"
+    return str(value)
+
+
+def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple[Path, Path]:
+    """Write ``<out_dir>/<study>.md`` and ``.png`` for the study in ``sweep``; returns both paths."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    sweep, out_dir = Path(sweep), Path(out_dir)
+    study = sweep.name
+    frame = read_study(sweep)
+    done = frame[frame["status"] == "complete"].dropna(subset=["sim/score"])
+    if done.empty:
+        raise ValueError(f"{sweep}: no complete trial to report")
+    results = sweep / "optimization_results.yaml"
+    best = OmegaConf.to_container(OmegaConf.load(results)) if results.is_file() else None
+    params = [c for c in frame.columns if c not in ("trial", "status", "git_revision", "git_dirty", *METRICS)]
+    ranked = done.sort_values(["sim/score", "trial"], ascending=[False, True])
+    winner = ranked.iloc[0]
+    revisions = sorted({str(r)[:10] for r in done["git_revision"] if r})
+    dirty = bool(done["git_dirty"].fillna(False).astype(bool).any())
+    n_ep = int(done["sim/num_episodes"].max())
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    png = out_dir / f"{study}.png"
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(10, 3.8))
+    ax0.plot(done["trial"], done["sim/score"], "o", ms=4, label="trial")
+    order = done.sort_values("trial")
+    ax0.plot(order["trial"], order["sim/score"].cummax(), "-", label="best so far")
+    ax0.set_xlabel("trial")
+    ax0.set_ylabel("sim/score (avgSpd - 10 collision share - rmsAcc)")
+    ax0.legend(loc="lower right")
+    share = done["sim/collisions"]
+    sc = ax1.scatter(done["sim/avg_speed_mps"], share, c=done["sim/score"], cmap="viridis", s=20)
+    ax1.scatter([winner["sim/avg_speed_mps"]], [winner["sim/collisions"]], s=120, facecolors="none", edgecolors="red",
+                label=f"chosen (trial {int(winner['trial'])})")
+    ax1.set_xlabel("avgSpd (m/s)")
+    ax1.set_ylabel(f"collision share ({n_ep} episodes)")
+    ax1.legend(loc="upper left")
+    fig.colorbar(sc, ax=ax1, label="score")
+    fig.suptitle(f"{study}: {len(done)} complete trials")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+    lines = [
+        f"# Tuning study `{study}`",
+        "",
+        f"- command: `python evaluate.py -m experiment={study}` (resumes when run again); this report: "
+        f"`python -m mind.report.tuning {sweep.as_posix()} --out {out_dir.as_posix()}`",
+        f"- git revision of the trials: {', '.join(f'`{r}`' for r in revisions) or 'unknown'}"
+        + (" (some trials from a dirty tree)" if dirty else " (clean tree)"),
+        f"- trials: {len(done)} complete of {len(frame)}; {n_ep} `tune` episodes each (synthetic intersections with "
+        "reactive agents, seeds 3,500,000.., apart from Table III's suites and every training / validation / test seed)",
+        "- objective: `sim/score` = avgSpd - 10 × collision share - rmsAcc, maximised by Optuna's seeded TPE sampler",
+        "- chosen: the best trial"
+        + (f" (`optimization_results.yaml`: best value {best['best_value']:.3f})" if best else "")
+        + f"; with {n_ep} episodes one collision is a share of {1 / max(n_ep, 1):.2f}, so close scores are within noise",
+        "",
+        "## Chosen values",
+        "",
+        "| parameter | value |",
+        "| --- | ---: |",
+        *(f"| `{p}` | {_fmt(winner[p])} |" for p in params),
+        "",
+        f"## Best {min(top, len(ranked))} trials",
+        "",
+        "| trial | score | collision share (95 % Wilson) | avgSpd (m/s) | rmsAcc (m/s²) | " + " | ".join(f"`{p.split('.')[-1]}`" for p in params) + " |",
+        "| ---: | ---: | --- | ---: | ---: | " + " | ".join("---:" for _ in params) + " |",
+    ]
+    for _, r in ranked.head(top).iterrows():
+        k = int(round(r["sim/collisions"] * r["sim/num_episodes"]))
+        lo, hi = wilson_interval(k, int(r["sim/num_episodes"]))
+        lines.append(
+            f"| {int(r['trial'])} | {r['sim/score']:.3f} | {r['sim/collisions']:.2f} [{lo:.2f}, {hi:.2f}] | "
+            f"{r['sim/avg_speed_mps']:.2f} | {r['sim/rms_acc_mps2']:.2f} | " + " | ".join(_fmt(r[p]) for p in params) + " |")
+    lines += ["", f"![{study}: score per trial, speed against collisions]({png.name})", ""]
+    md = atomic_write_text(out_dir / f"{study}.md", "\n".join(lines))
+    return md, png
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("sweep", type=Path, help="the study's sweep dir (multirun/tune_<planner>)")
+    parser.add_argument("--out", type=Path, default=Path("results/tuning"))
+    parser.add_argument("--top", type=int, default=10, help="trials listed in the report")
+    args = parser.parse_args(argv)
+    for path in write_report(args.sweep, args.out, args.top):
+        print(path)
+
+
+if __name__ == "__main__":
+    main()

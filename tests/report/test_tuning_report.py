@@ -1,0 +1,50 @@
+"""The tuning-study report (:mod:`mind.report.tuning`) on a study dir laid out as the Optuna sweep writes it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mind.report.tuning import main, read_study
+
+
+def _trial(sweep: Path, n: int, params: dict, metrics: dict | None, status: str = "complete") -> None:
+    job = sweep / str(n)
+    (job / ".hydra").mkdir(parents=True)
+    lines = [f"- {k}={v}" for k, v in params.items()] + ["- experiment=tune_toy"]
+    (job / ".hydra" / "overrides.yaml").write_text("\n".join(lines) + "\n")
+    (job / "record.json").write_text(json.dumps({"status": status, "git_revision": "abc1234def", "git_dirty": False}))
+    if metrics is not None:
+        (job / "metrics.json").write_text(json.dumps(metrics))
+
+
+def _metrics(score: float, collisions: float) -> dict:
+    return {"sim/score": score, "sim/collisions": collisions, "sim/avg_speed_mps": score + 1.0,
+            "sim/rms_acc_mps2": 0.5, "sim/num_episodes": 5}
+
+
+def test_report_names_the_best_trial_and_draws_the_study(tmp_path: Path, capsys) -> None:
+    sweep = tmp_path / "multirun" / "tune_toy"
+    _trial(sweep, 0, {"planner.a": 1.5, "planner.k": 3}, _metrics(2.0, 0.2))
+    _trial(sweep, 1, {"planner.a": 0.25, "planner.k": 4}, _metrics(4.5, 0.0))
+    _trial(sweep, 2, {"planner.a": 9.0, "planner.k": 1}, None, status="interrupted")
+    (sweep / "optimization_results.yaml").write_text("name: optuna\nbest_params:\n  planner.a: 0.25\nbest_value: 4.5\n")
+    frame = read_study(sweep)
+    assert frame["trial"].tolist() == [0, 1, 2] and frame["planner.a"].tolist() == [1.5, 0.25, 9.0]
+    assert frame["status"].tolist() == ["complete", "complete", "interrupted"] and "experiment" not in frame
+    main([str(sweep), "--out", str(tmp_path / "out")])
+    md = (tmp_path / "out" / "tune_toy.md").read_text()
+    assert (tmp_path / "out" / "tune_toy.png").stat().st_size > 1000
+    chosen = md.split("## Chosen values")[1].split("##")[0]
+    assert "| `planner.a` | 0.25 |" in chosen and "| `planner.k` | 4 |" in chosen
+    assert "2 complete of 3" in md and "`abc1234def`" in md and "best value 4.500" in md
+    best_rows = [line for line in md.splitlines() if line.startswith("| 1 |") or line.startswith("| 0 |")]
+    assert best_rows[0].startswith("| 1 | 4.500 | 0.00 [0.00, 0.43]")  # best first, with its Wilson interval
+    assert "tune_toy.md" in capsys.readouterr().out
+
+
+def test_report_refuses_a_dir_without_trials(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="no trial dirs"):
+        read_study(tmp_path)
