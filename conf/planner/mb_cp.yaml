@@ -18,9 +18,22 @@ defaults:
 _target_: mind.planning.model_based.ModelBasedPlanner
 _partial_: true
 name: mb_cp
-# MARC's structure at ModelBasedConfig's defaults and a CVaR over the worst half of the scenario
-# mass: starting points until experiment=tune_mb_cp (conf/tuning/, tune seeds only) chooses them
-# like every planner's own knobs
+# Chosen by experiment=tune_mb_cp (the procedure every planner is tuned with: 40 trials x 5 `tune`
+# episodes, conf/tuning/closed_loop.yaml), its best trial 26 at 3959bbe:
+# results/tuning/tune_mb_cp.md. The _guard / _margin ablation rows inherit these values;
+# mb_cp_simple keeps its own structure.
+model:
+  num_key_agents: 3
+  hypotheses_per_key_agent: 3
+  interaction_radius_m: 16.3799213301189
+  max_scenarios: 16
+  branch_divergence_m: 1.9707612116166846
 optim:
+  ilqr:
+    costs:
+      decision: 0.04136126684658595
+      collision: 890.3905222645595
   reward:
-    cvar_alpha: 0.5
+    lambda_safe: 4.423805741141685
+    lambda_eff: 1.9427925144766045
+    cvar_alpha: 0.5472510022723113
