@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -32,18 +33,25 @@ def export_checkpoint(src: str | Path, dst: str | Path) -> dict[str, Any]:
     ``src`` or the written file does not rebuild the same network.
     """
     src, dst = Path(src), Path(dst)
-    if dst.exists() and dst.resolve() == src.resolve():
+    if dst.exists() and src.exists() and os.path.samefile(src, dst):
         raise ValueError(f"export destination {dst} is the source checkpoint itself")
     ckpt = load_checkpoint_file(src)
     shipped = {k: ckpt[k] for k in SHIPPED_KEYS if k in ckpt}
     shipped["state_dict"] = {k: v for k, v in ckpt["state_dict"].items() if k.startswith("net.")}
     dst.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dst.with_name(dst.name + ".tmp")
-    torch.save(shipped, tmp)
+    fd, name = tempfile.mkstemp(prefix=f".{dst.name}.", suffix=".tmp", dir=dst.parent)
+    os.close(fd)
+    tmp = Path(name)
     try:
-        want, got = load_predictor(src).state_dict(), load_predictor(tmp).state_dict()
+        torch.save(shipped, tmp)
+        want = load_predictor(src).state_dict()
+        try:
+            got = load_predictor(tmp).state_dict()
+        except Exception as err:
+            raise ValueError(f"exported {dst} cannot be loaded back: {err}") from err
         if want.keys() != got.keys() or any(not torch.equal(want[k], got[k]) for k in want):
             raise ValueError(f"exported {dst} does not rebuild the network of {src}")
+        os.chmod(tmp, 0o644)
         os.replace(tmp, dst)
     finally:
         tmp.unlink(missing_ok=True)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import json
 import os
 import platform
@@ -96,6 +98,41 @@ def git_info(repo: Path = REPO_ROOT) -> GitInfo:
         return GitInfo(revision="unknown", dirty=False)
 
 
+#: What a run's results depend on besides its config and inputs: the package, its configs and the entry points.
+CODE_PATHS = ("mind", "conf", "train.py", "evaluate.py")
+
+
+@functools.cache
+def code_fingerprint(repo: Path = REPO_ROOT) -> str:
+    """sha256 of the code a run executes: the tracked files under :data:`CODE_PATHS` with their
+    working-tree contents (uncommitted edits count; commits that touch only results, checkpoints or
+    docs do not change it). Computed once per process, at its first call: the code a process runs is
+    the code it imported. ``unknown`` outside a git checkout."""
+    try:
+        listed = subprocess.run(["git", "ls-files", "-z", "--", *CODE_PATHS], cwd=repo, capture_output=True,
+                                check=True, timeout=30).stdout
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    digest = hashlib.sha256()
+    for name in sorted(n for n in listed.decode().split("\0") if n):
+        path = repo / name
+        digest.update(name.encode() + b"\0")
+        digest.update(path.read_bytes() if path.is_file() else b"<deleted>")
+        digest.update(b"\0")
+    return digest.hexdigest()
+
+
+def file_fingerprint(path: str | os.PathLike | None) -> str:
+    """sha256 of a file's bytes (a checkpoint a run reads); empty when ``path`` is unset or not a file."""
+    if not path or not Path(path).is_file():
+        return ""
+    digest = hashlib.sha256()
+    with Path(path).open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
 def package_versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
     for name in _TRACKED_PACKAGES:
@@ -118,6 +155,9 @@ class RunRecord:
     error: str | None = None
     git_revision: str = field(default_factory=lambda: git_info().revision)
     git_dirty: bool = field(default_factory=lambda: git_info().dirty)
+    # what the results depend on besides the config (:func:`code_fingerprint`, and the predictor
+    # checkpoint's bytes where the run reads one): a complete record is reused only when they match
+    inputs: dict[str, str] = field(default_factory=dict)
     versions: dict[str, str] = field(default_factory=package_versions)
     host: str = field(default_factory=socket.gethostname)
     start_time: float = field(default_factory=time.time)

@@ -3,9 +3,10 @@
     python -m mind.report.tuning multirun/tune_mb_cp [--out results/tuning]
 
 Reads every trial of the study's sweep dir (``<n>/.hydra/overrides.yaml``, ``<n>/record.json``,
-``<n>/metrics.json``) and its ``optimization_results.yaml``, and writes ``<out>/<study>.md`` (command,
+``<n>/metrics.json``) and its ``optimization_results.yaml`` (whose ``best_params`` name the tuned
+parameters and must be the best complete trial), and writes ``<out>/<study>.md`` (command,
 revisions, episodes, the chosen values, the best trials with their collision share and its Wilson
-interval) and ``<out>/<study>.png`` (the objective per trial with the best so far, and speed against
+interval), ``<out>/<study>.csv`` (every trial) and ``<out>/<study>.png`` (the objective per trial with the best so far, and speed against
 collisions). The chosen values are the sampler's best trial; the planner's config names them and
 links this report.
 """
@@ -56,6 +57,14 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _same(a: object, b: object) -> bool:
+    """A trial's parameter equals a ``best_params`` value (numbers to float rounding)."""
+    try:
+        return math.isclose(float(a), float(b), rel_tol=1e-12, abs_tol=1e-12)
+    except (TypeError, ValueError):
+        return str(a) == str(b)
+
+
 def _is_number(text: str) -> bool:
     try:
         float(text)
@@ -85,12 +94,22 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
         raise ValueError(f"{sweep}: no complete trial to report")
     results = sweep / "optimization_results.yaml"
     best = OmegaConf.to_container(OmegaConf.load(results)) if results.is_file() else None
-    params = [c for c in frame.columns if c not in ("trial", "status", "git_revision", "git_dirty", *METRICS)]
+    # the tuned parameters are the sampler's (other overrides of the command are settings, not choices)
+    params = list(best["best_params"]) if best else [
+        c for c in frame.columns if c not in ("trial", "status", "git_revision", "git_dirty", *METRICS)]
+    missing = [p for p in params if p not in frame.columns]
+    if missing:
+        raise ValueError(f"{results}: best_params {missing} are not among the trials' overrides")
     ranked = done.sort_values(["sim/score", "trial"], ascending=[False, True])
     winner = ranked.iloc[0]
-    revisions = sorted({str(r)[:10] for r in done["git_revision"] if r})
-    dirty = bool(done["git_dirty"].fillna(False).astype(bool).any())
-    n_ep = int(done["sim/num_episodes"].max())
+    if best and any(not _same(winner[p], v) for p, v in best["best_params"].items()):
+        raise ValueError(f"{sweep}: the best complete trial ({int(winner['trial'])}) is not the study's best_params "
+                         f"in {results.name}: trial dirs of another study are mixed in")
+    revisions = sorted({str(r)[:10] for r in done["git_revision"] if isinstance(r, str) and r})
+    flags = done["git_dirty"]
+    tree = ("some trials from a dirty tree" if flags.eq(True).any() else
+            "tree state not recorded for some trials" if flags.isna().any() else "clean tree")
+    n_ep = int(done["sim/num_episodes"].max()) if done["sim/num_episodes"].notna().any() else 0
 
     out_dir.mkdir(parents=True, exist_ok=True)
     png = out_dir / f"{study}.png"
@@ -119,8 +138,8 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
         "",
         f"- command: `python evaluate.py -m experiment={study}` (resumes when run again); this report: "
         f"`python -m mind.report.tuning {sweep.as_posix()} --out {out_dir.as_posix()}`",
-        f"- git revision of the trials: {', '.join(f'`{r}`' for r in revisions) or 'unknown'}"
-        + (" (some trials from a dirty tree)" if dirty else " (clean tree)"),
+        f"- git revision of the trials: {', '.join(f'`{r}`' for r in revisions) or 'unknown'} ({tree}); every "
+        f"trial: `{(out_dir / (study + '.csv')).as_posix()}`",
         f"- trials: {len(done)} complete of {len(frame)}; {n_ep} `tune` episodes each (synthetic intersections with "
         "reactive agents, seeds 3,500,000.., apart from Table III's suites and every training / validation / test seed)",
         "- objective: `sim/score` = avgSpd - 10 × collision share - rmsAcc, maximised by Optuna's seeded TPE sampler",
@@ -140,13 +159,14 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
         "| ---: | ---: | --- | ---: | ---: | " + " | ".join("---:" for _ in params) + " |",
     ]
     for _, r in ranked.head(top).iterrows():
-        k = int(round(r["sim/collisions"] * r["sim/num_episodes"]))
-        lo, hi = wilson_interval(k, int(r["sim/num_episodes"]))
+        n = int(r["sim/num_episodes"]) if np.isfinite(r["sim/num_episodes"]) else 0
+        lo, hi = wilson_interval(int(round(r["sim/collisions"] * n)), n) if n else (math.nan, math.nan)
         lines.append(
             f"| {int(r['trial'])} | {r['sim/score']:.3f} | {r['sim/collisions']:.2f} [{lo:.2f}, {hi:.2f}] | "
             f"{r['sim/avg_speed_mps']:.2f} | {r['sim/rms_acc_mps2']:.2f} | " + " | ".join(_fmt(r[p]) for p in params) + " |")
     lines += ["", f"![{study}: score per trial, speed against collisions]({png.name})", ""]
     md = atomic_write_text(out_dir / f"{study}.md", "\n".join(lines))
+    atomic_write_text(out_dir / f"{study}.csv", frame.to_csv(index=False))
     return md, png
 
 

@@ -36,13 +36,11 @@ from __future__ import annotations
 
 import copy
 import functools
-import hashlib
 import inspect
 import json
 import logging
 import math
 import os
-import subprocess
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -62,9 +60,10 @@ from mind.metrics.driving import episode_metrics
 from mind.metrics.intervals import bootstrap_mean_interval, wilson_interval
 from mind.planning.planners import STAGES
 from mind.planning.safety import EmergencyBrakeConfig, EmergencyBrakeGuard
-from mind.report.records import atomic_write_text, git_info
+from mind.report.records import atomic_write_text
 from mind.sim.env import SimConfig
 from mind.sim.runner import Episode, run_episode
+from mind.tasks.runner import run_inputs
 from mind.tasks.suite import SimSuite
 from mind.types import ScenarioKind
 
@@ -376,8 +375,8 @@ class EpisodeRecord:
 
 class EpisodeLog:
     """The finished episodes of a job, one JSON line each, appended (and flushed to disk) as each
-    episode ends. The first line holds a fingerprint of the job (its resolved config and the code
-    revision); a log with another fingerprint, or one whose episodes do not match the job's list
+    episode ends. The first line holds a fingerprint of the job (:func:`job_fingerprint`: its resolved
+    config, code and predictor checkpoint); a log with another fingerprint, or one whose episodes do not match the job's list
     in order, is started afresh."""
 
     def __init__(self, path: Path, fingerprint: str) -> None:
@@ -391,7 +390,7 @@ class EpisodeLog:
         try:
             head = json.loads(lines[0]) if lines else {}
             if head.get("fingerprint") != self.fingerprint:
-                log.warning("%s: written by another config or revision; the episodes run again", self.path)
+                log.warning("%s: written by another config, code or checkpoint; the episodes run again", self.path)
                 return []
             done = []
             for line in lines[1:]:
@@ -421,18 +420,12 @@ class EpisodeLog:
 
 
 def job_fingerprint(cfg: DictConfig) -> str:
-    """Hash of what decides a closed-loop job's episodes: its resolved config, the code revision
-    (with a hash of the uncommitted changes, if any) and the predictor checkpoint's contents."""
+    """Hash of what decides a closed-loop job's episodes: its resolved config, the code
+    (:func:`~mind.report.records.code_fingerprint`: uncommitted edits count, commits of results,
+    checkpoints or docs do not) and the predictor checkpoint's contents."""
     container = OmegaConf.to_container(cfg, resolve=True)
     container.pop("hydra", None)
-    git = git_info()
-    revision = git.revision
-    if git.dirty:  # the uncommitted changes themselves are part of the code
-        diff = subprocess.run(["git", "diff", "HEAD"], cwd=REPO_ROOT, capture_output=True, timeout=30).stdout
-        revision += "+" + hashlib.sha256(diff).hexdigest()
-    ckpt = Path(str(OmegaConf.select(cfg, "predictor.ckpt_path", default="") or ""))
-    weights = hashlib.sha256(ckpt.read_bytes()).hexdigest() if ckpt.is_file() else ""
-    return config_hash({"config": container, "revision": revision, "checkpoint": weights})
+    return config_hash({"config": container, **run_inputs(cfg)})
 
 
 def simulate(spec: EpisodeSpec, scenario: Scenario, planner: Planner, suite: SimSuite, progress: bool = False,

@@ -2,8 +2,9 @@
 
 Every run writes ``record.json`` (resolved config, git revision, versions, host, times, status,
 metrics) into its Hydra output dir, and ``metrics.json`` on success. In a multirun a job that
-raises is recorded as failed and the sweep goes on; a job whose record is already complete is
-skipped, so re-running a sweep resumes it.
+raises is recorded as failed and the sweep goes on; a job whose record is already complete, with
+the same config, code and predictor checkpoint (:func:`run_inputs`), is skipped, so re-running a
+sweep resumes it.
 
 SIGTERM and SIGINT (:class:`InterruptWatch`) mark the record ``interrupted`` and exit with status
 ``128 + signal number`` (143, 130), a sweep included. During ``Trainer.fit`` both stop training
@@ -29,7 +30,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from mind.report.records import RunRecord, atomic_write_json, read_record
+from mind.report.records import RunRecord, atomic_write_json, code_fingerprint, file_fingerprint, read_record
 from mind.utils.locks import LockHeldError, hold_lock_file
 
 log = logging.getLogger(__name__)
@@ -158,6 +159,13 @@ def run_task(cfg: DictConfig, fn: TaskFn, task_name: str, out_dir: Path | None =
         return _run_task(cfg, fn, task_name, out_dir)
 
 
+def run_inputs(cfg: DictConfig) -> dict[str, str]:
+    """What a run's results depend on besides its config: the code (:func:`code_fingerprint`) and the
+    bytes of the predictor checkpoint it reads (``predictor.ckpt_path``; empty when it reads none)."""
+    ckpt = OmegaConf.select(cfg, "predictor.ckpt_path", default=None)
+    return {"code": code_fingerprint(), "checkpoint": file_fingerprint(ckpt)}
+
+
 def _run_task(cfg: DictConfig, fn: TaskFn, task_name: str, out_dir: Path) -> dict[str, Any] | None:
     record_path = out_dir / "record.json"
     multirun = is_multirun()
@@ -167,15 +175,21 @@ def _run_task(cfg: DictConfig, fn: TaskFn, task_name: str, out_dir: Path) -> dic
         except (OSError, ValueError):
             previous = {}
         if previous.get("status") == "complete":
-            # a job dir reused by a different sweep (same job number, other overrides) is re-run
-            if previous.get("config") == json.loads(json.dumps(OmegaConf.to_container(cfg, resolve=True), default=str)):
+            # a job dir reused by a different sweep (same job number, other overrides), or reached again
+            # after the code or the predictor checkpoint changed, is re-run
+            if previous.get("config") != json.loads(json.dumps(OmegaConf.to_container(cfg, resolve=True), default=str)):
+                log.warning("re-running %s: the complete record in %s has another config", task_name, out_dir)
+            elif previous.get("inputs") != run_inputs(cfg):
+                log.warning("re-running %s: the complete record in %s was made by other code or another "
+                            "predictor checkpoint", task_name, out_dir)
+            else:
                 log.info("skipping %s: complete record in %s", task_name, out_dir)
                 return previous.get("metrics")
-            log.info("re-running %s: the complete record in %s has another config", task_name, out_dir)
     record = RunRecord(
         task=task_name,
         config=OmegaConf.to_container(cfg, resolve=True),  # type: ignore[arg-type]
         seed=cfg.get("seed"),
+        inputs=run_inputs(cfg),
     )
     record.write(out_dir)
     watch = InterruptWatch()

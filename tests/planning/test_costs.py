@@ -270,11 +270,43 @@ def test_numpy_cost_equals_torch_cost(ego_offset_m: float, compiled: bool) -> No
             np.testing.assert_allclose(getattr(d_np, name), getattr(d_t, name).numpy(), rtol=1e-12, atol=1e-12)
 
 
+def _polyline_targets(np_t: NumpyCostTargets, rng: np.random.Generator, n_seg: int, n_agents: int) -> NumpyCostTargets:
+    """``np_t`` with a winding ``n_seg``-segment route (a zero-length segment among them) and ``n_agents``
+    agents with elongated, rotated covariances (condition numbers up to 400) around the trajectory."""
+    n_steps = np_t.weight.shape[0]
+    heading = np.cumsum(rng.normal(0.0, 0.9, n_seg))
+    pts = np.concatenate([[[-10.0, -3.0]], -10.0 + np.cumsum(4.0 * np.stack([np.cos(heading), np.sin(heading)], -1), 0)])
+    pts[n_seg // 2] = pts[n_seg // 2 - 1]  # a zero-length segment
+    start, vec = pts[:-1], pts[1:] - pts[:-1]
+    len2 = (vec * vec).sum(-1)
+    inv = np.where(len2 > 0, 1.0 / np.where(len2 > 0, len2, 1.0), 0.0)
+    normal = np.stack([-vec[:, 1], vec[:, 0]], -1) / np.maximum(np.sqrt(len2), 1e-12)[:, None]
+    tile = lambda a: np.ascontiguousarray(np.broadcast_to(a, (n_steps, *a.shape)))  # noqa: E731
+    angle = rng.uniform(0, np.pi, (n_steps, n_agents))
+    sig_long, sig_lat = rng.uniform(0.3, 6.0, (2, n_steps, n_agents))
+    sig_lat = np.minimum(sig_lat, sig_long / 20.0 + 0.3 * rng.uniform(0.5, 1.0, sig_lat.shape))
+    c, s_ = np.cos(angle), np.sin(angle)
+    p00 = c * c / sig_long**2 + s_ * s_ / sig_lat**2
+    p11 = s_ * s_ / sig_long**2 + c * c / sig_lat**2
+    p01 = c * s_ * (1.0 / sig_long**2 - 1.0 / sig_lat**2)
+    mean = rng.uniform(-12.0, 12.0, (n_steps, n_agents, 2))
+    return dataclasses.replace(
+        np_t, seg_start=tile(start), seg_dir=tile(vec), seg_inv_len2=tile(inv), seg_heading=tile(np.arctan2(vec[:, 1], vec[:, 0])),
+        seg_normal=tile(normal), agent_mean=mean, agent_p00=p00, agent_p01=p01, agent_p11=p11,
+        agent_active=(rng.uniform(size=(n_steps, n_agents)) > 0.1).astype(np.float64))
+
+
 def test_compiled_cost_skips_only_what_cannot_matter() -> None:
     """The compiled kernels skip far route segments and far agents before computing any distance
-    (``seg_mid`` / ``seg_half``, ``agent_reach_scale``): the results are bitwise those with nothing
-    skipped, every agent with a non-zero hinge is kept, and far ones are in fact skipped."""
-    from mind.planning.costs.compiled import _near_agents, _nearest_segment
+    (``seg_mid`` / ``seg_half``, ``agent_reach_scale``): on a winding multi-segment route with elongated
+    agent covariances the results are bitwise those with nothing skipped, every agent with a non-zero
+    hinge is kept, far ones are in fact skipped, and the nearest segment does not depend on the hint."""
+    from mind.planning.costs.compiled import (
+        _near_agents,
+        _nearest_segment,
+        step_derivative_kernel,
+        step_value_kernel,
+    )
     from mind.planning.examples import forest_segments, split_leaves
     from mind.planning.ilqr import TreeILQR
     from mind.planning.reward import load_planner_config
@@ -284,37 +316,66 @@ def test_compiled_cost_skips_only_what_cannot_matter() -> None:
     weights = dataclasses.replace(config.costs, ego_offset_m=AV2_OFFSET_M)
     cost = MindCost(weights, config.limits, config.dynamics.wheelbase_m)
     rng = np.random.default_rng(1)
-    u = torch.as_tensor(rng.normal(0.0, 0.5, (problem.num_steps, 2)))
-    x = TreeILQR(config).rollout(problem, u)
-    xb = torch.stack((x, x + torch.as_tensor(rng.normal(0.0, 1.5, x.shape))))
-    ub = torch.stack((u, -u))
-    t = cost.prepare(problem)
-    np_t = NumpyCostTargets.from_targets(t)
-    everything = dataclasses.replace(np_t, seg_half=np.full_like(np_t.seg_half, np.inf),
-                                     agent_reach_scale=np.full_like(np_t.agent_reach_scale, np.inf))
+    u = rng.normal(0.0, 0.5, (problem.num_steps, 2))
+    x = TreeILQR(config).rollout(problem, torch.as_tensor(u)).numpy()
+    np_t = _polyline_targets(NumpyCostTargets.from_targets(cost.prepare(problem)), rng, n_seg=12, n_agents=9)
+    xb = np.stack((x, x + rng.normal(0.0, 3.0, x.shape) * np.array([2.0, 2.0, 1.0, 3.0, 1.0, 0.2])))
+    xb[1, 5, S.X] = np.nan  # a non-finite position and a non-finite heading
+    xb[1, 7, S.YAW] = np.nan
+    ub = np.stack((u, -u))
     fast = NumpyMindCost(cost, compiled=True)
-    np.testing.assert_array_equal(fast.value(np_t, xb.numpy(), ub.numpy()), fast.value(everything, xb.numpy(), ub.numpy()))
-    for xs in (x, xb[1]):
-        d_skip, d_all = fast.derivatives(np_t, xs.numpy(), u.numpy()), fast.derivatives(everything, xs.numpy(), u.numpy())
-        for name in ("lx", "lxx", "lu", "luu"):
-            np.testing.assert_array_equal(getattr(d_skip, name), getattr(d_all, name))
+    args = list(fast._step_args(np_t))
+    everything = list(args)
+    for derived in (np_t.seg_half, np_t.agent_reach_scale):  # nothing skipped
+        everything[next(i for i, a in enumerate(args) if a is derived)] = np.full_like(derived, np.inf)
+
+    def value(step_args):
+        out = np.empty(xb.shape[:-1])
+        step_value_kernel(xb, ub, np.tan(xb[..., S.STEER]), *step_args, cost.wheelbase_m, out)
+        return out
+
+    np.testing.assert_array_equal(value(args), value(everything))
+    assert np.isfinite(value(args)).sum() > 0.9 * xb[..., 0].size
+    for xs in xb:
+        outs = []
+        for step_args in (args, everything):
+            d = [np.zeros((len(xs), 6)), np.zeros((len(xs), 6, 6)), np.zeros((len(xs), 2)), np.zeros((len(xs), 2, 2))]
+            step_derivative_kernel(xs, u, np.tan(xs[:, S.STEER]), np_t.seg_normal, *step_args, 1.0 / cost.wheelbase_m, *d)
+            outs.append(d)
+        for got, want in zip(*outs):
+            np.testing.assert_array_equal(got, want)
     # the agents kept per step are a superset of those with a non-zero hinge, and a strict subset somewhere
-    hinge = cost._collision(t, cost.circle_centres(xb[1]))[2].numpy()  # [S, C, A]
+    centres = fast.circle_centres(xb[0])
+    _, _, _, hinge = fast._collision(np_t, centres)  # [S, C, A]
     assert (hinge > 0).any()
     near = np.empty(np_t.agent_p00.shape[1], dtype=np.int64)
     max_offset = float(np.abs(cost.circle_offsets).max())
-    active = np.ascontiguousarray(np_t.agent_active, dtype=np.float64)
     kept, total = 0, 0
-    for s, state in enumerate(xb[1].numpy()):
-        n = _near_agents(state[S.X], state[S.Y], s, np_t.agent_mean, active, np_t.agent_reach_scale, max_offset,
-                         float(cost.d_bnd), near)
+    for s, state in enumerate(xb[0]):
+        n = _near_agents(state[S.X], state[S.Y], state[S.YAW], s, np_t.agent_mean, np_t.agent_active,
+                         np_t.agent_reach_scale, max_offset, float(cost.d_bnd), near)
         assert set(np.flatnonzero((hinge[s] > 0).any(0))) <= set(near[:n].tolist())
-        kept, total = kept + n, total + int((active[s] > 0).sum())
+        kept, total = kept + n, total + int((np_t.agent_active[s] > 0).sum())
     assert 0 < kept < total
-    # the nearest segment does not depend on the hint it starts from
+    # the nearest segment does not depend on the hint it starts from: at the trajectory, at the route's
+    # vertices and midway between them
     seg = (np_t.seg_start, np_t.seg_dir, np_t.seg_inv_len2, np_t.seg_mid, np_t.seg_half)
-    states = xb[1].numpy()
-    for s in range(0, problem.num_steps, max(problem.num_steps // 16, 1)):
-        state = states[s]
-        answers = {_nearest_segment(state[S.X], state[S.Y], s, hint, *seg) for hint in range(np_t.seg_start.shape[1])}
-        assert len(answers) == 1
+    k = np_t.seg_start.shape[1]
+    queries = [*xb[0][:: max(problem.num_steps // 8, 1), : S.Y + 1], *np_t.seg_start[0], *np_t.seg_mid[0],
+               *(np_t.seg_start[0] + rng.normal(0.0, 0.5, (k, 2)))]
+    for px, py in queries:
+        answers = {_nearest_segment(px, py, 0, hint, *seg) for hint in range(k)}
+        assert len(answers) == 1, answers
+
+
+def test_cost_targets_refuse_what_the_kernels_cannot_take() -> None:
+    problem = build_problem([ScenarioSegment(-1, 4, 1.0)])
+    np_t = NumpyCostTargets.from_targets(_cost().prepare(problem))
+    with pytest.raises(ValueError, match="agent_active: expected a mask in"):
+        dataclasses.replace(np_t, agent_active=-np.ones_like(np_t.agent_active))
+    with pytest.raises(ValueError, match="agent_mean: expected float64"):
+        dataclasses.replace(np_t, agent_mean=np_t.agent_mean.astype(np.float32))
+    # an ill-conditioned precision is never skipped
+    ill = dataclasses.replace(np_t, agent_p00=np.full_like(np_t.agent_p00, 1e7), agent_p11=np.full_like(np_t.agent_p00, 1.0),
+                              agent_p01=np.zeros_like(np_t.agent_p00))
+    assert np.isinf(ill.agent_reach_scale).all()

@@ -210,22 +210,24 @@ def test_tune_aime_two_trials_write_the_best_values_and_grouped_wandb_runs(tmp_p
     assert "Best parameters" in proc.stdout + proc.stderr
 
 
-@pytest.mark.timeout(150)
+@pytest.mark.timeout(200)
 def test_a_stopped_tuning_study_resumes_where_it_stopped(tmp_path: Path) -> None:
     """A study's sweep dir is fixed (``multirun/<task_name>``): run again after a stop, the seeded sampler
     proposes the same trials, finished ones are read back from their records, and the lost one is re-run
-    with the parameters it had (MB+CP: no network; the second trial is the sampler's TPE proposal)."""
-    args = ["-m", "experiment=tune_mb_cp", "hydra.sweeper.n_trials=2", "hydra.sweeper.sampler.n_startup_trials=1",
-            "task.num_episodes=1", "sim.synthetic.config.episode_length_s=5.2"]
-    _evaluate(args, cwd=tmp_path, timeout=70)
+    with the parameters it had (MB+CP: no network; one trial per batch, so that trials 1 and 2 are the
+    sampler's TPE proposals from the trials before them)."""
+    args = ["-m", "experiment=tune_mb_cp", "hydra.sweeper.n_trials=3", "hydra.sweeper.n_jobs=1",
+            "hydra.sweeper.sampler.n_startup_trials=1", "task.num_episodes=1", "sim.synthetic.config.episode_length_s=5.2"]
+    _evaluate(args, cwd=tmp_path, timeout=90)
     sweep = tmp_path / "multirun" / "tune_mb_cp"
     first = OmegaConf.load(sweep / "optimization_results.yaml")
-    lost = OmegaConf.load(sweep / "1" / ".hydra" / "overrides.yaml")
-    score = json.loads((sweep / "1" / "metrics.json").read_text())["sim/score"]
-    shutil.rmtree(sweep / "1")  # as if the study had stopped before its last trial
-    proc = _evaluate(args, cwd=tmp_path, timeout=70)
+    lost = OmegaConf.load(sweep / "2" / ".hydra" / "overrides.yaml")
+    assert lost != OmegaConf.load(sweep / "1" / ".hydra" / "overrides.yaml")
+    score = json.loads((sweep / "2" / "metrics.json").read_text())["sim/score"]
+    shutil.rmtree(sweep / "2")  # as if the study had stopped before its last trial
+    proc = _evaluate(args, cwd=tmp_path, timeout=90)
     log = proc.stdout + proc.stderr
-    assert log.count("skipping closed_loop: complete record") == 1
-    assert OmegaConf.load(sweep / "1" / ".hydra" / "overrides.yaml") == lost
-    assert json.loads((sweep / "1" / "metrics.json").read_text())["sim/score"] == score  # the same plans
+    assert log.count("skipping closed_loop: complete record") == 2
+    assert OmegaConf.load(sweep / "2" / ".hydra" / "overrides.yaml") == lost
+    assert json.loads((sweep / "2" / "metrics.json").read_text())["sim/score"] == score  # the same plans
     assert OmegaConf.load(sweep / "optimization_results.yaml") == first

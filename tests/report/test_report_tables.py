@@ -383,6 +383,48 @@ def test_run_task_reruns_a_reused_job_dir_with_another_config(tmp_path: Path, mo
     assert runner.run_task(OmegaConf.create({"x": 1}), fn, "toy", out_dir=tmp_path) == {"x": 1}
     assert runner.run_task(OmegaConf.create({"x": 2}), fn, "toy", out_dir=tmp_path) == {"x": 2}
     assert calls == [1, 2]
+    # the same config, but other code: run again
+    monkeypatch.setattr(runner, "code_fingerprint", lambda: "edited")
+    assert runner.run_task(OmegaConf.create({"x": 2}), fn, "toy", out_dir=tmp_path) == {"x": 2}
+    assert runner.run_task(OmegaConf.create({"x": 2}), fn, "toy", out_dir=tmp_path) == {"x": 2}
+    assert calls == [1, 2, 2]
+    # ... or another predictor checkpoint at the same path
+    ckpt = tmp_path / "net.ckpt"
+    ckpt.write_bytes(b"weights A")
+    cfg = OmegaConf.create({"x": 3, "predictor": {"ckpt_path": str(ckpt)}})
+    runner.run_task(cfg, fn, "toy", out_dir=tmp_path)
+    runner.run_task(cfg, fn, "toy", out_dir=tmp_path)
+    ckpt.write_bytes(b"weights B")
+    runner.run_task(cfg, fn, "toy", out_dir=tmp_path)
+    assert calls == [1, 2, 2, 3, 3]
+
+
+def test_code_fingerprint_follows_the_code_not_the_results(tmp_path: Path) -> None:
+    """:func:`code_fingerprint` hashes the tracked files under mind/, conf/ and the entry points with
+    their working-tree contents: an edit there changes it, a results or checkpoint commit does not."""
+    import subprocess
+
+    from mind.report.records import code_fingerprint
+
+    def git(*args: str) -> None:
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    for name, text in {"mind/a.py": "x = 1\n", "conf/c.yaml": "k: 1\n", "evaluate.py": "", "results/t.md": "1\n"}.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    git("init", "-q")
+    git("add", ".")
+    git("-c", "user.email=t@t", "-c", "user.name=t", "commit", "-qm", "init")
+    fingerprint = code_fingerprint.__wrapped__
+    base = fingerprint(tmp_path)
+    (tmp_path / "results" / "t.md").write_text("2\n")
+    (tmp_path / "mind" / "untracked.py").write_text("y = 2\n")
+    assert fingerprint(tmp_path) == base
+    (tmp_path / "conf" / "c.yaml").write_text("k: 2\n")  # uncommitted edit
+    edited = fingerprint(tmp_path)
+    assert edited != base
+    git("-c", "user.email=t@t", "-c", "user.name=t", "commit", "-qam", "edit")
+    assert fingerprint(tmp_path) == edited  # committing it changes nothing
 
 
 def test_interval_columns_show_the_jobs_bounds(tmp_path: Path) -> None:

@@ -30,7 +30,8 @@ def test_report_names_the_best_trial_and_draws_the_study(tmp_path: Path, capsys)
     _trial(sweep, 0, {"planner.a": 1.5, "planner.k": 3}, _metrics(2.0, 0.2))
     _trial(sweep, 1, {"planner.a": 0.25, "planner.k": 4}, _metrics(4.5, 0.0))
     _trial(sweep, 2, {"planner.a": 9.0, "planner.k": 1}, None, status="interrupted")
-    (sweep / "optimization_results.yaml").write_text("name: optuna\nbest_params:\n  planner.a: 0.25\nbest_value: 4.5\n")
+    (sweep / "optimization_results.yaml").write_text(
+        "name: optuna\nbest_params:\n  planner.a: 0.25\n  planner.k: 4\nbest_value: 4.5\n")
     frame = read_study(sweep)
     assert frame["trial"].tolist() == [0, 1, 2] and frame["planner.a"].tolist() == [1.5, 0.25, 9.0]
     assert frame["status"].tolist() == ["complete", "complete", "interrupted"] and "experiment" not in frame
@@ -43,8 +44,19 @@ def test_report_names_the_best_trial_and_draws_the_study(tmp_path: Path, capsys)
     best_rows = [line for line in md.splitlines() if line.startswith("| 1 |") or line.startswith("| 0 |")]
     assert best_rows[0].startswith("| 1 | 4.500 | 0.00 [0.00, 0.43]")  # best first, with its Wilson interval
     assert "tune_toy.md" in capsys.readouterr().out
+    assert len((tmp_path / "out" / "tune_toy.csv").read_text().splitlines()) == 1 + 3
 
 
-def test_report_refuses_a_dir_without_trials(tmp_path: Path) -> None:
+def test_report_refuses_a_dir_without_trials_or_with_another_studys_trials(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="no trial dirs"):
         read_study(tmp_path)
+    sweep = tmp_path / "tune_toy"
+    _trial(sweep, 0, {"planner.a": 1.5, "task.num_episodes": 5}, _metrics(2.0, 0.0))
+    _trial(sweep, 1, {"planner.a": 3.0, "task.num_episodes": 5}, _metrics(4.0, 0.0))  # left by another study
+    (sweep / "optimization_results.yaml").write_text("name: optuna\nbest_params:\n  planner.a: 1.5\nbest_value: 2.0\n")
+    with pytest.raises(ValueError, match="is not the study's best_params"):
+        main([str(sweep), "--out", str(tmp_path / "out")])
+    (sweep / "1" / "metrics.json").unlink()
+    main([str(sweep), "--out", str(tmp_path / "out")])
+    chosen = (tmp_path / "out" / "tune_toy.md").read_text().split("## Chosen values")[1].split("##")[0]
+    assert "planner.a" in chosen and "num_episodes" not in chosen  # a command's setting is not a tuned value

@@ -78,7 +78,7 @@ def _mahalanobis(cx, cy, s, a, mean, p00, p01, p11, eps):  # pragma: no cover
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _near_agents(px, py, s, mean, active, reach_scale, max_offset, d_bnd, near):  # pragma: no cover
+def _near_agents(px, py, yaw, s, mean, active, reach_scale, max_offset, d_bnd, near):  # pragma: no cover
     """Writes into ``near`` the active agents of step ``s`` whose hinge can be non-zero for some ego circle,
     in index order, and returns their count.
 
@@ -86,10 +86,16 @@ def _near_agents(px, py, s, mean, active, reach_scale, max_offset, d_bnd, near):
     ``max_offset`` of ``(px, py)``, so ``D >= sqrt(λ_min) (|p - mean| - max_offset)``; an agent farther than
     ``max_offset + d_bnd / sqrt(λ_min)`` (``reach_scale [S, A] = 1 / sqrt(λ_min)``, slightly enlarged, ``inf``
     where ``λ_min`` is not positive) has ``D >= d_bnd`` at every circle, a zero hinge, and is skipped, as the
-    zero hinges are skipped anyway. NaN distances are kept."""
+    zero hinges are skipped anyway. NaN distances are kept, and with a non-finite ``yaw`` (circle centres
+    not finite) every active agent is."""
     count = 0
+    keep_all = not (math.isfinite(math.cos(yaw)) and math.isfinite(math.sin(yaw)))
     for a in range(mean.shape[1]):
         if active[s, a] == 0.0:
+            continue
+        if keep_all:
+            near[count] = a
+            count += 1
             continue
         dx = px - mean[s, a, 0]
         dy = py - mean[s, a, 1]
@@ -136,7 +142,7 @@ def collision_derivative_kernel(x, offsets, mean, p00, p01, p11, active, reach_s
     near = np.empty(mean.shape[1], dtype=np.int64)
     max_offset = np.abs(offsets).max() if offsets.shape[0] else 0.0
     for s in range(n_steps):
-        n_near = _near_agents(x[s, S.X], x[s, S.Y], s, mean, active, reach_scale, max_offset, d_bnd, near)
+        n_near = _near_agents(x[s, S.X], x[s, S.Y], x[s, S.YAW], s, mean, active, reach_scale, max_offset, d_bnd, near)
         if n_near == 0:
             continue
         cos_y = math.cos(x[s, S.YAW])
@@ -149,9 +155,10 @@ def collision_derivative_kernel(x, offsets, mean, p00, p01, p11, active, reach_s
                 a = near[i_near]
                 w = active[s, a]
                 pdx, pdy, dist = _mahalanobis(cx, cy, s, a, mean, p00, p01, p11, eps)
-                h = (d_bnd - dist) * w
-                if h <= 0.0:
+                h = d_bnd - dist
+                if h <= 0.0:  # NaN goes on, as in the value
                     continue
+                h *= w
                 g[0] = pdx / dist
                 g[1] = pdy / dist
                 g[2] = g[0] * (-d * sin_y) + g[1] * (d * cos_y)
@@ -208,7 +215,7 @@ def step_value_kernel(x, u, tan_steer, seg_start, seg_dir, seg_inv_len2, seg_hea
             ex = px - ego_mean[s, 0]
             ey = py - ego_mean[s, 1]
             decision = ego_p00[s] * ex * ex + 2.0 * ego_p01[s] * ex * ey + ego_p11[s] * ey * ey
-            n_near = _near_agents(px, py, s, mean, active, reach_scale, max_offset, d_bnd, near)
+            n_near = _near_agents(px, py, yaw, s, mean, active, reach_scale, max_offset, d_bnd, near)
             col = _collision_sum(px, py, yaw, s, offsets, mean, p00, p01, p11, active, d_bnd, eps, near, n_near)
             total = total + w[8] * (e_v * e_v + e_a * e_a + e_s * e_s) + w[9] * decision + w[10] * col
             out[n, s] = total * step_weight[s]

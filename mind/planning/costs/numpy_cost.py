@@ -10,7 +10,7 @@ compiled pass over the steps (:mod:`mind.planning.costs.compiled`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 import torch
@@ -19,16 +19,23 @@ from mind.core.state import CONTROL_DIM, STATE_DIM, S, U
 from mind.planning.costs.compiled import step_derivative_kernel, step_value_kernel
 from mind.planning.costs.torch_cost import CostDerivatives, CostTargets, MindCost
 
+#: Agent precisions worse conditioned than this are never skipped by the compiled kernels (their
+#: rounding grows with the condition number; the planners' covariances are far better conditioned).
+MAX_PRUNED_CONDITION = 1e6
+
 
 @dataclass(frozen=True)
 class NumpyCostTargets:
     """:class:`CostTargets` as numpy arrays (same fields and shapes), for the CPU solver path.
 
     ``ego_prec`` is stored as its three entries ``p00, p01, p11`` (``[S]`` each), ``agent_prec``
-    likewise (``[S, A]`` each). Three derived arrays let the compiled kernels skip what cannot matter
-    (:mod:`mind.planning.costs.compiled`): route segment midpoints ``seg_mid [S, K, 2]`` and half lengths
-    ``seg_half [S, K]``, and ``agent_reach_scale [S, A]``, ``1 / sqrt`` of the smaller eigenvalue of each
-    agent precision (enlarged by 1e-9; ``inf`` where that eigenvalue is not positive or not finite).
+    likewise (``[S, A]`` each); all float64. Three arrays derived from them (computed here, so that
+    ``dataclasses.replace`` keeps them in step) let the compiled kernels skip what cannot matter
+    (:mod:`mind.planning.costs.compiled`): route segment midpoints ``seg_mid [S, K, 2]`` and half
+    lengths ``seg_half [S, K]``, and ``agent_reach_scale [S, A]``, ``1 / sqrt`` of the smaller
+    eigenvalue of each agent precision (enlarged by 1e-9; ``inf``, nothing skipped, where that
+    eigenvalue is not positive or not finite or the precision's condition number exceeds
+    :data:`MAX_PRUNED_CONDITION`, where rounding could reach the margin).
     """
 
     weight: np.ndarray
@@ -47,30 +54,41 @@ class NumpyCostTargets:
     seg_heading: np.ndarray
     seg_normal: np.ndarray
     target_speed: np.ndarray
-    seg_mid: np.ndarray
-    seg_half: np.ndarray
-    agent_reach_scale: np.ndarray
+    seg_mid: np.ndarray = field(init=False, repr=False)
+    seg_half: np.ndarray = field(init=False, repr=False)
+    agent_reach_scale: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            if f.init and getattr(self, f.name).dtype != np.float64:
+                raise ValueError(f"cost target {f.name}: expected float64, got {getattr(self, f.name).dtype}")
+        active = self.agent_active
+        if not np.all((active >= 0.0) & (active <= 1.0)):
+            raise ValueError("cost target agent_active: expected a mask in [0, 1]")
+        p00, p01, p11 = self.agent_p00, self.agent_p01, self.agent_p11
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            # the smaller eigenvalue as det / larger one (no cancellation), shrunk by 1e-9 against rounding
+            lam_max = 0.5 * (p00 + p11 + np.sqrt((p00 - p11) ** 2 + 4.0 * p01 * p01))
+            lam_min = (p00 * p11 - p01 * p01) / lam_max
+            ok = np.isfinite(lam_min) & (lam_min > 0) & (lam_max <= MAX_PRUNED_CONDITION * lam_min)
+            reach = np.where(ok, 1.0 / np.sqrt(lam_min * (1.0 - 1e-9)), np.inf)
+        object.__setattr__(self, "seg_mid", self.seg_start + 0.5 * self.seg_dir)
+        object.__setattr__(self, "seg_half", 0.5 * np.sqrt((self.seg_dir * self.seg_dir).sum(-1)))
+        object.__setattr__(self, "agent_reach_scale", np.ascontiguousarray(reach))
 
     @classmethod
     def from_targets(cls, t: CostTargets) -> NumpyCostTargets:
         def n(a: torch.Tensor) -> np.ndarray:
             return np.ascontiguousarray(a.detach().cpu().numpy())
 
-        seg_start, seg_dir = n(t.seg_start), n(t.seg_dir)
-        p00, p01, p11 = n(t.agent_prec[..., 0, 0]), n(t.agent_prec[..., 0, 1]), n(t.agent_prec[..., 1, 1])
-        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-            # the smaller eigenvalue as det / larger one (no cancellation), shrunk by 1e-9 against rounding
-            lam_max = 0.5 * (p00 + p11 + np.sqrt((p00 - p11) ** 2 + 4.0 * p01 * p01))
-            lam_min = (p00 * p11 - p01 * p01) / lam_max * (1.0 - 1e-9)
-            reach = np.where(np.isfinite(lam_min) & (lam_min > 0), 1.0 / np.sqrt(lam_min), np.inf)
         return cls(
             weight=n(t.weight), ego_mean=n(t.ego_mean), ego_p00=n(t.ego_prec[:, 0, 0]),
             ego_p01=n(0.5 * (t.ego_prec[:, 0, 1] + t.ego_prec[:, 1, 0])), ego_p11=n(t.ego_prec[:, 1, 1]),
-            agent_mean=n(t.agent_mean), agent_p00=p00, agent_p01=p01, agent_p11=p11,
-            agent_active=n(t.agent_active), seg_start=seg_start, seg_dir=seg_dir,
+            agent_mean=n(t.agent_mean), agent_p00=n(t.agent_prec[..., 0, 0]),
+            agent_p01=n(t.agent_prec[..., 0, 1]), agent_p11=n(t.agent_prec[..., 1, 1]),
+            agent_active=n(t.agent_active), seg_start=n(t.seg_start), seg_dir=n(t.seg_dir),
             seg_inv_len2=n(t.seg_inv_len2), seg_heading=n(t.seg_heading), seg_normal=n(t.seg_normal),
-            target_speed=n(t.target_speed), seg_mid=seg_start + 0.5 * seg_dir,
-            seg_half=0.5 * np.sqrt((seg_dir * seg_dir).sum(-1)), agent_reach_scale=np.ascontiguousarray(reach),
+            target_speed=n(t.target_speed),
         )
 
 
