@@ -20,14 +20,14 @@ _partial_: true
 name: mb_cp
 # Chosen by experiment=tune_mb_cp (the procedure every planner is tuned with: 40 trials x 5 `tune`
 # episodes, conf/tuning/closed_loop.yaml), its best trial 26 at 3959bbe:
-# results/tuning/tune_mb_cp.md. The _guard / _margin ablation rows inherit these values;
-# mb_cp_simple keeps its own structure.
+# results/tuning/tune_mb_cp.md (hypotheses_per_key_agent: 3, ModelBasedConfig's default). The
+# _guard / _margin ablation rows inherit these values; mb_cp_simple keeps its own structure.
+# The model values depart from ModelBasedConfig's defaults, which stay MARC's starting point:
 model:
-  num_key_agents: 3
-  hypotheses_per_key_agent: 3
-  interaction_radius_m: 16.3799213301189
-  max_scenarios: 16
-  branch_divergence_m: 1.9707612116166846
+  num_key_agents: 3                           # default 4
+  interaction_radius_m: 16.3799213301189      # default 10.0
+  max_scenarios: 16                           # default 8
+  branch_divergence_m: 1.9707612116166846     # default 1.0
 optim:
   ilqr:
     costs:
