@@ -169,6 +169,7 @@ def run_inputs(cfg: DictConfig) -> dict[str, str]:
 def _run_task(cfg: DictConfig, fn: TaskFn, task_name: str, out_dir: Path) -> dict[str, Any] | None:
     record_path = out_dir / "record.json"
     multirun = is_multirun()
+    inputs = run_inputs(cfg)
     if multirun and cfg.get("skip_complete", True) and record_path.is_file():
         try:
             previous = read_record(record_path)
@@ -179,7 +180,7 @@ def _run_task(cfg: DictConfig, fn: TaskFn, task_name: str, out_dir: Path) -> dic
             # after the code or the predictor checkpoint changed, is re-run
             if previous.get("config") != json.loads(json.dumps(OmegaConf.to_container(cfg, resolve=True), default=str)):
                 log.warning("re-running %s: the complete record in %s has another config", task_name, out_dir)
-            elif previous.get("inputs") != run_inputs(cfg):
+            elif previous.get("inputs") != inputs:
                 log.warning("re-running %s: the complete record in %s was made by other code or another "
                             "predictor checkpoint", task_name, out_dir)
             else:
@@ -189,7 +190,7 @@ def _run_task(cfg: DictConfig, fn: TaskFn, task_name: str, out_dir: Path) -> dic
         task=task_name,
         config=OmegaConf.to_container(cfg, resolve=True),  # type: ignore[arg-type]
         seed=cfg.get("seed"),
-        inputs=run_inputs(cfg),
+        inputs=inputs,
     )
     record.write(out_dir)
     watch = InterruptWatch()

@@ -89,7 +89,7 @@ def _near_agents(px, py, yaw, s, mean, active, reach_scale, max_offset, d_bnd, n
     zero hinges are skipped anyway. NaN distances are kept, and with a non-finite ``yaw`` (circle centres
     not finite) every active agent is."""
     count = 0
-    keep_all = not (math.isfinite(math.cos(yaw)) and math.isfinite(math.sin(yaw)))
+    keep_all = not math.isfinite(yaw)  # cos / sin of it are not finite either
     for a in range(mean.shape[1]):
         if active[s, a] == 0.0:
             continue
