@@ -195,8 +195,9 @@ class SymmetricFusionLayer(nn.Module):
         node ``[B, N, D]``; edge ``[B, N, M, E]`` (edge ``ij`` = token j seen from token i);
         key_mask bool ``[B, N]`` (True = real token); neighbors: ``None`` for full attention
         (``M = N``) or int64 ``[B, N, M]`` token indices of each token's keys; num_queries:
-        ``Q`` to update only the first ``Q`` tokens (all ``N`` stay keys), ``None`` for all ->
-        (node ``[B, Q, D]``, edge ``[B, Q, M, E]``).
+        ``Q`` to update only the first ``Q`` tokens (all ``N`` stay keys), ``None`` for all;
+        num_edge_rows: ``R`` to return the updated edges of the first ``R`` query tokens only (the
+        rows the next layer reads), ``None`` for all -> (node ``[B, Q, D]``, edge ``[B, R, M, E]``).
     """
 
     def __init__(
@@ -240,6 +241,7 @@ class SymmetricFusionLayer(nn.Module):
         key_mask: torch.Tensor,
         neighbors: torch.Tensor | None = None,
         num_queries: int | None = None,
+        num_edge_rows: int | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         tgt = self.mem_tgt(node)  # every token is a key
         if num_queries is not None:  # only the first tokens are updated (their rows of edge / neighbors)
@@ -264,6 +266,8 @@ class SymmetricFusionLayer(nn.Module):
         node = self.norm1(node + self.drop(self.out_proj(values)))
         node = self.norm2(node + self.drop(self.ffn(node)))
         if self.update_edge:
+            if num_edge_rows is not None:  # only these rows' edges are read after this layer
+                edge, memory = edge[:, :num_edge_rows], memory[:, :num_edge_rows]
             edge = self.edge_norm(edge + self.edge_proj(memory))
         return node, edge
 
@@ -300,8 +304,9 @@ class FusionTransformer(nn.Module):
     Forward: node ``[B, N, D]``, edge ``[B, N, M, E]``, key_mask ``[B, N]``, neighbors (optional
     int64 ``[B, N, M]``, see :func:`nearest_neighbors`), num_outputs (optional ``Q``) -> node
     ``[B, Q, D]``: the first ``Q`` tokens (all ``N`` when ``None``). The last layer updates only
-    those, with every token as a key, so asking for the agent tokens alone skips the map tokens'
-    last update, which nothing reads.
+    those, with every token as a key, and the layer before it updates only their rows of the
+    edges, so asking for the agent tokens alone skips the map tokens' last update and their last
+    edge update, which nothing reads.
     """
 
     def __init__(
@@ -327,5 +332,6 @@ class FusionTransformer(nn.Module):
     ) -> torch.Tensor:
         last = len(self.layers) - 1
         for i, layer in enumerate(self.layers):
-            node, edge = layer(node, edge, key_mask, neighbors, num_queries=num_outputs if i == last else None)
+            node, edge = layer(node, edge, key_mask, neighbors, num_queries=num_outputs if i == last else None,
+                               num_edge_rows=num_outputs if i == last - 1 else None)
         return node if num_outputs is None else node[:, :num_outputs]  # (a no-op unless there are no layers)

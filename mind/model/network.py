@@ -97,6 +97,7 @@ from mind.utils.validate import check_numeric_fields
 
 ACTION_PARAMS = 5  # mu_x, mu_y, raw_sigma_x, raw_sigma_y, raw_rho  (kinematic: raw_a, raw_kappa, ...)
 TRAJECTORIES = ("kinematic", "actions")
+DECODE_CHUNK_VALUES = 1 << 16  # per-step values per chunk of the inference decode (ScenePredictor._decode_kinematic)
 
 
 @dataclass(frozen=True)
@@ -448,7 +449,29 @@ class ScenePredictor(nn.Module):
             v_now: ``[B, A, 2]`` current local-frame velocities (m/s).
             heading_now: ``[B, A, 2]`` current local-frame heading (cos, sin) from the history.
             agent_type: ``[B, A]`` :class:`~mind.types.ObjectType` codes.
+
+        Without autograd the scenes are decoded a few at a time (:data:`DECODE_CHUNK_VALUES` per-step
+        values per chunk), so that the twenty-odd per-step temporaries stay in cache: every scene is
+        decoded on its own, so the result is one pass's over the batch (to float rounding).
         """
+        b, k, a = ctrl.shape[:3]
+        chunk = max(1, DECODE_CHUNK_VALUES // max(1, k * a * self.config.num_future_steps))
+        if b <= chunk or (torch.is_grad_enabled() and ctrl.requires_grad):
+            return self._decode_kinematic_block(ctrl, v_now, heading_now, agent_type)
+        f = self.config.num_future_steps
+        means = torch.empty(b, k, a, f, 2, dtype=torch.float32, device=ctrl.device)
+        covs = torch.empty(b, k, a, f, 2, 2, dtype=torch.float32, device=ctrl.device)
+        for lo in range(0, b, chunk):
+            hi = min(b, lo + chunk)
+            means[lo:hi], covs[lo:hi] = self._decode_kinematic_block(
+                ctrl[lo:hi], v_now[lo:hi], heading_now[lo:hi], agent_type[lo:hi]
+            )
+        return means, covs
+
+    def _decode_kinematic_block(
+        self, ctrl: torch.Tensor, v_now: torch.Tensor, heading_now: torch.Tensor, agent_type: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`_decode_kinematic` of a batch in one pass."""
         cfg = self.config
         dt = cfg.dt_s
         ctrl, v_now, heading_now = ctrl.float(), v_now.float(), heading_now.float()

@@ -58,6 +58,7 @@ logger = logging.getLogger(__name__)
 #: The route polyline is continued straight past its end by this much for the deviation test,
 #: so an ego mean beyond the known route is measured against the route's direction, not its end point.
 _ROUTE_EXTENSION_M = 500.0
+TRANSFORM_CHUNK_VALUES = 1 << 16  # predicted steps per chunk of the frame transform (_rigid_transform)
 
 
 class Predictor(Protocol):
@@ -426,8 +427,6 @@ def _predict_frontier(
                 inputs.agent_pose.detach().cpu().double().numpy(), inputs.origin.detach().cpu().double().numpy(), origin0
             )
             means, covs = _rigid_transform(out.means[..., :steps, :], out.covs[..., :steps, :, :], pose)
-            means = means.double().cpu().numpy()
-            covs = covs.double().cpu().numpy()
             probs = out.probs.double().cpu().numpy()
         means_parts.append(means)
         covs_parts.append(covs)
@@ -464,12 +463,32 @@ def _agent_pose_in_root(agent_pose: np.ndarray, origins: np.ndarray, origin0: np
     return np.stack([c * x - s * y + tx, s * x + c * y + ty, agent_pose[..., 2] + dtheta[:, None]], -1)
 
 
-def _rigid_transform(
-    means: torch.Tensor, covs: torch.Tensor, pose: np.ndarray
-) -> tuple[torch.Tensor, torch.Tensor]:
+def _rigid_transform(means: torch.Tensor, covs: torch.Tensor, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Local-frame ``means [B, K, A, S, 2]`` / ``covs [B, K, A, S, 2, 2]`` into the frame where the
-    agents' poses are ``pose [B, A, 3]`` (elementwise 2x2 algebra, on the predictor's device)."""
-    p = torch.as_tensor(pose, dtype=means.dtype, device=means.device)[:, None, :, None]  # [B, 1, A, 1, 3]
+    agents' poses are ``pose [B, A, 3]``, as float64 arrays.
+
+    The elementwise 2x2 algebra runs on the predictor's device in the outputs' dtype, a few scenes at
+    a time (:data:`TRANSFORM_CHUNK_VALUES` steps per chunk) so that its temporaries stay in cache;
+    each chunk is converted into the float64 result as soon as it is done.
+    """
+    b = means.shape[0]
+    chunk = max(1, TRANSFORM_CHUNK_VALUES // max(1, means[:1].numel() // 2))
+    out_means = np.empty(means.shape, dtype=np.float64)
+    out_covs = np.empty(covs.shape, dtype=np.float64)
+    pose_t = torch.as_tensor(pose, dtype=means.dtype, device=means.device)
+    for lo in range(0, b, chunk):
+        hi = min(b, lo + chunk)
+        m, c = _rigid_transform_block(means[lo:hi], covs[lo:hi], pose_t[lo:hi])
+        torch.from_numpy(out_means[lo:hi]).copy_(m)
+        torch.from_numpy(out_covs[lo:hi]).copy_(c)
+    return out_means, out_covs
+
+
+def _rigid_transform_block(
+    means: torch.Tensor, covs: torch.Tensor, pose: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`_rigid_transform` of a few scenes, in ``means``' dtype and device."""
+    p = pose[:, None, :, None]  # [B, 1, A, 1, 3]
     c, s = torch.cos(p[..., 2]), torch.sin(p[..., 2])
     x, y = means[..., 0], means[..., 1]
     out_means = torch.stack([c * x - s * y + p[..., 0], s * x + c * y + p[..., 1]], -1)

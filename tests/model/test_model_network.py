@@ -208,6 +208,33 @@ def test_kinematic_decoder_keeps_float32_under_autocast() -> None:
     torch.testing.assert_close(out[1], ref[1])
 
 
+def test_inference_decode_in_chunks_equals_one_pass(monkeypatch) -> None:
+    """Without autograd the decoder works a few scenes at a time; every scene's result is the one-pass one
+    (to float rounding: vectorised reductions may group a longer tensor's sums differently)."""
+    import mind.model.network as network
+
+    net = _build().eval()
+    torch.manual_seed(2)
+    b = 5
+    ctrl = torch.randn(b, net.config.num_modes, 3, net.config.control_degree + 1, 5)
+    v_now, heading = torch.randn(b, 3, 2) * 5, torch.nn.functional.normalize(torch.randn(b, 3, 2), dim=-1)
+    types = torch.randint(0, 3, (b, 3))
+    ref = net._decode_kinematic_block(ctrl, v_now, heading, types)
+    per_scene = net.config.num_modes * 3 * net.config.num_future_steps
+    monkeypatch.setattr(network, "DECODE_CHUNK_VALUES", 2 * per_scene)  # chunks of 2, 2 and 1 scenes
+    with torch.no_grad():
+        out = net._decode_kinematic(ctrl, v_now, heading, types)
+    torch.testing.assert_close(out[0], ref[0], atol=1e-5, rtol=1e-6)
+    torch.testing.assert_close(out[1], ref[1], atol=1e-5, rtol=1e-6)
+    x = make_scene_inputs(batch=3, agents=4, lanes=5, seed=4)
+    with torch.no_grad():
+        whole = net(x)
+        monkeypatch.setattr(network, "DECODE_CHUNK_VALUES", 1)
+        chunked = net(x)
+    torch.testing.assert_close(chunked.means, whole.means, atol=1e-5, rtol=1e-6)
+    torch.testing.assert_close(chunked.covs, whole.covs, atol=1e-5, rtol=1e-6)
+
+
 def test_checkpoints_written_before_the_trajectory_choice_load_with_the_action_decoder(tmp_path) -> None:
     from mind.model.lit_module import load_predictor
 
@@ -309,7 +336,8 @@ def test_shared_map_tokens_get_the_gradient_of_every_scene() -> None:
 
 @pytest.mark.parametrize("neighbors", [None, 3])
 def test_fusion_updates_only_the_tokens_asked_for_with_every_token_a_key(neighbors) -> None:
-    """``num_outputs=Q``: the first ``Q`` tokens and their gradients equal the full stack's."""
+    """``num_outputs=Q``: the first ``Q`` tokens and their gradients equal the full stack's (three layers: the
+    middle one updates only the query tokens' edges, the last only their nodes)."""
     from mind.model.layers import FusionTransformer, nearest_neighbors
 
     torch.manual_seed(0)

@@ -79,3 +79,20 @@ def test_aime_tree_is_the_same_with_the_map_encodings_kept(av2_root, tiny_net):
         np.testing.assert_allclose(tree.means, plain.means, atol=1e-4)
         np.testing.assert_array_equal(tree.parent, plain.parent)
         np.testing.assert_allclose(tree.prob, plain.prob, atol=1e-5)
+
+
+def test_aime_tree_is_the_same_when_the_frame_transform_works_scene_by_scene(av2_root, tiny_net, monkeypatch):
+    """The builder moves the predictions into the root frame a few scenes at a time; the tree is the
+    same, bit for bit, as with the whole batch in one pass."""
+    import mind.tree.builder as builder
+
+    cfg = tree_preset("aime", beta=2.0, max_depth=3, merge=False)
+    with torch.no_grad():
+        monkeypatch.setattr(builder, "TRANSFORM_CHUNK_VALUES", 1 << 40)
+        whole = build_aime_tree(tiny_net, av2_root, cfg).tree
+        monkeypatch.setattr(builder, "TRANSFORM_CHUNK_VALUES", 1)
+        chunked = build_aime_tree(tiny_net, av2_root, cfg).tree
+    assert chunked.num_nodes == whole.num_nodes > 7
+    np.testing.assert_array_equal(chunked.parent, whole.parent)
+    np.testing.assert_array_equal(chunked.means, whole.means)
+    np.testing.assert_array_equal(chunked.covs, whole.covs)
