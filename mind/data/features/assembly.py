@@ -88,14 +88,20 @@ def assemble(
     cur_pose = np.concatenate([pos[:, :, -1], head[:, :, -1:]], axis=-1)  # [B, A, 3]
     origin = cur_pose[:, 0]  # [B, 3]
     valid = valid & agent_mask[..., None]
-    local = to_frame(pos, cur_pose[..., None, :])  # [B, A, H, 2]
     dyaw = head - cur_pose[..., 2:3]
-    lvel = rotate_into(vel, cur_pose[..., 2])
-    v = valid.astype(np.float64)
-    hist = np.concatenate([local, np.cos(dyaw)[..., None], np.sin(dyaw)[..., None], lvel, v[..., None]], axis=-1)
-    hist = np.where(valid[..., None], hist, 0.0)  # unobserved values are undefined (maybe NaN)
+    # written channel by channel into the float32 result (float64 math, one rounding as before)
+    hist = np.empty(valid.shape + (7,), dtype=np.float32)
+    hist[..., 0:2] = to_frame(pos, cur_pose[..., None, :])  # [B, A, H, 2]
+    hist[..., 2] = np.cos(dyaw)
+    hist[..., 3] = np.sin(dyaw)
+    hist[..., 4:6] = rotate_into(vel, cur_pose[..., 2])
+    hist[..., 6] = valid
+    hist[~valid] = 0.0  # unobserved values are undefined (maybe NaN)
     fut_valid = fut_valid & agent_mask[..., None]
-    fut = np.where(fut_valid[..., None], to_frame(fut_pos, cur_pose[..., None, :]), 0.0)
+    if fut_valid.any():
+        fut = np.where(fut_valid[..., None], to_frame(fut_pos, cur_pose[..., None, :]), 0.0)
+    else:  # pseudo-observations and closed-loop scenes have no future
+        fut = np.zeros(fut_valid.shape + (2,))
 
     def scene_pose(pose_map: np.ndarray, mask: np.ndarray) -> np.ndarray:
         xy = to_frame(pose_map[..., :2], origin[..., None, :])
@@ -110,7 +116,7 @@ def assemble(
 
     f32 = torch.float32
     return SceneInputs(
-        agent_hist=torch.as_tensor(hist, dtype=f32),
+        agent_hist=torch.from_numpy(hist),
         agent_type=torch.as_tensor(np.where(agent_mask, agent_type, PAD_AGENT_TYPE), dtype=torch.int64),
         agent_pose=torch.as_tensor(agent_pose, dtype=f32),
         agent_mask=torch.as_tensor(agent_mask),
