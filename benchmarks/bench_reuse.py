@@ -67,11 +67,11 @@ class _PlainPredictor:
         self.net = net
         self.fusion = _EveryTokenFusion(net.fusion)
 
-    def __call__(self, inputs, use_route=True):
+    def __call__(self, inputs, use_route=True, num_steps=None):
         original = self.net.fusion
         self.net.fusion = self.fusion
         try:
-            return self.net(inputs, use_route=use_route)
+            return self.net(inputs, use_route=use_route, num_steps=num_steps)
         finally:
             self.net.fusion = original
 

@@ -59,18 +59,20 @@ class ConstantVelocityPredictor(nn.Module):
         super().__init__()
         self.config = config or ConstantVelocityConfig()
 
-    def forward(self, inputs: SceneInputs, use_route: bool = True) -> JointPrediction:
-        """Means ``[B, K, A, F, 2]`` (m), covs ``[B, K, A, F, 2, 2]`` (m^2), logits ``[B, K]`` (zeros)."""
+    def forward(self, inputs: SceneInputs, use_route: bool = True, num_steps: int | None = None) -> JointPrediction:
+        """Means ``[B, K, A, F, 2]`` (m), covs ``[B, K, A, F, 2, 2]`` (m^2), logits ``[B, K]`` (zeros);
+        ``F`` = ``num_steps`` (``None``: the config's ``num_future_steps``)."""
         cfg = self.config
+        f = cfg.num_future_steps if num_steps is None else min(int(num_steps), cfg.num_future_steps)
         last = inputs.agent_hist[:, :, -1]  # [B, A, C]
         vel = last[..., _VX:_VY + 1] * (last[..., _VALID:_VALID + 1] > 0.5)  # [B, A, 2]
-        t = torch.arange(1, cfg.num_future_steps + 1, dtype=vel.dtype, device=vel.device) * cfg.dt_s  # [F]
+        t = torch.arange(1, f + 1, dtype=vel.dtype, device=vel.device) * cfg.dt_s  # [F]
         factors = torch.tensor(cfg.speed_factors, dtype=vel.dtype, device=vel.device)  # [K]
         means = factors[None, :, None, None, None] * vel[:, None, :, None, :] * t[None, None, None, :, None]
         sigma = cfg.sigma0_m + cfg.sigma_growth_mps * t  # [F]
         eye = torch.eye(2, dtype=vel.dtype, device=vel.device)
         b, a = vel.shape[:2]
-        k, f = len(cfg.speed_factors), cfg.num_future_steps
+        k = len(cfg.speed_factors)
         covs = (sigma**2)[:, None, None] * eye  # [F, 2, 2]
         covs = covs.expand(b, k, a, f, 2, 2).clone()
         logits = torch.zeros(b, k, dtype=vel.dtype, device=vel.device)

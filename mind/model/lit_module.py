@@ -164,8 +164,8 @@ class ScenePredictionModule(L.LightningModule):
         self._rng_to_restore: dict[str, Any] | None = None
 
     # -- steps ------------------------------------------------------------------------------
-    def forward(self, inputs: SceneInputs, use_route: bool | None = None) -> JointPrediction:
-        return self.net(inputs, use_route=self.hparams.use_route if use_route is None else use_route)
+    def forward(self, inputs: SceneInputs, use_route: bool | None = None, num_steps: int | None = None) -> JointPrediction:
+        return self.net(inputs, use_route=self.hparams.use_route if use_route is None else use_route, num_steps=num_steps)
 
     def _drop_routes(self, batch: SceneInputs) -> SceneInputs:
         p = self.hparams.route_dropout

@@ -42,7 +42,7 @@ class CachedMapPredictor(nn.Module):
         max_tokens: most distinct map tokens kept (one map's tokens are a few thousand at most);
             tokens beyond it are encoded per call.
 
-    Call: ``(inputs, use_route=True) -> JointPrediction``, as the network (the
+    Call: ``(inputs, use_route=True, num_steps=None) -> JointPrediction``, as the network (the
     :class:`~mind.tree.builder.Predictor` contract). ``hits`` / ``misses`` count distinct tokens
     per call found in / added to the cache.
     """
@@ -64,10 +64,10 @@ class CachedMapPredictor(nn.Module):
         self._stamp: tuple = ()
 
     # -- the Predictor contract ---------------------------------------------------------------
-    def forward(self, inputs: SceneInputs, use_route: bool = True) -> JointPrediction:
+    def forward(self, inputs: SceneInputs, use_route: bool = True, num_steps: int | None = None) -> JointPrediction:
         if torch.is_grad_enabled() or torch.is_autocast_enabled(inputs.lane_points.device.type):
-            return self.net(inputs, use_route=use_route)
-        return self.net(inputs, use_route=use_route, lane_features=self.lane_features(inputs))
+            return self.net(inputs, use_route=use_route, num_steps=num_steps)
+        return self.net(inputs, use_route=use_route, lane_features=self.lane_features(inputs), num_steps=num_steps)
 
     def clear(self) -> None:
         """Drop every stored encoding."""

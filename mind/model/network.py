@@ -362,7 +362,11 @@ class ScenePredictor(nn.Module):
         return self.route_inject(self.route_encoder(torch.cat([pts, diffs], dim=-1)))
 
     def forward(
-        self, inputs: SceneInputs, use_route: bool = True, lane_features: torch.Tensor | None = None
+        self,
+        inputs: SceneInputs,
+        use_route: bool = True,
+        lane_features: torch.Tensor | None = None,
+        num_steps: int | None = None,
     ) -> JointPrediction:
         """Predict ``K`` joint scenes.
 
@@ -371,11 +375,17 @@ class ScenePredictor(nn.Module):
             use_route: inject the ego route command where ``route_mask`` is set (also requires
                 the config's ``use_route``); ``False`` gives the unconditioned prediction.
             lane_features: precomputed :meth:`encode_lanes` of the map tokens (see :meth:`encode`).
+            num_steps: decode only the first ``F = num_steps`` future steps (``None``: all the config's
+                ``num_future_steps``). Every step depends on the earlier ones only, so they equal the
+                first steps of the whole horizon; a scenario tree asks for what its nodes still cover.
         Returns:
             :class:`JointPrediction` with means ``[B, K, A, F, 2]`` and covs ``[B, K, A, F, 2, 2]``
             in each agent's local frame (metres, m^2) and logits ``[B, K]``.
         """
         cfg = self.config
+        steps = cfg.num_future_steps if num_steps is None else int(num_steps)
+        if not 1 <= steps <= cfg.num_future_steps:
+            raise ValueError(f"num_steps={num_steps}: the network predicts 1 to {cfg.num_future_steps} steps")
         agent_feat = self.encode(inputs, lane_features)  # [B, A, D]
         b, a, d = agent_feat.shape
         k = cfg.num_modes
@@ -394,9 +404,9 @@ class ScenePredictor(nn.Module):
         v_now = last[..., 4:6] * (last[..., 6:7] > 0.5)  # local-frame velocity (m/s), zero if unobserved
         if cfg.trajectory == "kinematic":
             ctrl = self.traj_head(feat).view(b, k, a, cfg.control_degree + 1, ACTION_PARAMS).float()
-            means, covs = self._decode_kinematic(ctrl, v_now, last[..., 2:4], inputs.agent_type)
+            means, covs = self._decode_kinematic(ctrl, v_now, last[..., 2:4], inputs.agent_type, steps)
         else:
-            raw = self.traj_head(feat).view(b, k, a, cfg.num_future_steps, -1).float()
+            raw = self.traj_head(feat).view(b, k, a, cfg.num_future_steps, -1)[..., :steps, :].float()
             if cfg.cv_prior:
                 raw = torch.cat([raw[..., :2] + (v_now * cfg.dt_s)[:, None, :, None, :], raw[..., 2:]], dim=-1)
             means, covs = self._decode_trajectories(raw)
@@ -439,7 +449,12 @@ class ScenePredictor(nn.Module):
         return torch.stack([xx + floor, xy, xy, yy + floor], dim=-1).unflatten(-1, (2, 2))
 
     def _decode_kinematic(
-        self, ctrl: torch.Tensor, v_now: torch.Tensor, heading_now: torch.Tensor, agent_type: torch.Tensor
+        self,
+        ctrl: torch.Tensor,
+        v_now: torch.Tensor,
+        heading_now: torch.Tensor,
+        agent_type: torch.Tensor,
+        num_steps: int | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Bounded smooth controls -> position means ``[B, K, A, F, 2]``, covs ``[B, K, A, F, 2, 2]``.
 
@@ -449,36 +464,38 @@ class ScenePredictor(nn.Module):
             v_now: ``[B, A, 2]`` current local-frame velocities (m/s).
             heading_now: ``[B, A, 2]`` current local-frame heading (cos, sin) from the history.
             agent_type: ``[B, A]`` :class:`~mind.types.ObjectType` codes.
+            num_steps: ``F``, the first steps of the horizon to decode (``None``: all).
 
         Without autograd the scenes are decoded a few at a time (:data:`DECODE_CHUNK_VALUES` per-step
         values per chunk), so that the twenty-odd per-step temporaries stay in cache: every scene is
         decoded on its own, so the result is one pass's over the batch (to float rounding).
         """
         b, k, a = ctrl.shape[:3]
-        chunk = max(1, DECODE_CHUNK_VALUES // max(1, k * a * self.config.num_future_steps))
+        f = self.config.num_future_steps if num_steps is None else num_steps
+        chunk = max(1, DECODE_CHUNK_VALUES // max(1, k * a * f))
         if b <= chunk or (torch.is_grad_enabled() and ctrl.requires_grad):
-            return self._decode_kinematic_block(ctrl, v_now, heading_now, agent_type)
-        f = self.config.num_future_steps
+            return self._decode_kinematic_block(ctrl, v_now, heading_now, agent_type, f)
         means = torch.empty(b, k, a, f, 2, dtype=torch.float32, device=ctrl.device)
         covs = torch.empty(b, k, a, f, 2, 2, dtype=torch.float32, device=ctrl.device)
         for lo in range(0, b, chunk):
             hi = min(b, lo + chunk)
             means[lo:hi], covs[lo:hi] = self._decode_kinematic_block(
-                ctrl[lo:hi], v_now[lo:hi], heading_now[lo:hi], agent_type[lo:hi]
+                ctrl[lo:hi], v_now[lo:hi], heading_now[lo:hi], agent_type[lo:hi], f
             )
         return means, covs
 
     def _decode_kinematic_block(
-        self, ctrl: torch.Tensor, v_now: torch.Tensor, heading_now: torch.Tensor, agent_type: torch.Tensor
+        self, ctrl: torch.Tensor, v_now: torch.Tensor, heading_now: torch.Tensor, agent_type: torch.Tensor,
+        num_steps: int,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """:meth:`_decode_kinematic` of a batch in one pass."""
+        """:meth:`_decode_kinematic` of a batch in one pass, ``num_steps`` steps."""
         cfg = self.config
         dt = cfg.dt_s
         ctrl, v_now, heading_now = ctrl.float(), v_now.float(), heading_now.float()
         with torch.autocast(ctrl.device.type, enabled=False):  # kinematics and Gaussians in float32
             # channel-major per-step profiles [5, B, K, A, F]: every channel a contiguous block (strided
             # slices make the elementwise ops below several times slower on CPU)
-            steps = (ctrl.movedim(-1, 0) @ self.control_basis.to(ctrl.dtype).T).contiguous()
+            steps = (ctrl.movedim(-1, 0) @ self.control_basis[:num_steps].to(ctrl.dtype).T).contiguous()
             acc = cfg.max_accel_mps2 * torch.tanh(steps[0])
             codes = agent_type.long().clamp(0, len(ObjectType) - 1)
             type_limit = self.curvature_limit.to(ctrl.dtype)[codes][:, None, :, None]

@@ -62,9 +62,11 @@ TRANSFORM_CHUNK_VALUES = 1 << 16  # predicted steps per chunk of the frame trans
 
 
 class Predictor(Protocol):
-    """``forward(SceneInputs, use_route) -> JointPrediction`` (local-frame means and covariances)."""
+    """``forward(SceneInputs, use_route, num_steps) -> JointPrediction`` (local-frame means and
+    covariances). ``num_steps``: the first steps of the horizon the caller reads (``None``: all); a
+    predictor may return more, and the tree builders read only those."""
 
-    def __call__(self, inputs: SceneInputs, use_route: bool = True) -> JointPrediction: ...
+    def __call__(self, inputs: SceneInputs, use_route: bool = True, num_steps: int | None = None) -> JointPrediction: ...
 
 
 @dataclass(frozen=True)
@@ -412,7 +414,7 @@ def _predict_frontier(
         inputs_dev = inputs.to(device)
         t0 = time.perf_counter()
         with torch.inference_mode():
-            out = predictor(inputs_dev, use_route=cfg.use_route)
+            out = predictor(inputs_dev, use_route=cfg.use_route, num_steps=steps)
             if device.type == "cuda":
                 torch.cuda.synchronize(device)
             t_net += time.perf_counter() - t0

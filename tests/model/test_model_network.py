@@ -219,7 +219,7 @@ def test_inference_decode_in_chunks_equals_one_pass(monkeypatch) -> None:
     ctrl = torch.randn(b, net.config.num_modes, 3, net.config.control_degree + 1, 5)
     v_now, heading = torch.randn(b, 3, 2) * 5, torch.nn.functional.normalize(torch.randn(b, 3, 2), dim=-1)
     types = torch.randint(0, 3, (b, 3))
-    ref = net._decode_kinematic_block(ctrl, v_now, heading, types)
+    ref = net._decode_kinematic_block(ctrl, v_now, heading, types, net.config.num_future_steps)
     per_scene = net.config.num_modes * 3 * net.config.num_future_steps
     monkeypatch.setattr(network, "DECODE_CHUNK_VALUES", 2 * per_scene)  # chunks of 2, 2 and 1 scenes
     with torch.no_grad():
@@ -233,6 +233,22 @@ def test_inference_decode_in_chunks_equals_one_pass(monkeypatch) -> None:
         chunked = net(x)
     torch.testing.assert_close(chunked.means, whole.means, atol=1e-5, rtol=1e-6)
     torch.testing.assert_close(chunked.covs, whole.covs, atol=1e-5, rtol=1e-6)
+
+
+@pytest.mark.parametrize("trajectory", ["kinematic", "actions"])
+def test_num_steps_gives_the_first_steps_of_the_whole_horizon(trajectory) -> None:
+    net = _build(trajectory=trajectory)
+    x = make_scene_inputs(batch=2, agents=4, lanes=5, seed=6)
+    with torch.no_grad():
+        whole = net(x)
+        part = net(x, num_steps=17)
+    assert part.means.shape[3] == 17 and part.covs.shape[3] == 17
+    torch.testing.assert_close(part.means, whole.means[:, :, :, :17], atol=1e-5, rtol=1e-6)
+    torch.testing.assert_close(part.covs, whole.covs[:, :, :, :17], atol=1e-5, rtol=1e-6)
+    torch.testing.assert_close(part.logits, whole.logits, atol=0, rtol=0)
+    for bad in (0, net.config.num_future_steps + 1):
+        with pytest.raises(ValueError, match="num_steps"):
+            net(x, num_steps=bad)
 
 
 def test_checkpoints_written_before_the_trajectory_choice_load_with_the_action_decoder(tmp_path) -> None:

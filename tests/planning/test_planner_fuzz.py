@@ -190,8 +190,8 @@ class _NaNPredictor(torch.nn.Module):
         super().__init__()
         self.net = net
 
-    def forward(self, inputs, use_route: bool = True) -> JointPrediction:
-        p = self.net(inputs, use_route)
+    def forward(self, inputs, use_route: bool = True, num_steps: int | None = None) -> JointPrediction:
+        p = self.net(inputs, use_route, num_steps=num_steps)
         return JointPrediction(means=torch.full_like(p.means, float("nan")), covs=p.covs, logits=p.logits)
 
 

@@ -420,5 +420,5 @@ class _Uncached:
     def __init__(self, net) -> None:
         self.net = net
 
-    def __call__(self, inputs, use_route=True):
-        return self.net(inputs, use_route=use_route)
+    def __call__(self, inputs, use_route=True, num_steps=None):
+        return self.net(inputs, use_route=use_route, num_steps=num_steps)

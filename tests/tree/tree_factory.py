@@ -129,9 +129,9 @@ class ManeuverPredictor(nn.Module):
         """sigma ``[K, F]`` at the given (1-based) steps."""
         return self.sigma0 + self.sigma_rate[:, None] * steps[None, :].double() * self.dt_s
 
-    def forward(self, inputs: SceneInputs, use_route: bool = True) -> JointPrediction:
+    def forward(self, inputs: SceneInputs, use_route: bool = True, num_steps: int | None = None) -> JointPrediction:
         b, a = inputs.agent_mask.shape
-        f = self.num_steps
+        f = self.num_steps  # the whole horizon, whatever the caller reads (the protocol allows more)
         vel = inputs.agent_hist[:, :, -1, 4:6].double()  # [B, A, 2] local frame
         speed = vel.norm(dim=-1)
         yaw0 = torch.atan2(vel[..., 1], vel[..., 0])
@@ -158,6 +158,6 @@ class CountingPredictor:
         self.inner = inner
         self.batch_sizes: list[int] = []
 
-    def __call__(self, inputs: SceneInputs, use_route: bool = True) -> JointPrediction:
+    def __call__(self, inputs: SceneInputs, use_route: bool = True, num_steps: int | None = None) -> JointPrediction:
         self.batch_sizes.append(inputs.batch_size)
-        return self.inner(inputs, use_route=use_route)
+        return self.inner(inputs, use_route=use_route, num_steps=num_steps)
