@@ -56,14 +56,15 @@ def pseudo_history(
     valid = np.concatenate(
         [np.broadcast_to(root_history.valid, (m, a, h)), np.broadcast_to(now_valid, (m, a, t_max))], axis=2
     )
-    window = np.asarray(t0, dtype=np.int64)[:, None] + np.arange(h)[None, :]  # [M, H] indices into H+T'
-    w3 = window[:, None, :]
-    return AgentHistory(
-        positions=np.take_along_axis(pos, w3[..., None], axis=2),
-        headings=np.take_along_axis(heading, w3, axis=2),
-        velocities=np.take_along_axis(vel, w3[..., None], axis=2),
-        valid=np.take_along_axis(valid, w3, axis=2),
-    )
+    # the window of row m is steps t0[m] .. t0[m] + H - 1 of the H + T' steps: one slice per distinct t0
+    # (a depth's pseudo-observations share a few branch times)
+    t0 = np.asarray(t0, dtype=np.int64)
+    out = [np.empty((m, a, h) + x.shape[3:], dtype=x.dtype) for x in (pos, heading, vel, valid)]
+    for start in np.unique(t0):
+        rows = np.flatnonzero(t0 == start)
+        for dst, src in zip(out, (pos, heading, vel, valid)):
+            dst[rows] = src[rows, :, start : start + h]
+    return AgentHistory(positions=out[0], headings=out[1], velocities=out[2], valid=out[3])
 
 
 def _fitted_velocities(pos: np.ndarray, hist_valid: np.ndarray, cfg: TreeConfig) -> np.ndarray:
