@@ -5,7 +5,6 @@ defaults:
   - data: synthetic
   - predictor: mind
   - planner: aime
-  - task: prediction
   - paths: default
   # dashboards (conf/logger, the group train.py uses; mind/report/dashboard.py): none by default,
   #   python evaluate.py ... logger=wandb        # offline wandb run in the run dir
@@ -13,12 +12,15 @@ defaults:
   # metrics.json and the task's CSV files are written in every case
   - logger: null
   - _self_
+  # after _self_, so that a task may change this file's run defaults (task=closed_loop: its network)
+  - task: prediction
   # one file per paper table (conf/experiment/), applied last: python evaluate.py -m experiment=table2
   - experiment: null
 
 task_name: evaluate
 seed: 0
-# the shipped checkpoint of the CPU-default joint model (see checkpoints/README.md)
+# the shipped checkpoint of the CPU-default joint model (see checkpoints/README.md); the closed-loop
+# task plans with the planners' smaller network (conf/task/closed_loop.yaml)
 ckpt_path: ${paths.root_dir}/checkpoints/mind_cpu.ckpt
 print_config: false
 # metric returned to a Hydra sweeper (Optuna), e.g. sim/avg_speed_mps or overall.avg_min_fde6

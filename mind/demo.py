@@ -1,7 +1,7 @@
 """Out-of-the-box demo (``python -m mind.demo``, ``make demo``).
 
 The main job: one closed-loop MIND episode (AIME scenario trees + contingency planning with the
-shipped checkpoint ``checkpoints/mind_cpu.ckpt``) on a synthetic intersection with reactive
+planners' shipped network ``checkpoints/mind_planner.ckpt``) on a synthetic intersection with reactive
 agents, rendered into ``results/demo/episode.gif`` with ``speed_accel.png`` and
 ``metrics.json``. Before it, the data boundary is exercised end to end:
 
@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> None:
         "--cache", type=Path, default=None, help="synthetic AV2 export folder (default: temporary)"
     )
     parser.add_argument("--seeds", type=int, default=2, help="synthetic scenarios per kind")
-    parser.add_argument("--ckpt", type=Path, default=REPO_ROOT / "checkpoints" / "mind_cpu.ckpt",
+    parser.add_argument("--ckpt", type=Path, default=REPO_ROOT / "checkpoints" / "mind_planner.ckpt",
                         help="scene-predictor checkpoint of the closed-loop episode")
     parser.add_argument("--episode-seed", type=int, default=DEMO_EPISODE_SEED,
                         help="synthetic intersection seed of the closed-loop episode")

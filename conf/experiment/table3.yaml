@@ -22,7 +22,9 @@ task_name: table3
 data:
   root: ${paths.root_dir}/../shared/av2_samples
 task:
-  num_episodes: 100
+  # episodes per synthetic suite, the same seeds for every planner: with 300 a collision share of 5 %
+  # has a Wilson 95 % interval of [3.1, 8.1] %, and paired tests on the seeds rank planners
+  num_episodes: 300
   num_threads: 1
 
 hydra:

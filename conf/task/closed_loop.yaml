@@ -15,6 +15,9 @@ defaults:
   - /sim@sim.synthetic: synthetic
   - _self_
 
+# the planners' network (model=planner, checkpoints/README.md): AIME's trees of a hundred and more
+# predicted scenes per cycle cost a fraction of model=cpu's
+ckpt_path: ${paths.root_dir}/checkpoints/mind_planner.ckpt
 # AV2 scenario id, synthetic seed, or an alias of task.aliases
 scenario: null
 render: false

@@ -578,7 +578,7 @@ def run_demo_episode(ckpt_path: str | Path, out_dir: str | Path, seed: int = 0,
     Writes ``episode.gif``, ``speed_accel.png`` and ``metrics.json`` into ``out_dir``.
 
     Args:
-        ckpt_path: the scene-predictor checkpoint (``checkpoints/mind_cpu.ckpt``).
+        ckpt_path: the scene-predictor checkpoint (the planners' ``checkpoints/mind_planner.ckpt``).
         out_dir: output folder (created).
         seed: synthetic scenario seed.
         overrides: extra Hydra overrides (e.g. ``("sim.synthetic.config.episode_length_s=7.0",)``).
