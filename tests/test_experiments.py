@@ -230,7 +230,8 @@ def test_table3_runs_the_paper_planners_and_every_ablation_row_of_them() -> None
     assert len(swept) == len(set(swept)) and set(swept) == set(PAPER_PLANNERS) | set(ABLATIONS)
     assert _tables()["table3"] == [Path("results/table3.md"), Path("results/table3_ablations.md")]
     assert list(load_table_spec("table3").rows[1].only) == list(PAPER_PLANNERS)
-    assert len(ABLATIONS) >= 12 and {"guard", "margin", "cap", "input_budget", "velocity_fit", "gamma"} <= {
+    # (the ego-decision weight gamma is no extra: every planner's own tuning study chooses it)
+    assert len(ABLATIONS) >= 12 and {"guard", "margin", "cap", "input_budget", "velocity_fit"} <= {
         name.removeprefix(base + "_") for name, base in ABLATIONS.items()}
 
     def flat(node, prefix=""):

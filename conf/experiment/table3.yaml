@@ -33,7 +33,7 @@ hydra:
       planner: >-
         mb_cp,nn_cp,aime,
         mb_cp_simple,mb_cp_guard,nn_cp_guard,aime_guard,mb_cp_margin,nn_cp_margin,aime_margin,
-        nn_cp_input_budget,aime_input_budget,aime_cap,aime_velocity_fit,aime_prob_floor,aime_gamma
+        nn_cp_input_budget,aime_input_budget,aime_cap,aime_velocity_fit,aime_prob_floor
       scenario: scen1,scen2,scen3,suite,suite_slow
   sweep:
     dir: multirun/table3

@@ -4,8 +4,22 @@
 # of its own (planner=aime_<guard|margin|cap|velocity_fit|prob_floor|input_budget|gamma>).
 defaults:
   - tree: aime
-  - tree_closed_loop@tree: none
+  # its tuned tree knobs, for closed loop only (Table II selects none there: the builder's own settings)
+  - tree_closed_loop@tree: aime
   - base@_here_: network_tree
   - _self_
 
 name: aime
+# Chosen by experiment=tune_aime (the procedure every planner is tuned with: 40 trials x 5 `tune`
+# episodes, conf/tuning/closed_loop.yaml; MIND's own knobs beta, delta and d_max searched beside the
+# shared weights), its best trial 21 at 47f9135 on the planners' network: results/tuning/tune_aime.md
+# (beta at the upper end of its declared range [3, 15]). Every aime_<extra> ablation row inherits them;
+# the tree knobs are in planner/tree_closed_loop/aime.yaml.
+optim:
+  ilqr:
+    costs:
+      decision: 0.0014507428222532912
+      collision: 1065.5248715055254
+  reward:
+    lambda_safe: 1.4814603851674788
+    lambda_eff: 0.7979209756564472

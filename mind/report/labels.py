@@ -68,7 +68,6 @@ PLANNERS: dict[str, PlannerLabels] = {
     "aime_cap": PlannerLabels(planner="MIND + branch cap", tree="AIME"),
     "aime_velocity_fit": PlannerLabels(planner="MIND + one-step velocities", tree="AIME"),
     "aime_prob_floor": PlannerLabels(planner="MIND + 5 % pruning floor", tree="AIME"),
-    "aime_gamma": PlannerLabels(planner="MIND + own decision weight", tree="AIME"),
 }
 # the paper's planners of Table III's main rows, in table order
 PAPER_PLANNERS: tuple[str, ...] = ("mb_cp", "nn_cp", "aime")

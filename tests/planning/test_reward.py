@@ -86,8 +86,8 @@ def test_probability_weighting_of_rewards() -> None:
 
 def test_decision_weight_trades_the_ego_decision_against_the_target_speed() -> None:
     """A slowing ego decision (5 m/s, target 8, road clear) pulls the plan down the more, the larger γ;
-    MIND's own γ (the ablation row conf/planner/aime_gamma.yaml), below the optimiser's default,
-    therefore keeps it nearer the target (the paper rows' γ is chosen by their tuning studies)."""
+    MIND's tuned γ (conf/planner/aime.yaml, results/tuning/tune_aime.md), below the optimiser's
+    default, therefore keeps it nearer the target."""
     from hydra.utils import instantiate
 
     from mind.tasks.closed_loop import compose_closed_loop
@@ -96,7 +96,7 @@ def test_decision_weight_trades_the_ego_decision_against_the_target_speed() -> N
         cfg = compose_closed_loop([f"planner={name}", "predictor=constant_velocity"])
         return float(instantiate(cfg.planner.optim).ilqr.costs.decision)
 
-    mind, default = gamma("aime_gamma"), load_planner_config().ilqr.costs.decision
+    mind, default = gamma("aime"), load_planner_config().ilqr.costs.decision
     assert mind < default
     problem = build_problem([ScenarioSegment(-1, 25, 1.0, lead_speed_mps=10.0, ego_speed_mps=5.0)],
                             ego_speed_mps=8.0, target_speed_mps=8.0)

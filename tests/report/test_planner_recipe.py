@@ -36,6 +36,8 @@ PLANNER_YAML = f"""
 defaults:
   - aime
   - override tree: {NAME}
+  # the tree as its file states it (planner=aime's closed-loop tree knobs would apply on top)
+  - override tree_closed_loop@tree: none
   - _self_
 
 name: {NAME}
@@ -71,7 +73,9 @@ def test_the_variant_composes_instantiates_and_plans_a_cycle(variant: list[str])
     # everything it does not state is the planner it extends
     mine, theirs = OmegaConf.to_container(cfg.planner), OmegaConf.to_container(base.planner)
     for node in (mine, theirs):
-        node.pop("name"), node["tree"].pop("name"), node["tree"].pop("max_depth")
+        node.pop("name"), node["tree"].pop("name")
+        for key in ("max_depth", "beta", "delta_rad"):  # the variant's tree: its preset's values
+            node["tree"].pop(key)
         node["optim"]["ilqr"]["solver"].pop("max_iterations")
     assert mine == theirs
     planner = planner_factory(cfg, lambda: instantiate(cfg.predictor), ego_offset_m=0.0)()
