@@ -11,8 +11,6 @@
 # the command and git revision), and the intersection AIME job draws results/figures/fig9_trees.png.
 defaults:
   - override /task: aime_effectiveness
-  # every tree builder with its own settings: no closed-loop changes (planner/tree_closed_loop/none.yaml)
-  - override /planner/tree_closed_loop@planner.tree: none
   - _self_
 
 planner:

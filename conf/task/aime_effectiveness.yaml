@@ -16,6 +16,9 @@ defaults:
   # (mind.tree.coverage.ModalityAgentRule at its defaults: the nearest moving agents that some
   # root-prediction mode brings near the ego at the same step)
   - /schema@modality_agents: mind.tree.coverage.ModalityAgentRule
+  # every tree builder with its own settings, open loop: no closed-loop tree knobs
+  # (planner/tree_closed_loop/none.yaml; planner=aime's tuned ones are for closed loop only)
+  - override /planner/tree_closed_loop@_global_.planner.tree: none
   - _self_
 
 name: aime_effectiveness

@@ -88,8 +88,11 @@ def test_a_field_no_yaml_states_is_in_the_composed_config_and_overridable() -> N
     cfg = _evaluate("planner=aime", "planner.tree.beta=5.0", "planner.tree.check_stride_steps=4")
     tree = instantiate(cfg.planner.tree)
     assert tree.beta == 5.0 and tree.check_stride_steps == 4 and tree.branching is BranchRule.UNCERTAINTY
-    # the paper's setting: the dataclass defaults; the branch-cap ablation states its own cap
-    assert tree.max_branch_nodes is None and tree.delta_rad == TreeConfig().delta_rad
+    # the paper's setting: no branch cap (the branch-cap ablation states its own); MIND's tuned tree
+    # knobs are the closed-loop layer's (planner/tree_closed_loop/aime.yaml), the rest the dataclass's
+    tuned = OmegaConf.load(CONF / "planner" / "tree_closed_loop" / "aime.yaml")
+    assert tree.max_branch_nodes is None and tree.delta_rad == tuned.delta_rad
+    assert tree.check_stride_steps == 4 and tree.prob_floor == TreeConfig().prob_floor
     stated = OmegaConf.load(CONF / "planner" / "aime_cap.yaml").tree
     assert instantiate(_evaluate("planner=aime_cap").planner.tree).max_branch_nodes == stated.max_branch_nodes
 
