@@ -142,7 +142,8 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
         f"trial: `{(out_dir / (study + '.csv')).as_posix()}`",
         f"- trials: {len(done)} complete of {len(frame)}; {n_ep} `tune` episodes each (synthetic intersections with "
         "reactive agents, seeds 3,500,000.., apart from Table III's suites and every training / validation / test seed)",
-        "- objective: `sim/score` = avgSpd - 10 × collision share - rmsAcc, maximised by Optuna's seeded TPE sampler",
+        "- objective: `sim/score` = avgSpd - 10 × collision share - rmsAcc, maximised "
+        + ("by Optuna's seeded TPE sampler" if best else "over the grid of the study's sweep (every value run)"),
         "- chosen: the best trial"
         + (f" (`optimization_results.yaml`: best value {best['best_value']:.3f})" if best else "")
         + f"; with {n_ep} episodes one collision is a share of {1 / max(n_ep, 1):.2f}, so close scores are within noise",
