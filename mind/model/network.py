@@ -93,6 +93,7 @@ from mind.types import (
     ObjectType,
     curvature_limits,
 )
+from mind.utils.chunks import batch_chunks
 from mind.utils.validate import check_numeric_fields
 
 ACTION_PARAMS = 5  # mu_x, mu_y, raw_sigma_x, raw_sigma_y, raw_rho  (kinematic: raw_a, raw_kappa, ...)
@@ -472,15 +473,14 @@ class ScenePredictor(nn.Module):
         """
         b, k, a = ctrl.shape[:3]
         f = self.config.num_future_steps if num_steps is None else num_steps
-        chunk = max(1, DECODE_CHUNK_VALUES // max(1, k * a * f))
-        if b <= chunk or (torch.is_grad_enabled() and ctrl.requires_grad):
+        chunks = batch_chunks(b, k * a * f, DECODE_CHUNK_VALUES)
+        if len(chunks) <= 1 or (torch.is_grad_enabled() and ctrl.requires_grad):
             return self._decode_kinematic_block(ctrl, v_now, heading_now, agent_type, f)
         means = torch.empty(b, k, a, f, 2, dtype=torch.float32, device=ctrl.device)
         covs = torch.empty(b, k, a, f, 2, 2, dtype=torch.float32, device=ctrl.device)
-        for lo in range(0, b, chunk):
-            hi = min(b, lo + chunk)
-            means[lo:hi], covs[lo:hi] = self._decode_kinematic_block(
-                ctrl[lo:hi], v_now[lo:hi], heading_now[lo:hi], agent_type[lo:hi], f
+        for part in chunks:
+            means[part], covs[part] = self._decode_kinematic_block(
+                ctrl[part], v_now[part], heading_now[part], agent_type[part], f
             )
         return means, covs
 

@@ -51,6 +51,7 @@ from mind.tree.observation import RootObservation
 from mind.tree.pruning import extend_polyline, prune_candidates
 from mind.tree.pseudo_history import pseudo_history
 from mind.tree.scenario_tree import ScenarioTree
+from mind.utils.chunks import batch_chunks
 from mind.utils.torch_utils import module_device
 
 logger = logging.getLogger(__name__)
@@ -473,16 +474,13 @@ def _rigid_transform(means: torch.Tensor, covs: torch.Tensor, pose: np.ndarray) 
     a time (:data:`TRANSFORM_CHUNK_VALUES` steps per chunk) so that its temporaries stay in cache;
     each chunk is converted into the float64 result as soon as it is done.
     """
-    b = means.shape[0]
-    chunk = max(1, TRANSFORM_CHUNK_VALUES // max(1, means[:1].numel() // 2))
     out_means = np.empty(means.shape, dtype=np.float64)
     out_covs = np.empty(covs.shape, dtype=np.float64)
     pose_t = torch.as_tensor(pose, dtype=means.dtype, device=means.device)
-    for lo in range(0, b, chunk):
-        hi = min(b, lo + chunk)
-        m, c = _rigid_transform_block(means[lo:hi], covs[lo:hi], pose_t[lo:hi])
-        torch.from_numpy(out_means[lo:hi]).copy_(m)
-        torch.from_numpy(out_covs[lo:hi]).copy_(c)
+    for part in batch_chunks(means.shape[0], means[:1].numel() // 2, TRANSFORM_CHUNK_VALUES):
+        m, c = _rigid_transform_block(means[part], covs[part], pose_t[part])
+        torch.from_numpy(out_means[part]).copy_(m)
+        torch.from_numpy(out_covs[part]).copy_(c)
     return out_means, out_covs
 
 

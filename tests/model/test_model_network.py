@@ -327,7 +327,9 @@ def test_a_shared_map_is_encoded_once_and_equals_the_per_scene_encoding() -> Non
         torch.testing.assert_close(tokens, _plain_lanes(net, shared), atol=1e-6, rtol=0)
         batched = net(shared)
         singles = [net(shared.index(slice(i, i + 1))) for i in range(4)]
-    torch.testing.assert_close(batched.means, torch.cat([s.means for s in singles]), atol=1e-5, rtol=0)
+    # float32 over a horizon of tens of metres: a few units in the last place apart (rtol 1e-6), as kernels
+    # that block a batch of four differently from a batch of one round differently on some CPUs
+    torch.testing.assert_close(batched.means, torch.cat([s.means for s in singles]), atol=1e-5, rtol=1e-6)
     torch.testing.assert_close(batched.logits, torch.cat([s.logits for s in singles]), atol=1e-5, rtol=0)
     # distinct maps: the plain path, the same tokens
     with torch.no_grad():

@@ -14,6 +14,7 @@ import numpy as np
 import torch
 
 from mind.data.batch import RPE_DIM
+from mind.utils.chunks import batch_chunks
 
 #: Tokens closer than this (metres) have no defined relative direction in the RPE.
 RPE_MIN_DIST_M: Final[float] = 1e-6
@@ -57,7 +58,6 @@ def relative_pose_encoding(pose: np.ndarray | torch.Tensor, mask: np.ndarray | t
     p = p.astype(np.float64, copy=False)
     b, n = p.shape[:2]
     out = np.empty((b, n, n, RPE_DIM), dtype=np.float32)
-    chunk = max(1, _RPE_CHUNK_PAIRS // max(n * n, 1))  # a few scenes at a time stay in cache
-    for i in range(0, b, chunk):  # loop over chunks of scenes only
-        out[i : i + chunk] = _rpe_block(p[i : i + chunk], m[i : i + chunk].astype(bool))
+    for part in batch_chunks(b, n * n, _RPE_CHUNK_PAIRS):  # a few scenes at a time stay in cache
+        out[part] = _rpe_block(p[part], m[part].astype(bool))
     return torch.from_numpy(out) if is_torch else out
