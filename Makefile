@@ -7,7 +7,7 @@ PIP := $(VENV)/bin/pip
 TORCH_SPEC ?= torch==2.13.0
 TORCH_INDEX ?=
 
-.PHONY: setup test demo lint bench reproduce reproduce-quick episodes clean
+.PHONY: setup test demo lint bench reproduce reproduce-quick episodes sweep-save sweep-restore clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -76,6 +76,19 @@ reproduce-quick: setup
 	  task.num_episodes=1 sim.av2.config.episode_length_s=4.6 sim.synthetic.config.episode_length_s=5.4 \
 	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table3 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)
 	@ls -l $(QUICK_DIR)/table1.md $(QUICK_DIR)/table2.md $(QUICK_DIR)/table3.md $(QUICK_DIR)/table3_ablations.md
+
+# A long sweep across sessions on machines that do not keep multirun/ (not committed): its records are
+# mirrored in checkpoints/sweeps/<name>/ and committed as they grow; a fresh checkout restores them and
+# runs the same command again, which skips every complete job (same config, code and checkpoint) and
+# resumes a part-done one after its last finished episode. Logs and locks stay behind.
+SWEEP ?= table3
+sweep-save:
+	rm -rf checkpoints/sweeps/$(SWEEP) && mkdir -p checkpoints/sweeps/$(SWEEP)
+	cd multirun/$(SWEEP) && find . -type f ! -name .run.lock ! -name '*.log' -print0 | \
+	  xargs -0 -r cp --parents -t $(CURDIR)/checkpoints/sweeps/$(SWEEP)
+	@du -sh checkpoints/sweeps/$(SWEEP)
+sweep-restore:
+	mkdir -p multirun/$(SWEEP) && cp -a checkpoints/sweeps/$(SWEEP)/. multirun/$(SWEEP)/
 
 clean:
 	rm -rf $(VENV) .pytest_cache outputs multirun

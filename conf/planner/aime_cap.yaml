@@ -1,12 +1,10 @@
-# Ablation row "aime_cap": MIND with a compute budget on its AIME tree: the 6 most probable scenarios
-# branch per depth (Alg. 1 branches every one; on 2 CPU cores one pseudo-observation costs ~15-20 ms).
-# The cap of 6 was set after MIND hit the left-turning car of demo 24520ce8, an episode Table III
-# reports: it is an ablation row only, never a main-row setting, until a tuning study chooses a cap.
-# Everything else as planner=aime.
+# Ablation row "aime_cap": MIND with a compute budget on its AIME tree: only the most probable
+# scenarios branch at each depth (Alg. 1 branches every one; on 2 CPU cores one pseudo-observation
+# costs ~15-20 ms). An ablation row only; the main row is uncapped. Everything else as planner=aime.
 defaults:
   - aime
   - _self_
 
 name: aime_cap
 tree:
-  max_branch_nodes: 6
+  max_branch_nodes: 2   # chosen on 20 tune episodes per value: results/tuning/tune_aime_cap.md

@@ -1,6 +1,6 @@
 # Ablation row "aime_guard": MIND with the emergency braking guard (planner/guard/emergency.yaml:
-# a constant-velocity check of the executed plan, the same for every planner; its horizon and margin
-# were chosen in results/tuning/tune_guard.md). Everything else as planner=aime.
+# a constant-velocity check of the executed plan; its horizon and clearance are chosen for each
+# planner by the same grid on the tune seeds, experiment=tune_guard). Everything else as planner=aime.
 defaults:
   - aime
   - _self_
@@ -8,3 +8,5 @@ defaults:
 name: aime_guard
 guard:
   enabled: true
+  # horizon_s and margin_m: the guard's defaults (1 s, 0 m) are this row's choice on 20 tune episodes per
+  # cell: results/tuning/tune_aime_guard.md

@@ -8,4 +8,5 @@ name: aime_margin
 optim:
   ilqr:
     costs:
-      collision_margin_m: 0.75   # chosen per planner on tune + tune_slow: results/tuning/tune_collision_margin.md
+      # chosen on 20 tune episodes per value: results/tuning/tune_aime_margin.md (the top of its grid)
+      collision_margin_m: 1.0

@@ -1,6 +1,6 @@
 # Ablation row "mb_cp_guard": MB+CP with the emergency braking guard (planner/guard/emergency.yaml:
-# a constant-velocity check of the executed plan, the same for every planner; its horizon and margin
-# were chosen in results/tuning/tune_guard.md). Everything else as planner=mb_cp.
+# a constant-velocity check of the executed plan; its horizon and clearance are chosen for each
+# planner by the same grid on the tune seeds, experiment=tune_guard). Everything else as planner=mb_cp.
 defaults:
   - mb_cp
   - _self_
@@ -8,3 +8,5 @@ defaults:
 name: mb_cp_guard
 guard:
   enabled: true
+  # chosen on 20 tune episodes per cell (horizon_s: the guard's default, 1 s): results/tuning/tune_mb_cp_guard.md
+  margin_m: 0.3

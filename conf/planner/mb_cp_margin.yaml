@@ -8,4 +8,5 @@ name: mb_cp_margin
 optim:
   ilqr:
     costs:
-      collision_margin_m: 0.75   # chosen per planner on tune + tune_slow: results/tuning/tune_collision_margin.md
+      # chosen on 20 tune episodes per value: results/tuning/tune_mb_cp_margin.md
+      collision_margin_m: 0.25

@@ -57,6 +57,18 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _experiment(sweep: Path) -> str:
+    """The ``experiment=`` override of the study's first trial (the study dir's name when none)."""
+    for job in sorted((p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: int(p.name)):
+        overrides = job / ".hydra" / "overrides.yaml"
+        if overrides.is_file():
+            for item in OmegaConf.load(overrides):
+                key, _, value = str(item).partition("=")
+                if key == "experiment":
+                    return value
+    return sweep.name
+
+
 def _same(a: object, b: object) -> bool:
     """A trial's parameter equals a ``best_params`` value (numbers to float rounding)."""
     try:
@@ -95,8 +107,10 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
     results = sweep / "optimization_results.yaml"
     best = OmegaConf.to_container(OmegaConf.load(results)) if results.is_file() else None
     # the tuned parameters are the sampler's (other overrides of the command are settings, not choices)
-    params = list(best["best_params"]) if best else [
-        c for c in frame.columns if c not in ("trial", "status", "git_revision", "git_dirty", *METRICS)]
+    # (a grid study's: the overrides that vary across its trials; one set on every trial is a setting)
+    overrides = [c for c in frame.columns if c not in ("trial", "status", "git_revision", "git_dirty", *METRICS)]
+    params = list(best["best_params"]) if best else (
+        [c for c in overrides if frame[c].astype(str).nunique() > 1] or overrides)
     missing = [p for p in params if p not in frame.columns]
     if missing:
         raise ValueError(f"{results}: best_params {missing} are not among the trials' overrides")
@@ -105,6 +119,10 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
     if best and any(not _same(winner[p], v) for p, v in best["best_params"].items()):
         raise ValueError(f"{sweep}: the best complete trial ({int(winner['trial'])}) is not the study's best_params "
                          f"in {results.name}: trial dirs of another study are mixed in")
+    # the command: the study's experiment and the overrides typed beside it (a setting of every trial)
+    settings = [c for c in overrides if c not in params and frame[c].astype(str).nunique() == 1]
+    command = " ".join(["python evaluate.py -m", f"experiment={_experiment(sweep)}",
+                        *(f"{c}={_fmt(frame[c].iloc[0])}" for c in settings)])
     revisions = sorted({str(r)[:10] for r in done["git_revision"] if isinstance(r, str) and r})
     flags = done["git_dirty"]
     tree = ("some trials from a dirty tree" if flags.eq(True).any() else
@@ -136,7 +154,7 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
     lines = [
         f"# Tuning study `{study}`",
         "",
-        f"- command: `python evaluate.py -m experiment={study}` (resumes when run again); this report: "
+        f"- command: `{command}` (resumes when run again); this report: "
         f"`python -m mind.report.tuning {sweep.as_posix()} --out {out_dir.as_posix()}`",
         f"- git revision of the trials: {', '.join(f'`{r}`' for r in revisions) or 'unknown'} ({tree}); every "
         f"trial: `{(out_dir / (study + '.csv')).as_posix()}`",

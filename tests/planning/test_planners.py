@@ -334,7 +334,10 @@ def test_input_budget_caps_the_network_input(tiny_net, optim, av2_observations):
     assert paper.apply(FEATURES) == FEATURES
     part = instantiate(_planner_cfg("aime_input_budget"))
     budget = part.keywords["inputs"]
-    assert isinstance(budget, InputBudget) and budget.max_agents == 32 and budget.max_lanes == 96
+    # the row's caps (chosen in its study) lie below the network's own input
+    network = FeatureConfig()
+    assert isinstance(budget, InputBudget) and 2 <= budget.max_agents < network.max_agents
+    assert 2 <= budget.max_lanes < network.max_lanes
     small = InputBudget(max_agents=8, max_lanes=12)
     assert small.apply(FEATURES).max_agents == min(8, FEATURES.max_agents)
     assert InputBudget(max_agents=10_000).apply(FEATURES).max_agents == FEATURES.max_agents  # never raised

@@ -60,3 +60,17 @@ def test_report_refuses_a_dir_without_trials_or_with_another_studys_trials(tmp_p
     main([str(sweep), "--out", str(tmp_path / "out")])
     chosen = (tmp_path / "out" / "tune_toy.md").read_text().split("## Chosen values")[1].split("##")[0]
     assert "planner.a" in chosen and "num_episodes" not in chosen  # a command's setting is not a tuned value
+
+
+def test_a_grid_study_chooses_the_best_cell_among_the_values_it_varies(tmp_path: Path) -> None:
+    """A basic-sweeper grid (no optimization_results.yaml): the chosen values are the best complete
+    trial's swept overrides; an override every trial shares (the planner) is a setting, not a choice."""
+    sweep = tmp_path / "tune_toy_grid"
+    for n, (a, score) in enumerate([(0.25, 3.0), (0.5, 5.0), (1.0, 4.0)]):
+        _trial(sweep, n, {"planner": "toy_margin", "planner.a": a}, _metrics(score, 0.05))
+    main([str(sweep), "--out", str(tmp_path / "out")])
+    md = (tmp_path / "out" / "tune_toy_grid.md").read_text()
+    chosen = md.split("## Chosen values")[1].split("##")[0]
+    assert "| `planner.a` | 0.5 |" in chosen and "toy_margin" not in chosen
+    assert "over the grid" in md and "TPE" not in md
+    assert "`python evaluate.py -m experiment=tune_toy planner=toy_margin`" in md  # the study's own command

@@ -3,8 +3,9 @@
 # constant velocity; if it makes contact and braking along the same path makes contact later or
 # not at all, the control brakes at decel_mps2. Off by default (the paper's bare planners); the
 # guard ablation rows (planner=<aime|nn_cp|mb_cp>_guard) and planner.guard.enabled=true turn it on.
-# horizon_s and margin_m (mind.planning.safety.EmergencyBrakeConfig's defaults, like every field
-# not stated here) are chosen in results/tuning/tune_guard.md.
+# Every field not stated here keeps mind.planning.safety.EmergencyBrakeConfig's default; each guard row
+# sets its own horizon_s and margin_m, chosen for its planner by experiment=tune_guard
+# (results/tuning/tune_<planner>_guard.md).
 defaults:
   - /schema@_here_: mind.planning.safety.EmergencyBrakeConfig
   - _self_

@@ -74,7 +74,8 @@ class InputBudget:
     neighbourhood (the nearest agents and map tokens are kept) because one scene evaluation costs
     about linearly in its tokens and a tree evaluates many. ``None`` keeps the network's value; the
     defaults keep the network's input (the paper's setting). The input-budget ablation rows
-    (``planner=<aime|nn_cp>_input_budget``) cap it at 32 agents and 96 tokens.
+    (``planner=<aime|nn_cp>_input_budget``) cap it, each at the values of its study on the ``tune``
+    seeds (``results/tuning/tune_<planner>_input_budget.md``).
 
     Attributes:
         max_agents: most agents (ego included), nearest first.
