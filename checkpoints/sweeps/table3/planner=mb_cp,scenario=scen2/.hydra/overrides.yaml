@@ -1,0 +1,3 @@
+- planner=mb_cp
+- scenario=scen2
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=mb_cp
+- scenario=suite
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=mb_cp
+- scenario=suite_slow
+- experiment=table3
