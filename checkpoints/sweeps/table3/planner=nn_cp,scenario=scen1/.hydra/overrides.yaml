@@ -1,0 +1,3 @@
+- planner=nn_cp
+- scenario=scen1
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=nn_cp
+- scenario=scen2
+- experiment=table3

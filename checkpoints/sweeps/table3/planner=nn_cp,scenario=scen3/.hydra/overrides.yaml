@@ -1,0 +1,3 @@
+- planner=nn_cp
+- scenario=scen3
+- experiment=table3

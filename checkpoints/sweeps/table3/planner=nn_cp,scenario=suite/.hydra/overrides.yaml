@@ -1,0 +1,3 @@
+- planner=nn_cp
+- scenario=suite
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=nn_cp
+- scenario=suite_slow
+- experiment=table3
