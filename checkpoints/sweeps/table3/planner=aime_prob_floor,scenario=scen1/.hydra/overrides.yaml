@@ -1,0 +1,3 @@
+- planner=aime_prob_floor
+- scenario=scen1
+- experiment=table3

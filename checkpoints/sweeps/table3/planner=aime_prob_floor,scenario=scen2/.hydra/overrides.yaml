@@ -1,0 +1,3 @@
+- planner=aime_prob_floor
+- scenario=scen2
+- experiment=table3

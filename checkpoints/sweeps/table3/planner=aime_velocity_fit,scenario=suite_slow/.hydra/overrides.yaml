@@ -1,0 +1,3 @@
+- planner=aime_velocity_fit
+- scenario=suite_slow
+- experiment=table3
