@@ -1,0 +1,3 @@
+- planner=aime_prob_floor
+- scenario=suite_slow
+- experiment=table3
