@@ -32,11 +32,14 @@ NOT_PARAMS = ("experiment", "task_name", "hydra.")
 
 def read_study(sweep: Path | str) -> pd.DataFrame:
     """One row per trial dir: ``trial``, ``status``, ``git_revision``, ``git_dirty``, the tuned parameters
-    (their override keys) and the :data:`METRICS` (NaN for a trial without metrics).
+    (their override keys) and the :data:`METRICS` (NaN for a trial without metrics); the study's
+    ``experiment=`` override (of its first trial; the sweep dir's name when none) in
+    ``frame.attrs["experiment"]``.
 
     Raises ``ValueError`` naming ``sweep`` when it holds no trial."""
     sweep = Path(sweep)
     rows = []
+    experiment = None
     for job in sorted((p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: int(p.name)):
         overrides = job / ".hydra" / "overrides.yaml"
         if not overrides.is_file():
@@ -44,6 +47,8 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
         row: dict = {"trial": int(job.name)}
         for item in OmegaConf.load(overrides):
             key, _, value = str(item).partition("=")
+            if key == "experiment" and experiment is None:
+                experiment = value
             if not key.startswith(NOT_PARAMS):
                 row[key] = float(value) if _is_number(value) else value
         record = json.loads((job / "record.json").read_text()) if (job / "record.json").is_file() else {}
@@ -54,19 +59,9 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
         rows.append(row)
     if not rows:
         raise ValueError(f"{sweep}: no trial dirs (<n>/.hydra/overrides.yaml) in this sweep dir")
-    return pd.DataFrame(rows)
-
-
-def _experiment(sweep: Path) -> str:
-    """The ``experiment=`` override of the study's first trial (the study dir's name when none)."""
-    for job in sorted((p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: int(p.name)):
-        overrides = job / ".hydra" / "overrides.yaml"
-        if overrides.is_file():
-            for item in OmegaConf.load(overrides):
-                key, _, value = str(item).partition("=")
-                if key == "experiment":
-                    return value
-    return sweep.name
+    frame = pd.DataFrame(rows)
+    frame.attrs["experiment"] = experiment or sweep.name
+    return frame
 
 
 def _same(a: object, b: object) -> bool:
@@ -121,7 +116,7 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
                          f"in {results.name}: trial dirs of another study are mixed in")
     # the command: the study's experiment and the overrides typed beside it (a setting of every trial)
     settings = [c for c in overrides if c not in params and frame[c].astype(str).nunique() == 1]
-    command = " ".join(["python evaluate.py -m", f"experiment={_experiment(sweep)}",
+    command = " ".join(["python evaluate.py -m", f"experiment={frame.attrs['experiment']}",
                         *(f"{c}={_fmt(frame[c].iloc[0])}" for c in settings)])
     revisions = sorted({str(r)[:10] for r in done["git_revision"] if isinstance(r, str) and r})
     flags = done["git_dirty"]

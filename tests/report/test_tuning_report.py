@@ -35,6 +35,7 @@ def test_report_names_the_best_trial_and_draws_the_study(tmp_path: Path, capsys)
     frame = read_study(sweep)
     assert frame["trial"].tolist() == [0, 1, 2] and frame["planner.a"].tolist() == [1.5, 0.25, 9.0]
     assert frame["status"].tolist() == ["complete", "complete", "interrupted"] and "experiment" not in frame
+    assert frame.attrs["experiment"] == "tune_toy"  # the study's experiment, kept beside the trials
     main([str(sweep), "--out", str(tmp_path / "out")])
     md = (tmp_path / "out" / "tune_toy.md").read_text()
     assert (tmp_path / "out" / "tune_toy.png").stat().st_size > 1000

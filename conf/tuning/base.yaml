@@ -1,0 +1,24 @@
+# @package _global_
+# What every tuning study shares (conf/tuning/closed_loop.yaml: the Optuna studies of each planner's
+# weights; conf/tuning/grid.yaml: the grid studies of the ablation rows' extras): closed-loop episodes
+# on the synthetic `tune` seeds only (task.aliases in conf/task/closed_loop.yaml: 3,500,000.., apart
+# from Table III's suites and every training / validation / test seed), maximising
+# sim/score = avgSpd - 10 * collision share - rmsAcc, one torch thread per job.
+defaults:
+  - override /task: closed_loop
+  - override /data: synthetic
+  - _self_
+
+scenario: tune
+objective: sim/score
+task:
+  num_threads: 1
+
+hydra:
+  sweep:
+    # one fixed dir per study, so that a stopped study resumes: each finished trial or grid cell is
+    # read back from its record (skip_complete: same config) and one stopped part-way goes on after
+    # its last finished episode (an Optuna study's seeded sampler proposes the same trials again)
+    dir: multirun/${task_name}
+    # trial / cell number (its parameters are in its .hydra/overrides.yaml)
+    subdir: ${hydra.job.num}
