@@ -39,7 +39,7 @@ import pandas as pd
 
 from mind.metrics.intervals import paired_mean_test, paired_ratio_difference, paired_share_test
 from mind.report.commit_guard import UncommittedChangesError, check_committed_table
-from mind.report.records import REPO_ROOT, git_info
+from mind.report.records import CODE_PATHS, REPO_ROOT, git_info
 from mind.report.sweep_records import COMPLETE, FAILED, collect_records, read_json
 from mind.report.table_files import TablePaths, write_table_files
 from mind.report.table_spec import DEFAULT_REPORT_DIR, ColumnSpec, TableSpec, load_table_spec
@@ -61,12 +61,16 @@ class TableResult:
             ``jobs_total`` and ``status`` (``complete`` | ``partial`` | ``failed`` | ``not_run``).
         failed_jobs: the jobs that did not complete: ``job``, the row keys, ``status``, ``error``.
         revisions: distinct git revisions recorded by the jobs.
+        code_fingerprints: distinct fingerprints of the code the jobs ran
+            (:func:`mind.report.records.code_fingerprint`; one: every job ran the same code, even when
+            their revisions differ in results or checkpoints only).
     """
 
     spec: TableSpec
     table: pd.DataFrame
     failed_jobs: pd.DataFrame
     revisions: tuple[str, ...] = ()
+    code_fingerprints: tuple[str, ...] = ()
     paired: pd.DataFrame | None = None  # paired_comparisons(), when the spec asks for one
 
     @property
@@ -199,6 +203,12 @@ def render_markdown(result: TableResult, provenance: TableProvenance) -> str:
         lines.append(f"- note: {provenance.note}")
     if result.revisions:
         lines.append(f"- job revisions: {', '.join(f'`{r}`' for r in result.revisions)}")
+    if len(result.code_fingerprints) == 1:
+        lines.append(f"- job code: one fingerprint of {', '.join(CODE_PATHS)} for every job "
+                     f"(`{result.code_fingerprints[0][:12]}`): the revisions differ outside the code only")
+    elif result.code_fingerprints:
+        lines.append(f"- job code: {len(result.code_fingerprints)} different fingerprints of {', '.join(CODE_PATHS)} "
+                     f"({', '.join(f'`{c[:12]}`' for c in result.code_fingerprints)}): the jobs ran different code")
     if spec.reference:
         lines.append(f"- paper values: {spec.reference}")
     lines.append(
@@ -359,8 +369,8 @@ def write_table(
     note = check_committed_table(spec.name, results_dir, allow_dirty) or ""
     frame = collect_records(sweep_dir, keys=[r.source for r in spec.rows])
     result = build_table(spec, frame)
-    revisions = _job_revisions(Path(sweep_dir), frame["job"].unique())
-    result = replace(result, revisions=revisions,
+    revisions, codes = _job_provenance(Path(sweep_dir), frame["job"].unique())
+    result = replace(result, revisions=revisions, code_fingerprints=codes,
                      paired=paired_comparisons(spec, frame, sweep_dir) if spec.paired is not None else None)
     provenance = TableProvenance.current(Path(sweep_dir).resolve(), command, note=note)
     paths = write_table_files(
@@ -377,18 +387,25 @@ def write_table(
     return paths
 
 
-def _job_revisions(sweep_dir: Path, jobs: Iterable[str]) -> tuple[str, ...]:
+def _job_provenance(sweep_dir: Path, jobs: Iterable[str]) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The distinct git revisions and code fingerprints the jobs' records hold, in job order."""
     revisions: list[str] = []
+    codes: list[str] = []
     for job in jobs:
         try:
             record = read_json(sweep_dir / job / "record.json")
         except ValueError:  # an unreadable record is a failed job (collect_records), with no revision
             continue
-        if record and record.get("git_revision"):
+        if not record:
+            continue
+        if record.get("git_revision"):
             rev = str(record["git_revision"]) + (" (uncommitted changes)" if record.get("git_dirty") else "")
             if rev not in revisions:
                 revisions.append(rev)
-    return tuple(revisions)
+        code = (record.get("inputs") or {}).get("code")
+        if code and code not in codes:
+            codes.append(str(code))
+    return tuple(revisions), tuple(codes)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

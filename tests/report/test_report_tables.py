@@ -227,6 +227,24 @@ def test_write_table_markdown_and_csv(sweep: Path, tmp_path: Path) -> None:
     )
 
 
+
+def test_header_says_whether_the_jobs_ran_the_same_code(sweep: Path, tmp_path: Path) -> None:
+    """Jobs resumed at later revisions that touch only records run the same code: one fingerprint."""
+    def set_code(num: str, code: str, revision: str) -> None:
+        path = sweep / num / "record.json"
+        rec = json.loads(path.read_text())
+        path.write_text(json.dumps({**rec, "inputs": {"code": code}, "git_revision": revision}))
+
+    spec = TableSpec.from_mapping(SPEC)
+    for num, rev in (("0", "abc"), ("1", "def"), ("2", "abc")):
+        set_code(num, "f" * 64, rev)
+    md = write_table(spec, sweep, tmp_path / "one", command="c").markdown.read_text()
+    assert "- job revisions: `abc`, `def`" in md
+    assert f"(`{'f' * 12}`): the revisions differ outside the code only" in md
+    set_code("2", "e" * 64, "abc")
+    md = write_table(spec, sweep, tmp_path / "two", command="c").markdown.read_text()
+    assert f"2 different fingerprints of mind, conf, train.py, evaluate.py (`{'f' * 12}`, `{'e' * 12}`)" in md
+
 def test_failed_second_write_rolls_back_first(sweep: Path, tmp_path: Path, monkeypatch, caplog) -> None:
     results = tmp_path / "results"
     results.mkdir()
