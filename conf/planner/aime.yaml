@@ -1,7 +1,8 @@
 # Planner "aime": MIND: AIME scenario tree of the scene network + contingency planning (paper §IV-V),
 # in the paper's setting: the tree of Alg. 1 at the builder's defaults (uncapped), no clearance
 # margin, no emergency guard, the network's full input. Each closed-loop extra is an ablation row
-# of its own (planner=aime_<guard|margin|cap|velocity_fit|prob_floor|input_budget|gamma>).
+# of its own (planner=aime_<guard|margin|cap|velocity_fit|prob_floor|input_budget>); γ is one of its tuned
+# weights, not an extra.
 defaults:
   - tree: aime
   # its tuned tree knobs, for closed loop only (Table II selects none there: the builder's own settings)
