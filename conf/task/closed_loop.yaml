@@ -56,3 +56,5 @@ task:
     # the first task.num_episodes seeds from 3,600,000 with an ego at <= 5 m/s at the hand-over
     # (about 1 in 10; the `tune` seeds hand over at a median 7.1 m/s)
     tune_slow: {suite: true, first_seed: 3600000, kind: intersection, max_handover_speed_mps: 5.0}
+    # both kinds of tune episodes, task.num_episodes of each, as Table III has both kinds of suite
+    tune_both: {parts: [tune, tune_slow]}

@@ -13,7 +13,9 @@
   when ``data=av2`` and the root holds it, else its synthetic stand-in seed; an alias with
   ``suite: true`` runs ``task.num_episodes`` synthetic episodes (seeds ``seed .. seed + n - 1``) and
   reports their means; with ``max_handover_speed_mps`` it keeps the first ``n`` seeds from there
-  whose ego is handed over at most that fast (:func:`slow_handover_seeds`).
+  whose ego is handed over at most that fast (:func:`slow_handover_seeds`); an alias with
+  ``parts: [a, b]`` runs the episodes of each of those suite aliases in turn (``task.num_episodes``
+  each) and reports their means over all of them (``tune_both``: the tuning seeds of both suites).
 
 Writes ``metrics.json`` (via :func:`mind.tasks.runner.run_task`): every
 :class:`~mind.metrics.driving.DrivingMetrics` value as ``sim/<name>`` (means over the episodes of a
@@ -138,19 +140,15 @@ def resolve_study(cfg: DictConfig) -> StudyPlan:
     aliases: Mapping[str, Any] = cfg.task.get("aliases") or {}
     if label in aliases:
         alias = aliases[label]
+        if alias.get("parts") is not None:
+            parts = [str(p) for p in alias.get("parts")]
+            bad = [p for p in parts if p not in aliases or not aliases[p].get("suite", False)]
+            if not parts or bad:
+                raise ValueError(f"task.aliases.{label}.parts={parts}: each part must be a suite alias of "
+                                 f"task.aliases (suite: true){f'; not: {bad}' if bad else ''}")
+            return StudyPlan(label, tuple(e for p in parts for e in _suite_episodes(cfg, p, aliases[p], kind)))
         if alias.get("suite", False):
-            n = int(cfg.task.num_episodes)
-            if n < 1:
-                raise ValueError(f"task.num_episodes={n} must be >= 1")
-            first = int(alias.get("first_seed", 0)) + int(cfg.seed)
-            skind = _kind(alias.get("kind", kind.value))
-            max_speed = alias.get("max_handover_speed_mps")
-            if max_speed is None:
-                seeds = tuple(range(first, first + n))
-            else:
-                handover = instantiate(cfg.sim.synthetic.config).handover_step
-                seeds = slow_handover_seeds(skind, first, n, float(max_speed), handover, f"task.aliases.{label}")
-            return StudyPlan(label, tuple(EpisodeSpec("synthetic", None, s, skind) for s in seeds))
+            return StudyPlan(label, _suite_episodes(cfg, label, alias, kind))
         av2_id = alias.get("av2")
         root = cfg.data.get("root")
         if source == "av2" and av2_id and root is not None and Path(str(root)).is_dir():
@@ -166,6 +164,24 @@ def resolve_study(cfg: DictConfig) -> StudyPlan:
     if source == "av2":
         return StudyPlan(label, (EpisodeSpec("av2", label, int(cfg.seed)),))
     return StudyPlan(label, (EpisodeSpec("synthetic", None, _seed_of(scenario, "scenario"), kind),))
+
+
+def _suite_episodes(cfg: DictConfig, label: str, alias: Mapping[str, Any], kind: ScenarioKind) -> tuple[EpisodeSpec, ...]:
+    """The ``task.num_episodes`` synthetic episodes of suite alias ``label`` (seeds from its
+    ``first_seed`` + ``seed``; with ``max_handover_speed_mps`` the first such seeds whose ego is
+    handed over at most that fast)."""
+    n = int(cfg.task.num_episodes)
+    if n < 1:
+        raise ValueError(f"task.num_episodes={n} must be >= 1")
+    first = int(alias.get("first_seed", 0)) + int(cfg.seed)
+    skind = _kind(alias.get("kind", kind.value))
+    max_speed = alias.get("max_handover_speed_mps")
+    if max_speed is None:
+        seeds = tuple(range(first, first + n))
+    else:
+        handover = instantiate(cfg.sim.synthetic.config).handover_step
+        seeds = slow_handover_seeds(skind, first, n, float(max_speed), handover, f"task.aliases.{label}")
+    return tuple(EpisodeSpec("synthetic", None, s, skind) for s in seeds)
 
 
 # how many seeds a hand-over speed filter may scan per episode it keeps before it gives up

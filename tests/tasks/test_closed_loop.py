@@ -97,6 +97,19 @@ def test_slow_handover_alias_keeps_the_first_seeds_with_a_slow_ego():
         slow_handover_seeds(kind, 0, 1, 0.0, handover, "task.aliases.x")
 
 
+
+def test_an_alias_of_parts_runs_each_suite_in_turn():
+    both = resolve_study(compose_closed_loop(["data=synthetic", "scenario=tune_both", "task.num_episodes=2"]))
+    parts = [resolve_study(compose_closed_loop(["data=synthetic", f"scenario={p}", "task.num_episodes=2"]))
+             for p in ("tune", "tune_slow")]
+    assert both.label == "tune_both" and len(both.episodes) == 4
+    assert both.episodes == parts[0].episodes + parts[1].episodes
+    assert [e.seed for e in both.episodes[:2]] == [3500000, 3500001] and both.episodes[2].seed >= 3600000
+    for bad in ("[scen1]", "[tune, nowhere]", "[]"):
+        cfg = compose_closed_loop(["data=synthetic", "scenario=tune_both", f"task.aliases.tune_both.parts={bad}"])
+        with pytest.raises(ValueError, match="task.aliases.tune_both.parts"):
+            resolve_study(cfg)
+
 def test_table3_sweep_aggregates_into_a_table(av2_samples_dir, tmp_path):
     sweep, results = tmp_path / "sweep", tmp_path / "results"
     proc = _evaluate(["-m", "experiment=table3", "planner=mb_cp", "hydra.sweeper.params.scenario=scen3",
