@@ -1,7 +1,7 @@
 # @package _global_
 # Tune MIND (AIME) with the procedure every planner shares (conf/tuning/closed_loop.yaml): the weight
 # space of hydra/sweeper/optuna_planner.yaml plus the scenario-tree knobs beta, delta and d_max,
-# 40 trials x 5 `tune` episodes, maximising sim/score.
+# 40 trials x (5 `tune` + 5 `tune_slow`) episodes, maximising sim/score.
 #   python evaluate.py -m experiment=tune_aime
 #   python evaluate.py -m experiment=tune_aime hydra.sweeper.n_trials=2 task.num_episodes=1 \
 #       sim.synthetic.config.episode_length_s=5.4                               # smoke run (5 cycles)

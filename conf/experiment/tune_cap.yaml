@@ -1,6 +1,6 @@
 # @package _global_
 # Choose the branching cap of the ablation row planner=aime_cap (MIND's AIME tree with at most
-# max_branch_nodes scenarios branching per depth) on the `tune` seeds, never on a Table III episode,
+# max_branch_nodes scenarios branching per depth) on the tuning seeds, never on a Table III episode,
 # by the grid procedure of conf/tuning/grid.yaml.
 #   python evaluate.py -m experiment=tune_cap
 #   python -m mind.report.tuning multirun/tune_aime_cap --out results/tuning    # the report

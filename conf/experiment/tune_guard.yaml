@@ -1,7 +1,7 @@
 # @package _global_
 # Choose the emergency braking guard's settings of the ablation rows planner=<aime|nn_cp|mb_cp>_guard
 # (planner/guard/emergency.yaml: horizon of the constant-velocity check and its clearance) on the
-# `tune` seeds, never on a Table III episode, for each planner on its own, by the grid procedure of
+# tuning seeds, never on a Table III episode, for each planner on its own, by the grid procedure of
 # conf/tuning/grid.yaml.
 #   python evaluate.py -m experiment=tune_guard                           # MIND
 #   python evaluate.py -m experiment=tune_guard planner=nn_cp_guard       # NN+CP (mb_cp_guard: MB+CP)

@@ -1,7 +1,7 @@
 # @package _global_
 # Choose the network input caps of the ablation rows planner=<aime|nn_cp>_input_budget (the nearest
 # max_agents agents and max_lanes map tokens per scene evaluation; the network reads 64 / 160) on the
-# `tune` seeds, never on a Table III episode, for each planner on its own, by the grid procedure of
+# tuning seeds, never on a Table III episode, for each planner on its own, by the grid procedure of
 # conf/tuning/grid.yaml.
 #   python evaluate.py -m experiment=tune_input_budget                                  # MIND
 #   python evaluate.py -m experiment=tune_input_budget planner=nn_cp_input_budget       # NN+CP

@@ -1,7 +1,7 @@
 # @package _global_
 # Choose the collision clearance of the ablation rows planner=<aime|nn_cp|mb_cp>_margin (the boundary
 # of every agent's box in the collision cost and the reward's safety term grows by collision_margin_m;
-# the paper's cost has none) on the `tune` seeds, never on a Table III episode, for each planner on
+# the paper's cost has none) on the tuning seeds, never on a Table III episode, for each planner on
 # its own, by the grid procedure of conf/tuning/grid.yaml.
 #   python evaluate.py -m experiment=tune_margin                          # MIND
 #   python evaluate.py -m experiment=tune_margin planner=nn_cp_margin     # NN+CP (mb_cp_margin: MB+CP)

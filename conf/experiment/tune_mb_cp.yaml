@@ -2,7 +2,7 @@
 # Tune MB+CP with the procedure every planner shares (conf/tuning/closed_loop.yaml): the weight space
 # of hydra/sweeper/optuna_planner.yaml plus its MARC structure (key agents, their hypotheses and
 # interaction radius, scenarios kept, the divergence that ends the trunk, the CVaR tail mass),
-# 40 trials x 5 `tune` episodes.
+# 40 trials x (5 `tune` + 5 `tune_slow`) episodes.
 #   python evaluate.py -m experiment=tune_mb_cp
 defaults:
   - /tuning: closed_loop

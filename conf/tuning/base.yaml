@@ -1,15 +1,17 @@
 # @package _global_
 # What every tuning study shares (conf/tuning/closed_loop.yaml: the Optuna studies of each planner's
 # weights; conf/tuning/grid.yaml: the grid studies of the ablation rows' extras): closed-loop episodes
-# on the synthetic `tune` seeds only (task.aliases in conf/task/closed_loop.yaml: 3,500,000.., apart
-# from Table III's suites and every training / validation / test seed), maximising
-# sim/score = avgSpd - 10 * collision share - rmsAcc, one torch thread per job.
+# on the synthetic tuning seeds only, task.num_episodes of each kind (alias tune_both in
+# conf/task/closed_loop.yaml: `tune` from 3,500,000 and `tune_slow`, the slow hand-overs from
+# 3,600,000, as Table III has both kinds of suite; apart from Table III's suites and every training /
+# validation / test seed), maximising sim/score = avgSpd - 10 * collision share - rmsAcc, one torch
+# thread per job.
 defaults:
   - override /task: closed_loop
   - override /data: synthetic
   - _self_
 
-scenario: tune
+scenario: tune_both
 objective: sim/score
 task:
   num_threads: 1

@@ -28,18 +28,27 @@ from mind.report.records import atomic_write_text
 METRICS = {"sim/score": "score", "sim/collisions": "collisions", "sim/avg_speed_mps": "avgSpd (m/s)",
            "sim/rms_acc_mps2": "rmsAcc (m/s²)", "sim/num_episodes": "episodes"}
 NOT_PARAMS = ("experiment", "task_name", "hydra.")
+#: what the tuning aliases of conf/task/closed_loop.yaml (task.aliases) hold, for the report's header
+TUNING_EPISODES = {
+    "tune": "synthetic intersections with reactive agents, seeds 3,500,000..",
+    "tune_slow": "synthetic intersections with reactive agents whose ego is handed over at <= 5 m/s, "
+                 "the first such seeds from 3,600,000",
+    "tune_both": "half `tune` (synthetic intersections with reactive agents, seeds 3,500,000..), half `tune_slow` "
+                 "(those whose ego is handed over at <= 5 m/s, the first such seeds from 3,600,000)",
+}
 
 
 def read_study(sweep: Path | str) -> pd.DataFrame:
     """One row per trial dir: ``trial``, ``status``, ``git_revision``, ``git_dirty``, the tuned parameters
     (their override keys) and the :data:`METRICS` (NaN for a trial without metrics); the study's
     ``experiment=`` override (of its first trial; the sweep dir's name when none) in
-    ``frame.attrs["experiment"]``.
+    ``frame.attrs["experiment"]`` and the episodes' ``scenario`` (of the first trial's record; ``None``
+    when no record holds one) in ``frame.attrs["scenario"]``.
 
     Raises ``ValueError`` naming ``sweep`` when it holds no trial."""
     sweep = Path(sweep)
     rows = []
-    experiment = None
+    experiment = scenario = None
     for job in sorted((p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: int(p.name)):
         overrides = job / ".hydra" / "overrides.yaml"
         if not overrides.is_file():
@@ -52,6 +61,8 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
             if not key.startswith(NOT_PARAMS):
                 row[key] = float(value) if _is_number(value) else value
         record = json.loads((job / "record.json").read_text()) if (job / "record.json").is_file() else {}
+        if scenario is None and isinstance(record.get("config"), dict):
+            scenario = record["config"].get("scenario")
         row.update(status=record.get("status", "not started"), git_revision=record.get("git_revision"),
                    git_dirty=record.get("git_dirty"))
         metrics = json.loads((job / "metrics.json").read_text()) if (job / "metrics.json").is_file() else {}
@@ -61,6 +72,7 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
         raise ValueError(f"{sweep}: no trial dirs (<n>/.hydra/overrides.yaml) in this sweep dir")
     frame = pd.DataFrame(rows)
     frame.attrs["experiment"] = experiment or sweep.name
+    frame.attrs["scenario"] = None if scenario is None else str(scenario)
     return frame
 
 
@@ -153,8 +165,9 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
         f"`python -m mind.report.tuning {sweep.as_posix()} --out {out_dir.as_posix()}`",
         f"- git revision of the trials: {', '.join(f'`{r}`' for r in revisions) or 'unknown'} ({tree}); every "
         f"trial: `{(out_dir / (study + '.csv')).as_posix()}`",
-        f"- trials: {len(done)} complete of {len(frame)}; {n_ep} `tune` episodes each (synthetic intersections with "
-        "reactive agents, seeds 3,500,000.., apart from Table III's suites and every training / validation / test seed)",
+        f"- trials: {len(done)} complete of {len(frame)}; {n_ep} episodes each of `scenario={frame.attrs['scenario']}` "
+        f"({TUNING_EPISODES.get(frame.attrs['scenario'], 'see the trials config')}; apart from Table III's suites and "
+        "every training / validation / test seed)",
         "- objective: `sim/score` = avgSpd - 10 × collision share - rmsAcc, maximised "
         + ("by Optuna's seeded TPE sampler" if best else "over the grid of the study's sweep (every value run)"),
         "- chosen: the best trial"

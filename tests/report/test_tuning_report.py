@@ -15,7 +15,8 @@ def _trial(sweep: Path, n: int, params: dict, metrics: dict | None, status: str 
     (job / ".hydra").mkdir(parents=True)
     lines = [f"- {k}={v}" for k, v in params.items()] + ["- experiment=tune_toy"]
     (job / ".hydra" / "overrides.yaml").write_text("\n".join(lines) + "\n")
-    (job / "record.json").write_text(json.dumps({"status": status, "git_revision": "abc1234def", "git_dirty": False}))
+    (job / "record.json").write_text(json.dumps({"status": status, "git_revision": "abc1234def", "git_dirty": False,
+                                                 "config": {"scenario": "tune_both"}}))
     if metrics is not None:
         (job / "metrics.json").write_text(json.dumps(metrics))
 
@@ -36,12 +37,14 @@ def test_report_names_the_best_trial_and_draws_the_study(tmp_path: Path, capsys)
     assert frame["trial"].tolist() == [0, 1, 2] and frame["planner.a"].tolist() == [1.5, 0.25, 9.0]
     assert frame["status"].tolist() == ["complete", "complete", "interrupted"] and "experiment" not in frame
     assert frame.attrs["experiment"] == "tune_toy"  # the study's experiment, kept beside the trials
+    assert frame.attrs["scenario"] == "tune_both"  # and the episodes its trials ran
     main([str(sweep), "--out", str(tmp_path / "out")])
     md = (tmp_path / "out" / "tune_toy.md").read_text()
     assert (tmp_path / "out" / "tune_toy.png").stat().st_size > 1000
     chosen = md.split("## Chosen values")[1].split("##")[0]
     assert "| `planner.a` | 0.25 |" in chosen and "| `planner.k` | 4 |" in chosen
     assert "2 complete of 3" in md and "`abc1234def`" in md and "best value 4.500" in md
+    assert "5 episodes each of `scenario=tune_both` (half `tune`" in md  # the episodes, from the records' config
     best_rows = [line for line in md.splitlines() if line.startswith("| 1 |") or line.startswith("| 0 |")]
     assert best_rows[0].startswith("| 1 | 4.500 | 0.00 [0.00, 0.43]")  # best first, with its Wilson interval
     assert "tune_toy.md" in capsys.readouterr().out
