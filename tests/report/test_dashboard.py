@@ -159,7 +159,7 @@ def test_every_planner_is_tuned_with_the_same_procedure() -> None:
            | {"planner.optim.reward.cvar_alpha"}}
     for planner, cfg in cfgs.items():
         sw = cfg.hydra.sweeper
-        assert cfg.planner.name == planner and cfg.scenario == "tune" and cfg.objective == "sim/score"
+        assert cfg.planner.name == planner and cfg.scenario == "tune_both" and cfg.objective == "sim/score"
         assert (sw.n_trials, sw.direction, sw.sampler.seed, sw.sampler.n_startup_trials) == (40, "maximize", 0, 10)
         assert cfg.task.num_episodes == 5 and sw.study_name == f"tune_{planner}"
         assert set(sw.params) == set(SHARED_WEIGHTS) | own[planner]
@@ -176,7 +176,10 @@ def test_tune_aime_composes_a_maximising_closed_loop_study() -> None:
     assert set(sweeper.params) == {*TREE_KNOBS, *SHARED_WEIGHTS}
     assert cfg.task.name == "closed_loop" and cfg.planner.name == "aime" and cfg.objective == "sim/score"
     study = resolve_study(compose_closed_loop(["experiment=tune_aime", "task.num_episodes=3"]))
-    assert [e.seed for e in study.episodes] == [3_500_000, 3_500_001, 3_500_002]  # not Table III's suite
+    seeds = [e.seed for e in study.episodes]
+    # 3 `tune` and the first 3 slow `tune_slow` seeds: none of Table III's suites (3,000,000.., 3,100,000..)
+    assert seeds[:3] == [3_500_000, 3_500_001, 3_500_002] and len(seeds) == 6
+    assert all(3_600_000 <= s < 3_700_000 for s in seeds[3:]) and seeds[3:] == sorted(seeds[3:])
     assert {e.source for e in study.episodes} == {"synthetic"}
 
 
@@ -195,15 +198,15 @@ def test_tune_aime_two_trials_write_the_best_values_and_grouped_wandb_runs(tmp_p
         assert m["sim/score"] == pytest.approx(
             m["sim/avg_speed_mps"] - SCORE_COLLISION_PENALTY * m["sim/collisions"] - m["sim/rms_acc_mps2"])
         episodes = pd.read_csv(sweep / job / "episodes.csv")
-        assert episodes["seed"].tolist() == [3_500_000]
-        assert episodes["avg_speed_mps"].iloc[0] == pytest.approx(m["sim/avg_speed_mps"])
+        assert episodes["seed"].tolist()[0] == 3_500_000 and len(episodes) == 2  # one `tune`, one `tune_slow`
+        assert episodes["avg_speed_mps"].mean() == pytest.approx(m["sim/avg_speed_mps"])
         scores[job] = m["sim/score"]
         records = _wandb_records(sweep / job)
         item, run = _history(records), _run_info(records)
         assert run["run_group"] == str(sweep) and run["job_type"] == "closed_loop"
         assert item["sim/score"] == pytest.approx(m["sim/score"])
         assert item["media/episode._type"] == "video-file" and item["media/speed_accel._type"] == "image-file"
-        assert item["table/episodes.nrows"] == 1
+        assert item["table/episodes.nrows"] == 2
     assert best.best_value == pytest.approx(max(scores.values()))
     assert set(best.best_params) == {*TREE_KNOBS, *SHARED_WEIGHTS}
     assert 3.0 <= best.best_params["planner.tree.beta"] <= 15.0 and 3 <= best.best_params["planner.tree.max_depth"] <= 6
