@@ -205,7 +205,8 @@ def render_markdown(result: TableResult, provenance: TableProvenance) -> str:
         lines.append(f"- job revisions: {', '.join(f'`{r}`' for r in result.revisions)}")
     if len(result.code_fingerprints) == 1:
         lines.append(f"- job code: one fingerprint of {', '.join(CODE_PATHS)} for every job "
-                     f"(`{result.code_fingerprints[0][:12]}`): the revisions differ outside the code only")
+                     f"(`{result.code_fingerprints[0][:12]}`)"
+                     + (": the revisions differ outside the code only" if len(result.revisions) > 1 else ""))
     elif result.code_fingerprints:
         lines.append(f"- job code: {len(result.code_fingerprints)} different fingerprints of {', '.join(CODE_PATHS)} "
                      f"({', '.join(f'`{c[:12]}`' for c in result.code_fingerprints)}): the jobs ran different code")
