@@ -28,15 +28,27 @@ from mind.report.records import atomic_write_text
 METRICS = {"sim/score": "score", "sim/collisions": "collisions", "sim/avg_speed_mps": "avgSpd (m/s)",
            "sim/rms_acc_mps2": "rmsAcc (m/s²)", "sim/num_episodes": "episodes"}
 NOT_PARAMS = ("experiment", "task_name", "hydra.")
+#: what the tuning aliases of conf/task/closed_loop.yaml (task.aliases) hold, for the report's header
+TUNING_EPISODES = {
+    "tune": "synthetic intersections with reactive agents, seeds 3,500,000..",
+    "tune_slow": "synthetic intersections with reactive agents whose ego is handed over at <= 5 m/s, "
+                 "the first such seeds from 3,600,000",
+    "tune_both": "half `tune` (synthetic intersections with reactive agents, seeds 3,500,000..), half `tune_slow` "
+                 "(those whose ego is handed over at <= 5 m/s, the first such seeds from 3,600,000)",
+}
 
 
 def read_study(sweep: Path | str) -> pd.DataFrame:
     """One row per trial dir: ``trial``, ``status``, ``git_revision``, ``git_dirty``, the tuned parameters
-    (their override keys) and the :data:`METRICS` (NaN for a trial without metrics).
+    (their override keys) and the :data:`METRICS` (NaN for a trial without metrics); the study's
+    ``experiment=`` override (of its first trial; the sweep dir's name when none) in
+    ``frame.attrs["experiment"]`` and the episodes' ``scenario`` (of the first trial's record; ``None``
+    when no record holds one) in ``frame.attrs["scenario"]``.
 
     Raises ``ValueError`` naming ``sweep`` when it holds no trial."""
     sweep = Path(sweep)
     rows = []
+    experiment = scenario = None
     for job in sorted((p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: int(p.name)):
         overrides = job / ".hydra" / "overrides.yaml"
         if not overrides.is_file():
@@ -44,9 +56,13 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
         row: dict = {"trial": int(job.name)}
         for item in OmegaConf.load(overrides):
             key, _, value = str(item).partition("=")
+            if key == "experiment" and experiment is None:
+                experiment = value
             if not key.startswith(NOT_PARAMS):
                 row[key] = float(value) if _is_number(value) else value
         record = json.loads((job / "record.json").read_text()) if (job / "record.json").is_file() else {}
+        if scenario is None and isinstance(record.get("config"), dict):
+            scenario = record["config"].get("scenario")
         row.update(status=record.get("status", "not started"), git_revision=record.get("git_revision"),
                    git_dirty=record.get("git_dirty"))
         metrics = json.loads((job / "metrics.json").read_text()) if (job / "metrics.json").is_file() else {}
@@ -54,19 +70,10 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
         rows.append(row)
     if not rows:
         raise ValueError(f"{sweep}: no trial dirs (<n>/.hydra/overrides.yaml) in this sweep dir")
-    return pd.DataFrame(rows)
-
-
-def _experiment(sweep: Path) -> str:
-    """The ``experiment=`` override of the study's first trial (the study dir's name when none)."""
-    for job in sorted((p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: int(p.name)):
-        overrides = job / ".hydra" / "overrides.yaml"
-        if overrides.is_file():
-            for item in OmegaConf.load(overrides):
-                key, _, value = str(item).partition("=")
-                if key == "experiment":
-                    return value
-    return sweep.name
+    frame = pd.DataFrame(rows)
+    frame.attrs["experiment"] = experiment or sweep.name
+    frame.attrs["scenario"] = None if scenario is None else str(scenario)
+    return frame
 
 
 def _same(a: object, b: object) -> bool:
@@ -121,7 +128,7 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
                          f"in {results.name}: trial dirs of another study are mixed in")
     # the command: the study's experiment and the overrides typed beside it (a setting of every trial)
     settings = [c for c in overrides if c not in params and frame[c].astype(str).nunique() == 1]
-    command = " ".join(["python evaluate.py -m", f"experiment={_experiment(sweep)}",
+    command = " ".join(["python evaluate.py -m", f"experiment={frame.attrs['experiment']}",
                         *(f"{c}={_fmt(frame[c].iloc[0])}" for c in settings)])
     revisions = sorted({str(r)[:10] for r in done["git_revision"] if isinstance(r, str) and r})
     flags = done["git_dirty"]
@@ -158,8 +165,9 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
         f"`python -m mind.report.tuning {sweep.as_posix()} --out {out_dir.as_posix()}`",
         f"- git revision of the trials: {', '.join(f'`{r}`' for r in revisions) or 'unknown'} ({tree}); every "
         f"trial: `{(out_dir / (study + '.csv')).as_posix()}`",
-        f"- trials: {len(done)} complete of {len(frame)}; {n_ep} `tune` episodes each (synthetic intersections with "
-        "reactive agents, seeds 3,500,000.., apart from Table III's suites and every training / validation / test seed)",
+        f"- trials: {len(done)} complete of {len(frame)}; {n_ep} episodes each of `scenario={frame.attrs['scenario']}` "
+        f"({TUNING_EPISODES.get(frame.attrs['scenario'], 'see the trials config')}; apart from Table III's suites and "
+        "every training / validation / test seed)",
         "- objective: `sim/score` = avgSpd - 10 × collision share - rmsAcc, maximised "
         + ("by Optuna's seeded TPE sampler" if best else "over the grid of the study's sweep (every value run)"),
         "- chosen: the best trial"
