@@ -109,6 +109,7 @@ class AggregateTablesCallback(Callback):
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         # imported here so that pandas is loaded only when a sweep ends, not at every Hydra start
         from mind.report.commit_guard import UncommittedChangesError
+        from mind.report.records import git_info
         from mind.report.tables import write_table
 
         self.written = []
@@ -120,9 +121,10 @@ class AggregateTablesCallback(Callback):
             log.exception("table aggregation not possible: %s", err)
             errors.append(err)
             specs = []
+        git = git_info()  # the tree before any table was written: one table is not a change to the next
         for spec in specs:
             try:
-                self.written.append(write_table(spec, sweep_dir, results_dir, allow_dirty=self.allow_dirty))
+                self.written.append(write_table(spec, sweep_dir, results_dir, allow_dirty=self.allow_dirty, git=git))
             except UncommittedChangesError as err:
                 log.error(
                     "%s; the jobs' records stay in %s: once committed, `python -m mind.report.tables %s --spec %s`",

@@ -39,7 +39,7 @@ import pandas as pd
 
 from mind.metrics.intervals import paired_mean_test, paired_ratio_difference, paired_share_test
 from mind.report.commit_guard import UncommittedChangesError, check_committed_table
-from mind.report.records import CODE_PATHS, REPO_ROOT, git_info
+from mind.report.records import CODE_PATHS, REPO_ROOT, GitInfo, git_info
 from mind.report.sweep_records import COMPLETE, FAILED, collect_records, read_json
 from mind.report.table_files import TablePaths, write_table_files
 from mind.report.table_spec import DEFAULT_REPORT_DIR, ColumnSpec, TableSpec, load_table_spec
@@ -171,8 +171,11 @@ class TableProvenance:
     note: str = ""
 
     @classmethod
-    def current(cls, sweep_dir: str | os.PathLike, command: str | None = None, note: str = "") -> TableProvenance:
-        info = git_info()
+    def current(cls, sweep_dir: str | os.PathLike, command: str | None = None, note: str = "",
+                git: GitInfo | None = None) -> TableProvenance:
+        """``git``: the tree state to state (default: now); a command writing several tables takes it
+        once, before the first, so that a table it wrote is not read as an uncommitted change."""
+        info = git if git is not None else git_info()
         return cls(
             command=command if command is not None else current_command(),
             git_revision=info.revision + (" (uncommitted changes)" if info.dirty else ""),
@@ -357,6 +360,7 @@ def write_table(
     results_dir: str | os.PathLike,
     command: str | None = None,
     allow_dirty: bool = False,
+    git: GitInfo | None = None,
 ) -> TablePaths:
     """Collect ``sweep_dir``, build ``spec`` and write ``<results_dir>/<name>.{csv,md}`` as a pair.
 
@@ -373,7 +377,7 @@ def write_table(
     revisions, codes = _job_provenance(Path(sweep_dir), frame["job"].unique())
     result = replace(result, revisions=revisions, code_fingerprints=codes,
                      paired=paired_comparisons(spec, frame, sweep_dir) if spec.paired is not None else None)
-    provenance = TableProvenance.current(Path(sweep_dir).resolve(), command, note=note)
+    provenance = TableProvenance.current(Path(sweep_dir).resolve(), command, note=note, git=git)
     paths = write_table_files(
         results_dir, spec.name, csv=render_csv(result), markdown=render_markdown(result, provenance)
     )
@@ -424,10 +428,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     command = "python -m mind.report.tables " + shlex.join(sys.argv[1:] if argv is None else list(argv))
+    git = git_info()  # the tree before this command wrote any table
     for name in args.spec:
         spec = load_table_spec(name, args.report_dir)
         try:
-            write_table(spec, args.sweep_dir, args.results_dir, command=command, allow_dirty=args.allow_dirty)
+            write_table(spec, args.sweep_dir, args.results_dir, command=command, allow_dirty=args.allow_dirty, git=git)
         except UncommittedChangesError as err:
             log.error("%s", err)
             return 1

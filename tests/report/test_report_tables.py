@@ -525,3 +525,29 @@ def test_paired_comparison_on_the_episodes_both_ran(tmp_path: Path) -> None:
         TableSpec.from_mapping({**SPEC, "paired": {"by": "planner", "reference": "aime", "metrics": {"x": "mean"}}})
     with pytest.raises(TableSpecError, match="paired.metrics"):
         TableSpec.from_mapping({**SPEC, "paired": {"by": "method", "reference": "aime", "metrics": {"x": "median"}}})
+
+
+def test_tables_of_one_command_state_the_tree_before_any_was_written(sweep: Path, tmp_path: Path, monkeypatch) -> None:
+    """The first table a command writes into a tracked results folder is not an uncommitted change of
+    the tree the second one states: the tree state is read once, before either is written."""
+    from mind.report import tables
+    from mind.report.records import GitInfo
+
+    calls = []
+
+    def fake_git_info(*args, **kwargs) -> GitInfo:  # clean before the first table, dirty after it
+        calls.append(1)
+        return GitInfo(revision="abc123", dirty=len(calls) > 1)
+
+    monkeypatch.setattr(tables, "git_info", fake_git_info)
+    for name in ("one", "two"):
+        (tmp_path / f"{name}.yaml").write_text(json.dumps({**SPEC, "name": name}))
+    out = tmp_path / "out"
+    assert tables.main([str(sweep), "--spec", str(tmp_path / "one.yaml"), "--spec", str(tmp_path / "two.yaml"),
+                        "--results-dir", str(out)]) == 0
+    for name in ("one", "two"):
+        assert "- git revision: `abc123`\n" in (out / f"{name}.md").read_text()
+    assert len(calls) == 1
+    # a table written alone reads the tree when it is written
+    paths = tables.write_table(TableSpec.from_mapping(SPEC), sweep, tmp_path / "alone", command="c")
+    assert "`abc123 (uncommitted changes)`" in paths.markdown.read_text()
