@@ -11,16 +11,16 @@ defaults:
   - _self_
 
 name: aime
-# Chosen by experiment=tune_aime (the procedure every planner is tuned with: 40 trials x 5 `tune`
-# episodes, conf/tuning/closed_loop.yaml; MIND's own knobs beta, delta and d_max searched beside the
-# shared weights), its best trial 21 at 47f9135 on the planners' network: results/tuning/tune_aime.md
-# (beta at the upper end of its declared range [3, 15]). Every aime_<extra> ablation row inherits them;
-# the tree knobs are in planner/tree_closed_loop/aime.yaml.
+# Chosen by experiment=tune_aime (the procedure every planner is tuned with: 40 trials x
+# (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml; MIND's own knobs
+# beta, delta and d_max searched beside the shared weights), its best trial 26 at dc50049 on the
+# planners' network: results/tuning/tune_aime.md. Every aime_<extra> ablation row inherits them; the
+# tree knobs are in planner/tree_closed_loop/aime.yaml.
 optim:
   ilqr:
     costs:
-      decision: 0.0014507428222532912
-      collision: 1065.5248715055254
+      decision: 0.008607711290537778
+      collision: 818.2539626608897
   reward:
-    lambda_safe: 1.4814603851674788
-    lambda_eff: 0.7979209756564472
+    lambda_safe: 1.4375676463367963
+    lambda_eff: 0.22958315011299696

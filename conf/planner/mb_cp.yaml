@@ -18,22 +18,22 @@ defaults:
 _target_: mind.planning.model_based.ModelBasedPlanner
 _partial_: true
 name: mb_cp
-# Chosen by experiment=tune_mb_cp (the procedure every planner is tuned with: 40 trials x 5 `tune`
-# episodes, conf/tuning/closed_loop.yaml), its best trial 26 at 3959bbe:
-# results/tuning/tune_mb_cp.md (hypotheses_per_key_agent: 3, ModelBasedConfig's default). The
-# _guard / _margin ablation rows inherit these values; mb_cp_simple keeps its own structure.
-# The model values depart from ModelBasedConfig's defaults, which stay MARC's starting point:
+# Chosen by experiment=tune_mb_cp (the procedure every planner is tuned with: 40 trials x
+# (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml), its best trial 28 at dc50049:
+# results/tuning/tune_mb_cp.md. The _guard / _margin ablation rows inherit these values; mb_cp_simple
+# keeps its own structure. The model values depart from ModelBasedConfig's defaults, which stay MARC's
+# starting point:
 model:
-  num_key_agents: 3                           # default 4
-  interaction_radius_m: 16.3799213301189      # default 10.0
-  max_scenarios: 16                           # default 8
-  branch_divergence_m: 1.9707612116166846     # default 1.0
+  hypotheses_per_key_agent: 2                 # default 3
+  interaction_radius_m: 15.849565995117128    # default 10.0
+  max_scenarios: 6                            # default 8
+  branch_divergence_m: 1.3110867943798978     # default 1.0
 optim:
   ilqr:
     costs:
-      decision: 0.04136126684658595
-      collision: 890.3905222645595
+      decision: 0.11713982919961984
+      collision: 1601.2292300367687
   reward:
-    lambda_safe: 4.423805741141685
-    lambda_eff: 1.9427925144766045
-    cvar_alpha: 0.5472510022723113
+    lambda_safe: 1.3722916543935744
+    lambda_eff: 1.7459699890138758
+    cvar_alpha: 0.7361281196700417

@@ -6,14 +6,14 @@ defaults:
   - _self_
 
 name: nn_cp
-# Chosen by experiment=tune_nn_cp (the procedure every planner is tuned with: 40 trials x 5 `tune`
-# episodes, conf/tuning/closed_loop.yaml), its best trial 20 at 5a4e8ec on the planners' network:
+# Chosen by experiment=tune_nn_cp (the procedure every planner is tuned with: 40 trials x
+# (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml), its best trial 15 at dc50049 on the planners' network:
 # results/tuning/tune_nn_cp.md. The _guard / _margin / _input_budget ablation rows inherit these values.
 optim:
   ilqr:
     costs:
-      decision: 0.010030633895206663
-      collision: 913.8834172745077
+      decision: 0.19064433024034533
+      collision: 276.67837173785796
   reward:
-    lambda_safe: 1.4543083852691638
-    lambda_eff: 0.5125344782778358
+    lambda_safe: 16.883934856339614
+    lambda_eff: 1.5351003620091146

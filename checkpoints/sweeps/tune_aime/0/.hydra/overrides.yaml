@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.2744067519636624
+- planner.optim.ilqr.costs.collision=1387.2603000546076
+- planner.optim.reward.lambda_safe=7.768811685516967
+- planner.optim.reward.lambda_eff=1.135278047694104
+- planner.tree.beta=8.083857592066856
+- planner.tree.delta_rad=0.7702563493226584
+- planner.tree.max_depth=4
+- experiment=tune_aime

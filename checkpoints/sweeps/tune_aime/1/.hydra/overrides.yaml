@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.4458865003910399
+- planner.optim.ilqr.costs.collision=2718.8506067054545
+- planner.optim.reward.lambda_safe=3.684593803501097
+- planner.optim.reward.lambda_eff=1.6042775723570628
+- planner.tree.beta=9.346739037034855
+- planner.tree.delta_rad=0.7087552032642066
+- planner.tree.max_depth=6
+- experiment=tune_aime

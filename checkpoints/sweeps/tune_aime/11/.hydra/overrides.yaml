@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.20358789268981287
+- planner.optim.ilqr.costs.collision=365.95192178531136
+- planner.optim.reward.lambda_safe=2.1161155345001674
+- planner.optim.reward.lambda_eff=1.965845753828948
+- planner.tree.beta=3.3500162769812314
+- planner.tree.delta_rad=0.826943233797325
+- planner.tree.max_depth=4
+- experiment=tune_aime

@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.11500811388353469
+- planner.optim.ilqr.costs.collision=219.5337200676307
+- planner.optim.reward.lambda_safe=8.53172029234816
+- planner.optim.reward.lambda_eff=0.890856393396853
+- planner.tree.beta=3.5018230261445438
+- planner.tree.delta_rad=0.9039728780028476
+- planner.tree.max_depth=4
+- experiment=tune_aime

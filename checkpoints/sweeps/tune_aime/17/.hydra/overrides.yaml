@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.03573866610846759
+- planner.optim.ilqr.costs.collision=847.8415986672841
+- planner.optim.reward.lambda_safe=1.6827402659383868
+- planner.optim.reward.lambda_eff=1.8991734014133184
+- planner.tree.beta=3.085335381436123
+- planner.tree.delta_rad=1.0425191025476266
+- planner.tree.max_depth=3
+- experiment=tune_aime

@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.29369357612132896
+- planner.optim.ilqr.costs.collision=265.64907705012916
+- planner.optim.reward.lambda_safe=1.9049986113757775
+- planner.optim.reward.lambda_eff=1.086449178112662
+- planner.tree.beta=7.85184026207545
+- planner.tree.delta_rad=1.035396505165999
+- planner.tree.max_depth=3
+- experiment=tune_aime

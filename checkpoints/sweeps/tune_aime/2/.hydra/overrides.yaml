@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.03551802909894347
+- planner.optim.ilqr.costs.collision=253.22233166925162
+- planner.optim.reward.lambda_safe=1.0711863369746426
+- planner.optim.reward.lambda_eff=1.6819777065410821
+- planner.tree.beta=12.337881011398206
+- planner.tree.delta_rad=0.9473095971149872
+- planner.tree.max_depth=6
+- experiment=tune_aime

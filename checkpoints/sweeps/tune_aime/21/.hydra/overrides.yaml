@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.00146778301131633
+- planner.optim.ilqr.costs.collision=1583.4590498701841
+- planner.optim.reward.lambda_safe=2.0426576750902297
+- planner.optim.reward.lambda_eff=0.2640546542101605
+- planner.tree.beta=12.507537393880218
+- planner.tree.delta_rad=0.7285277054033714
+- planner.tree.max_depth=5
+- experiment=tune_aime

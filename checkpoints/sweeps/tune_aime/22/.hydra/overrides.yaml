@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.00016169406688232302
+- planner.optim.ilqr.costs.collision=2473.4178449778856
+- planner.optim.reward.lambda_safe=2.61785946041233
+- planner.optim.reward.lambda_eff=1.4186841454706633
+- planner.tree.beta=11.062122836340603
+- planner.tree.delta_rad=0.9076230561766443
+- planner.tree.max_depth=4
+- experiment=tune_aime

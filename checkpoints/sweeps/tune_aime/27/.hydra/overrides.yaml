@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.060176533662738424
+- planner.optim.ilqr.costs.collision=2544.382028238741
+- planner.optim.reward.lambda_safe=9.34792730262826
+- planner.optim.reward.lambda_eff=0.22485370283904543
+- planner.tree.beta=5.672370306909201
+- planner.tree.delta_rad=0.7992806652338712
+- planner.tree.max_depth=4
+- experiment=tune_aime

@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.056840215621380134
+- planner.optim.ilqr.costs.collision=2962.1592162415222
+- planner.optim.reward.lambda_safe=1.0577218261281933
+- planner.optim.reward.lambda_eff=0.2635679050385692
+- planner.tree.beta=4.949719679545321
+- planner.tree.delta_rad=0.9413636083099745
+- planner.tree.max_depth=3
+- experiment=tune_aime

@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.05402318702192673
+- planner.optim.ilqr.costs.collision=1096.7299557071472
+- planner.optim.reward.lambda_safe=1.323967977698733
+- planner.optim.reward.lambda_eff=0.5411150587309976
+- planner.tree.beta=6.560395023291289
+- planner.tree.delta_rad=1.029967708646603
+- planner.tree.max_depth=5
+- experiment=tune_aime

@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.3995792821083618
+- planner.optim.ilqr.costs.collision=697.8656783163389
+- planner.optim.reward.lambda_safe=14.221199739697221
+- planner.optim.reward.lambda_eff=0.32472140915097314
+- planner.tree.beta=10.679052255930285
+- planner.tree.delta_rad=0.3732490970531467
+- planner.tree.max_depth=6
+- experiment=tune_aime

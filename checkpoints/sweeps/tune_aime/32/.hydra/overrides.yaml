@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.0033489448526324295
+- planner.optim.ilqr.costs.collision=871.603750917925
+- planner.optim.reward.lambda_safe=4.73689695127003
+- planner.optim.reward.lambda_eff=0.3498061312688346
+- planner.tree.beta=10.228113434445529
+- planner.tree.delta_rad=0.9715596592223712
+- planner.tree.max_depth=4
+- experiment=tune_aime

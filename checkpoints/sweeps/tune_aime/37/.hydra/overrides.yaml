@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.052881805673598944
+- planner.optim.ilqr.costs.collision=788.2979721444506
+- planner.optim.reward.lambda_safe=1.4475052750684
+- planner.optim.reward.lambda_eff=0.4301318478111885
+- planner.tree.beta=4.393229244727927
+- planner.tree.delta_rad=1.0187374477644249
+- planner.tree.max_depth=6
+- experiment=tune_aime

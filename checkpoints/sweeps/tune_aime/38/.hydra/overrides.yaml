@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.06768973722968728
+- planner.optim.ilqr.costs.collision=452.24042344361067
+- planner.optim.reward.lambda_safe=1.83306111132715
+- planner.optim.reward.lambda_eff=0.9435306333296655
+- planner.tree.beta=4.204454344199355
+- planner.tree.delta_rad=1.0036342778861607
+- planner.tree.max_depth=5
+- experiment=tune_aime

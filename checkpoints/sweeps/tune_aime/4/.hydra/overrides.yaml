@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.26092416087503584
+- planner.optim.ilqr.costs.collision=614.766620256799
+- planner.optim.reward.lambda_safe=2.459125638339734
+- planner.optim.reward.lambda_eff=1.5710440099250116
+- planner.tree.beta=8.473803986598583
+- planner.tree.delta_rad=0.7090628196062323
+- planner.tree.max_depth=3
+- experiment=tune_aime

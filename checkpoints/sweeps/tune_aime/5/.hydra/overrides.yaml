@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.30881774853793853
+- planner.optim.ilqr.costs.collision=1049.3259782576456
+- planner.optim.reward.lambda_safe=8.152415753702419
+- planner.optim.reward.lambda_eff=1.8931213491777859
+- planner.tree.beta=11.1818435892418
+- planner.tree.delta_rad=0.5440112414532909
+- planner.tree.max_depth=4
+- experiment=tune_aime

@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.34881559796363243
+- planner.optim.ilqr.costs.collision=235.42937322691589
+- planner.optim.reward.lambda_safe=9.658179826892162
+- planner.optim.reward.lambda_eff=1.3742119522745029
+- planner.tree.beta=5.524590732886091
+- planner.tree.delta_rad=0.36185177514733413
+- planner.tree.max_depth=4
+- experiment=tune_aime

@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.1818553854713113
+- planner.optim.ilqr.costs.collision=936.7709906221168
+- planner.optim.reward.lambda_safe=4.444957551409407
+- planner.optim.reward.lambda_eff=1.9779102923125298
+- planner.tree.beta=4.224537728976337
+- planner.tree.delta_rad=0.42501263731491945
+- planner.tree.max_depth=3
+- experiment=tune_aime

@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.3265541627326992
+- planner.optim.ilqr.costs.collision=397.1220808058979
+- planner.optim.reward.lambda_safe=4.884246274247252
+- planner.optim.reward.lambda_eff=0.5644086248030452
+- planner.tree.beta=4.907635003746236
+- planner.tree.delta_rad=0.34719636151980104
+- planner.tree.max_depth=5
+- experiment=tune_aime

@@ -1,0 +1,8 @@
+- planner.optim.ilqr.costs.decision=0.0690914756743069
+- planner.optim.ilqr.costs.collision=340.5875691443797
+- planner.optim.reward.lambda_safe=3.5047075708368176
+- planner.optim.reward.lambda_eff=1.6598871367110768
+- planner.tree.beta=4.165215309516736
+- planner.tree.delta_rad=0.9219764769240552
+- planner.tree.max_depth=3
+- experiment=tune_aime

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.2744067519636624
+- planner.optim.ilqr.costs.collision=1387.2603000546076
+- planner.optim.reward.lambda_safe=7.768811685516967
+- planner.optim.reward.lambda_eff=1.135278047694104
+- planner.model.num_key_agents=3
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=11.00139538020308
+- planner.model.max_scenarios=15
+- planner.model.branch_divergence_m=2.9091569012525733
+- planner.optim.reward.cvar_alpha=0.5067532150606222
+- experiment=tune_mb_cp

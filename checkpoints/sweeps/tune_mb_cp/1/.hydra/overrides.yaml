@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.3958625190413323
+- planner.optim.ilqr.costs.collision=837.6424680586954
+- planner.optim.reward.lambda_safe=6.903521707993513
+- planner.optim.reward.lambda_eff=1.8586336127560559
+- planner.model.num_key_agents=1
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=4.3234943590452115
+- planner.model.max_scenarios=14
+- planner.model.branch_divergence_m=2.445391877374626
+- planner.optim.reward.cvar_alpha=0.8960097185974554
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.08278512507291216
+- planner.optim.ilqr.costs.collision=741.5399159814898
+- planner.optim.reward.lambda_safe=1.3810138323826882
+- planner.optim.reward.lambda_eff=1.2340747586896388
+- planner.model.num_key_agents=3
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=9.676874046617046
+- planner.model.max_scenarios=6
+- planner.model.branch_divergence_m=2.0642686348451695
+- planner.optim.reward.cvar_alpha=0.773525609538834
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.2574028384866758
+- planner.optim.ilqr.costs.collision=514.3299454858483
+- planner.optim.reward.lambda_safe=14.997846297875512
+- planner.optim.reward.lambda_eff=0.14110768941832955
+- planner.model.num_key_agents=6
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=8.874052445627788
+- planner.model.max_scenarios=4
+- planner.model.branch_divergence_m=0.6781347442023313
+- planner.optim.reward.cvar_alpha=0.378768626795394
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.05919381049390217
+- planner.optim.ilqr.costs.collision=1549.2434870934626
+- planner.optim.reward.lambda_safe=5.215942227920449
+- planner.optim.reward.lambda_eff=0.5442504218679479
+- planner.model.num_key_agents=6
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=4.897800424638053
+- planner.model.max_scenarios=6
+- planner.model.branch_divergence_m=0.8234358496943803
+- planner.optim.reward.cvar_alpha=0.6129116139349448
+- experiment=tune_mb_cp

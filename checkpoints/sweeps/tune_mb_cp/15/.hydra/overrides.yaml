@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.24879599346471482
+- planner.optim.ilqr.costs.collision=471.85486179980984
+- planner.optim.reward.lambda_safe=1.1720464832929702
+- planner.optim.reward.lambda_eff=1.874785302296138
+- planner.model.num_key_agents=6
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=13.174454784756664
+- planner.model.max_scenarios=4
+- planner.model.branch_divergence_m=1.6845216485856376
+- planner.optim.reward.cvar_alpha=0.9553098289914482
+- experiment=tune_mb_cp

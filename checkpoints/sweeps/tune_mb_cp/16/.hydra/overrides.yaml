@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.22977877749603556
+- planner.optim.ilqr.costs.collision=436.05848722742763
+- planner.optim.reward.lambda_safe=3.087459609791956
+- planner.optim.reward.lambda_eff=1.751006693402168
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=8.48243083824542
+- planner.model.max_scenarios=4
+- planner.model.branch_divergence_m=2.8397838058007023
+- planner.optim.reward.cvar_alpha=0.9609251003671468
+- experiment=tune_mb_cp

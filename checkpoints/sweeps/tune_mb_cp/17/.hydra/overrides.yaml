@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.301529765604055
+- planner.optim.ilqr.costs.collision=477.32923252765636
+- planner.optim.reward.lambda_safe=1.2459848921668977
+- planner.optim.reward.lambda_eff=0.43067634666088617
+- planner.model.num_key_agents=3
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=16.75510902245175
+- planner.model.max_scenarios=5
+- planner.model.branch_divergence_m=1.9301044157786227
+- planner.optim.reward.cvar_alpha=0.9714969161442115
+- experiment=tune_mb_cp

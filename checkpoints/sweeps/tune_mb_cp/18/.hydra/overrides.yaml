@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.21194944364791563
+- planner.optim.ilqr.costs.collision=291.27781792061876
+- planner.optim.reward.lambda_safe=12.666985230914264
+- planner.optim.reward.lambda_eff=0.29058909722883786
+- planner.model.num_key_agents=3
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=8.66320619500276
+- planner.model.max_scenarios=12
+- planner.model.branch_divergence_m=1.1793079502810822
+- planner.optim.reward.cvar_alpha=0.4001038698289324
+- experiment=tune_mb_cp

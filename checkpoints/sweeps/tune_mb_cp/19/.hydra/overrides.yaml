@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.382396840413369
+- planner.optim.ilqr.costs.collision=988.1864967602042
+- planner.optim.reward.lambda_safe=2.6102784549019007
+- planner.optim.reward.lambda_eff=1.2170672547847845
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=6.931794381988562
+- planner.model.max_scenarios=6
+- planner.model.branch_divergence_m=1.652564433144442
+- planner.optim.reward.cvar_alpha=0.6836595498700977
+- experiment=tune_mb_cp

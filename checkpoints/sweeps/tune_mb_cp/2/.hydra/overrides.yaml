@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.489309171116382
+- planner.optim.ilqr.costs.collision=1741.4595755201447
+- planner.optim.reward.lambda_safe=4.804641349751479
+- planner.optim.reward.lambda_eff=1.5830054349442655
+- planner.model.num_key_agents=1
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=6.2936525985447425
+- planner.model.max_scenarios=16
+- planner.model.branch_divergence_m=1.8046208043751792
+- planner.optim.reward.cvar_alpha=0.5317295519924189
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.22497493823130085
+- planner.optim.ilqr.costs.collision=506.96357795903884
+- planner.optim.reward.lambda_safe=5.165666778382567
+- planner.optim.reward.lambda_eff=0.5072144302455271
+- planner.model.num_key_agents=2
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=5.780456925496339
+- planner.model.max_scenarios=9
+- planner.model.branch_divergence_m=1.4262844253745943
+- planner.optim.reward.cvar_alpha=0.7823912229660193
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.21057245922326034
+- planner.optim.ilqr.costs.collision=266.88868546406604
+- planner.optim.reward.lambda_safe=3.1649552024776697
+- planner.optim.reward.lambda_eff=0.32540031105004874
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=4.595528691071637
+- planner.model.max_scenarios=5
+- planner.model.branch_divergence_m=0.8650715759244638
+- planner.optim.reward.cvar_alpha=0.5656704300333576
+- experiment=tune_mb_cp

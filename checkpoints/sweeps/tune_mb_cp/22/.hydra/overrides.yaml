@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.3018744568046021
+- planner.optim.ilqr.costs.collision=541.3766493243255
+- planner.optim.reward.lambda_safe=9.846084354969964
+- planner.optim.reward.lambda_eff=0.9841160326532734
+- planner.model.num_key_agents=6
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=6.262863533954768
+- planner.model.max_scenarios=4
+- planner.model.branch_divergence_m=2.4203534506171955
+- planner.optim.reward.cvar_alpha=0.7612018326115304
+- experiment=tune_mb_cp

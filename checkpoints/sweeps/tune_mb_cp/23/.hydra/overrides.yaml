@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.014683682176913182
+- planner.optim.ilqr.costs.collision=281.24223809317
+- planner.optim.reward.lambda_safe=9.498321040099311
+- planner.optim.reward.lambda_eff=0.3031037891611602
+- planner.model.num_key_agents=6
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=5.080665652631142
+- planner.model.max_scenarios=5
+- planner.model.branch_divergence_m=2.28525811680361
+- planner.optim.reward.cvar_alpha=0.4825186893100393
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.17424953354292033
+- planner.optim.ilqr.costs.collision=790.0839199652779
+- planner.optim.reward.lambda_safe=12.654899148095595
+- planner.optim.reward.lambda_eff=1.2487898591958384
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=9.666182494713093
+- planner.model.max_scenarios=5
+- planner.model.branch_divergence_m=1.4640628631040382
+- planner.optim.reward.cvar_alpha=0.5642272828148861
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.19632993033085885
+- planner.optim.ilqr.costs.collision=672.5787720034937
+- planner.optim.reward.lambda_safe=6.535658833867235
+- planner.optim.reward.lambda_eff=0.8489824562600871
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=9.38404677016207
+- planner.model.max_scenarios=4
+- planner.model.branch_divergence_m=1.529143442323746
+- planner.optim.reward.cvar_alpha=0.5218470035737425
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.26679287229306725
+- planner.optim.ilqr.costs.collision=290.6073072871853
+- planner.optim.reward.lambda_safe=18.563947094273345
+- planner.optim.reward.lambda_eff=0.29375624325932786
+- planner.model.num_key_agents=6
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=8.861391084071375
+- planner.model.max_scenarios=6
+- planner.model.branch_divergence_m=1.7620695147863943
+- planner.optim.reward.cvar_alpha=0.6617015225321329
+- experiment=tune_mb_cp

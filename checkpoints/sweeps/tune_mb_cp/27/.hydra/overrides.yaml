@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.1623414341827968
+- planner.optim.ilqr.costs.collision=996.5186312840982
+- planner.optim.reward.lambda_safe=17.508097086484955
+- planner.optim.reward.lambda_eff=0.2584574713433141
+- planner.model.num_key_agents=3
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=4.469351103672889
+- planner.model.max_scenarios=7
+- planner.model.branch_divergence_m=1.6445138887362585
+- planner.optim.reward.cvar_alpha=0.3735826720888988
+- experiment=tune_mb_cp

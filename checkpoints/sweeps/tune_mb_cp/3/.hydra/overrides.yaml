@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.13227780605231348
+- planner.optim.ilqr.costs.collision=1627.7941009083042
+- planner.optim.reward.lambda_safe=4.718341286956656
+- planner.optim.reward.lambda_eff=1.1800245028504321
+- planner.model.num_key_agents=1
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=13.793531563558743
+- planner.model.max_scenarios=12
+- planner.model.branch_divergence_m=2.8593701962865605
+- planner.optim.reward.cvar_alpha=0.7454562392827868
+- experiment=tune_mb_cp

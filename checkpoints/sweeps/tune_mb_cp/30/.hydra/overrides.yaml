@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.1396087095068444
+- planner.optim.ilqr.costs.collision=2171.414928592475
+- planner.optim.reward.lambda_safe=2.0902719508736496
+- planner.optim.reward.lambda_eff=1.755521394483916
+- planner.model.num_key_agents=5
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=12.553884206183493
+- planner.model.max_scenarios=8
+- planner.model.branch_divergence_m=0.9588497935824772
+- planner.optim.reward.cvar_alpha=0.8453558449738882
+- experiment=tune_mb_cp

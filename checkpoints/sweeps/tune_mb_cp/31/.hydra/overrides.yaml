@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.23698339616428377
+- planner.optim.ilqr.costs.collision=1660.9161467915424
+- planner.optim.reward.lambda_safe=1.7034423274643695
+- planner.optim.reward.lambda_eff=1.8683263871695075
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=11.390494854005386
+- planner.model.max_scenarios=9
+- planner.model.branch_divergence_m=1.5246255776856705
+- planner.optim.reward.cvar_alpha=0.9332100821190908
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.09739082941428907
+- planner.optim.ilqr.costs.collision=1942.358293116918
+- planner.optim.reward.lambda_safe=2.034831942480021
+- planner.optim.reward.lambda_eff=1.4538385152410793
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=18.93255791775936
+- planner.model.max_scenarios=6
+- planner.model.branch_divergence_m=1.1953793398372354
+- planner.optim.reward.cvar_alpha=0.5644012448398277
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.18925381180554407
+- planner.optim.ilqr.costs.collision=1641.4579607505648
+- planner.optim.reward.lambda_safe=11.765794472020279
+- planner.optim.reward.lambda_eff=0.2500395824937348
+- planner.model.num_key_agents=3
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=15.569852365419136
+- planner.model.max_scenarios=7
+- planner.model.branch_divergence_m=2.691732515698757
+- planner.optim.reward.cvar_alpha=0.6710084499488007
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.10858115111750655
+- planner.optim.ilqr.costs.collision=717.3884943543993
+- planner.optim.reward.lambda_safe=1.331491909614601
+- planner.optim.reward.lambda_eff=1.15279590876812
+- planner.model.num_key_agents=6
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=11.203622505054156
+- planner.model.max_scenarios=5
+- planner.model.branch_divergence_m=2.1932773027959382
+- planner.optim.reward.cvar_alpha=0.8442182979894303
+- experiment=tune_mb_cp

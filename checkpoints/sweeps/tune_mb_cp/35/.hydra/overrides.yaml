@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.3383187726728788
+- planner.optim.ilqr.costs.collision=957.3019821491678
+- planner.optim.reward.lambda_safe=2.952891724296316
+- planner.optim.reward.lambda_eff=0.2960005540801136
+- planner.model.num_key_agents=5
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=9.193522430717703
+- planner.model.max_scenarios=7
+- planner.model.branch_divergence_m=2.35992251140997
+- planner.optim.reward.cvar_alpha=0.848855740234088
+- experiment=tune_mb_cp

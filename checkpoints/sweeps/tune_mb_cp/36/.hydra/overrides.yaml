@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.22750314853237566
+- planner.optim.ilqr.costs.collision=1187.8194586190214
+- planner.optim.reward.lambda_safe=4.321138520335303
+- planner.optim.reward.lambda_eff=0.9946014294524272
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=14.610849384709068
+- planner.model.max_scenarios=7
+- planner.model.branch_divergence_m=2.2845053635546035
+- planner.optim.reward.cvar_alpha=0.676030727307681
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.21024469302718507
+- planner.optim.ilqr.costs.collision=477.0555887321994
+- planner.optim.reward.lambda_safe=5.756528949942081
+- planner.optim.reward.lambda_eff=0.6607076412888868
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=14.45070826391975
+- planner.model.max_scenarios=8
+- planner.model.branch_divergence_m=1.9584704310593448
+- planner.optim.reward.cvar_alpha=0.8727622681663403
+- experiment=tune_mb_cp

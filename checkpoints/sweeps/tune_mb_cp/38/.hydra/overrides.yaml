@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.038820402564982454
+- planner.optim.ilqr.costs.collision=1267.7018564592556
+- planner.optim.reward.lambda_safe=1.2665796407174092
+- planner.optim.reward.lambda_eff=1.7065790831277345
+- planner.model.num_key_agents=2
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=13.868303005525023
+- planner.model.max_scenarios=7
+- planner.model.branch_divergence_m=0.9087451385186536
+- planner.optim.reward.cvar_alpha=0.886775838071226
+- experiment=tune_mb_cp

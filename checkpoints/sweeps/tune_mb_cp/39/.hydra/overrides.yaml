@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.10261708016376046
+- planner.optim.ilqr.costs.collision=1438.357989541596
+- planner.optim.reward.lambda_safe=1.5954590956109074
+- planner.optim.reward.lambda_eff=1.912786943735751
+- planner.model.num_key_agents=2
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=16.163427824805414
+- planner.model.max_scenarios=5
+- planner.model.branch_divergence_m=1.6107700076887073
+- planner.optim.reward.cvar_alpha=0.6902649474153055
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.2850983852089398
+- planner.optim.ilqr.costs.collision=655.9419428558232
+- planner.optim.reward.lambda_safe=28.836862312182287
+- planner.optim.reward.lambda_eff=0.29388514042125335
+- planner.model.num_key_agents=2
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=14.449733207446375
+- planner.model.max_scenarios=7
+- planner.model.branch_divergence_m=1.6657769321407656
+- planner.optim.reward.cvar_alpha=0.3955404736012822
+- experiment=tune_mb_cp

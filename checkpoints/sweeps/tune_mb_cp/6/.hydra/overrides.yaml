@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.07948479182275986
+- planner.optim.ilqr.costs.collision=269.6753396594428
+- planner.optim.reward.lambda_safe=9.321340801728939
+- planner.optim.reward.lambda_eff=0.36254760756236626
+- planner.model.num_key_agents=2
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=17.13589167756696
+- planner.model.max_scenarios=5
+- planner.model.branch_divergence_m=2.5948622687470095
+- planner.optim.reward.cvar_alpha=0.27687872631517046
+- experiment=tune_mb_cp

@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.4882297325066979
+- planner.optim.ilqr.costs.collision=711.551891506784
+- planner.optim.reward.lambda_safe=27.72008541489718
+- planner.optim.reward.lambda_eff=1.2492064875155873
+- planner.model.num_key_agents=5
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=8.524911401222553
+- planner.model.max_scenarios=5
+- planner.model.branch_divergence_m=1.2403504938053622
+- planner.optim.reward.cvar_alpha=0.29498217516339525
+- experiment=tune_mb_cp

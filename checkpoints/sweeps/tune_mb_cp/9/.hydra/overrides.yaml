@@ -1,0 +1,11 @@
+- planner.optim.ilqr.costs.decision=0.15928447622566183
+- planner.optim.ilqr.costs.collision=1218.8927945726837
+- planner.optim.reward.lambda_safe=1.5656022034563586
+- planner.optim.reward.lambda_eff=1.4610216878252746
+- planner.model.num_key_agents=2
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=13.38420695696133
+- planner.model.max_scenarios=4
+- planner.model.branch_divergence_m=2.572350073043408
+- planner.optim.reward.cvar_alpha=0.20375638095403767
+- experiment=tune_mb_cp

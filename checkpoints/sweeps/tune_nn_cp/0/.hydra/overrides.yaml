@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.2744067519636624
+- planner.optim.ilqr.costs.collision=1387.2603000546076
+- planner.optim.reward.lambda_safe=7.768811685516967
+- planner.optim.reward.lambda_eff=1.135278047694104
+- experiment=tune_nn_cp

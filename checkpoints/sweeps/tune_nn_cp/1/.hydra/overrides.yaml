@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.21182739966945235
+- planner.optim.ilqr.costs.collision=1149.9009064369852
+- planner.optim.reward.lambda_safe=4.429649570464296
+- planner.optim.reward.lambda_eff=1.7943687014859515
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.26666418352264104
+- planner.optim.ilqr.costs.collision=2429.0329384567262
+- planner.optim.reward.lambda_safe=7.852194046900873
+- planner.optim.reward.lambda_eff=1.9513026132466977
+- experiment=tune_nn_cp

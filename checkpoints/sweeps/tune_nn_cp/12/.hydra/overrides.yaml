@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.2396186190294895
+- planner.optim.ilqr.costs.collision=303.78952257858407
+- planner.optim.reward.lambda_safe=13.697457722165272
+- planner.optim.reward.lambda_eff=1.9109295479489519
+- experiment=tune_nn_cp

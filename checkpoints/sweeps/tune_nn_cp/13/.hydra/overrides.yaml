@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.2415468355686543
+- planner.optim.ilqr.costs.collision=1230.884682958706
+- planner.optim.reward.lambda_safe=6.268139371989314
+- planner.optim.reward.lambda_eff=1.8370734444794732
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.22489768888755687
+- planner.optim.ilqr.costs.collision=289.9356040116368
+- planner.optim.reward.lambda_safe=9.5957854666508
+- planner.optim.reward.lambda_eff=1.7655153407776212
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.22936923967374034
+- planner.optim.ilqr.costs.collision=238.26090073164994
+- planner.optim.reward.lambda_safe=28.863486024262258
+- planner.optim.reward.lambda_eff=1.2150332310749679
+- experiment=tune_nn_cp

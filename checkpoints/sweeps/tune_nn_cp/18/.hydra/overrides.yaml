@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.09323248266418063
+- planner.optim.ilqr.costs.collision=563.4240243202094
+- planner.optim.reward.lambda_safe=16.92054986000207
+- planner.optim.reward.lambda_eff=1.9761051878655558
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.48183138025051464
+- planner.optim.ilqr.costs.collision=564.9268471624097
+- planner.optim.reward.lambda_safe=14.773176334293556
+- planner.optim.reward.lambda_eff=1.1049003475305186
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.4609858230466533
+- planner.optim.ilqr.costs.collision=341.55039740509346
+- planner.optim.reward.lambda_safe=5.033988789489921
+- planner.optim.reward.lambda_eff=1.9991313408883733
+- experiment=tune_nn_cp

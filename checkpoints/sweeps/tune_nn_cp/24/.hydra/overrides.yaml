@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.48137948874566877
+- planner.optim.ilqr.costs.collision=205.50859456892738
+- planner.optim.reward.lambda_safe=26.714372033404715
+- planner.optim.reward.lambda_eff=1.719851834386465
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.43715270445467697
+- planner.optim.ilqr.costs.collision=336.5396269704777
+- planner.optim.reward.lambda_safe=16.560983641726416
+- planner.optim.reward.lambda_eff=1.8074634732246662
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.4419661407010429
+- planner.optim.ilqr.costs.collision=662.2437182545028
+- planner.optim.reward.lambda_safe=3.4939566628581122
+- planner.optim.reward.lambda_eff=0.6141299383031672
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.44915265204119365
+- planner.optim.ilqr.costs.collision=271.03639516545036
+- planner.optim.reward.lambda_safe=3.7420405323074615
+- planner.optim.reward.lambda_eff=0.7661067907484553
+- experiment=tune_nn_cp

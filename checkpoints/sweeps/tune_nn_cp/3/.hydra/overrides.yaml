@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.28402228054696615
+- planner.optim.ilqr.costs.collision=2452.540068233644
+- planner.optim.reward.lambda_safe=1.2732945242475167
+- planner.optim.reward.lambda_eff=0.26554566943292734
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.3692996992280136
+- planner.optim.ilqr.costs.collision=314.2806865186053
+- planner.optim.reward.lambda_safe=9.632038884835792
+- planner.optim.reward.lambda_eff=1.1374754523419346
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.4274615500310989
+- planner.optim.ilqr.costs.collision=221.5341132344352
+- planner.optim.reward.lambda_safe=9.99447436114065
+- planner.optim.reward.lambda_eff=1.0746318525975358
+- experiment=tune_nn_cp

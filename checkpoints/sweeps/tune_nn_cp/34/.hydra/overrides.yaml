@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.37932559494057017
+- planner.optim.ilqr.costs.collision=486.93450260465136
+- planner.optim.reward.lambda_safe=5.503840090499767
+- planner.optim.reward.lambda_eff=1.30090591673554
+- experiment=tune_nn_cp

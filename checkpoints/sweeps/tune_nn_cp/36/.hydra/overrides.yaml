@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.1701285530834604
+- planner.optim.ilqr.costs.collision=1819.819718220396
+- planner.optim.reward.lambda_safe=10.356252869198359
+- planner.optim.reward.lambda_eff=0.5545277352990505
+- experiment=tune_nn_cp

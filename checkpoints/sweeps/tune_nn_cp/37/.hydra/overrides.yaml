@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.11251631542604908
+- planner.optim.ilqr.costs.collision=1748.107405369674
+- planner.optim.reward.lambda_safe=17.54605335128739
+- planner.optim.reward.lambda_eff=0.1514273746390284
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.12369880926422565
+- planner.optim.ilqr.costs.collision=1457.1375638611364
+- planner.optim.reward.lambda_safe=5.609531363217671
+- planner.optim.reward.lambda_eff=0.10713876961862527
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.01010919872016286
+- planner.optim.ilqr.costs.collision=1906.6321773235713
+- planner.optim.reward.lambda_safe=14.106909373551474
+- planner.optim.reward.lambda_eff=1.7530230816689565
+- experiment=tune_nn_cp

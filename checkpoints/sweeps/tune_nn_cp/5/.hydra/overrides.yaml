@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.489309171116382
+- planner.optim.ilqr.costs.collision=1741.4595755201447
+- planner.optim.reward.lambda_safe=4.804641349751479
+- planner.optim.reward.lambda_eff=1.5830054349442655
+- experiment=tune_nn_cp

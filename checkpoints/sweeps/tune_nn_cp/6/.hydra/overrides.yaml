@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.05913721293446661
+- planner.optim.ilqr.costs.collision=1131.4503870417511
+- planner.optim.reward.lambda_safe=1.6283591083632558
+- planner.optim.reward.lambda_eff=1.8948709423942094
+- experiment=tune_nn_cp

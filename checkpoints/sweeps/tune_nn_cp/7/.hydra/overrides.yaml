@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.26092416087503584
+- planner.optim.ilqr.costs.collision=614.766620256799
+- planner.optim.reward.lambda_safe=2.459125638339734
+- planner.optim.reward.lambda_eff=1.5710440099250116
+- experiment=tune_nn_cp

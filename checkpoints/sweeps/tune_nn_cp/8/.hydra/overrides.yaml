@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.22807516610827427
+- planner.optim.ilqr.costs.collision=932.3096817922776
+- planner.optim.reward.lambda_safe=1.06599413094255
+- planner.optim.reward.lambda_eff=1.2735074444441665
+- experiment=tune_nn_cp

@@ -1,0 +1,5 @@
+- planner.optim.ilqr.costs.decision=0.3060478613612107
+- planner.optim.ilqr.costs.collision=1063.1650143343045
+- planner.optim.reward.lambda_safe=24.7759517096838
+- planner.optim.reward.lambda_eff=1.3954585682966185
+- experiment=tune_nn_cp
