@@ -256,11 +256,11 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 14.954181784660586
+    beta: 6.114435679537509
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 0.7779091987727035
-    max_depth: 6
+    delta_rad: 1.0239997491218356
+    max_depth: 5
     abandon_at_max_depth: true
     horizon_steps: 50
     prob_floor: 0.001
@@ -300,9 +300,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.0014507428222532912
+        decision: 0.008607711290537778
         decision_min_std_m: 0.5
-        collision: 1065.5248715055254
+        collision: 818.2539626608897
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -339,8 +339,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 1.4814603851674788
-      lambda_eff: 0.7979209756564472
+      lambda_safe: 1.4375676463367963
+      lambda_eff: 0.22958315011299696
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -591,3 +591,7 @@ task:
       first_seed: 3600000
       kind: intersection
       max_handover_speed_mps: 5.0
+    tune_both:
+      parts:
+      - tune
+      - tune_slow
