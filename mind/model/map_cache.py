@@ -11,22 +11,20 @@ stay the same; its predictions equal the plain forward's to float tolerance
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import nn
 
 from mind.data.batch import SceneInputs
 from mind.model.network import ScenePredictor
 from mind.model.outputs import JointPrediction
+from mind.utils.rows import group_rows
 
 
 class CachedMapPredictor(nn.Module):
     """A :class:`~mind.model.network.ScenePredictor` whose map-token encodings persist across calls.
 
-    Tokens are matched by content: an exact integer key of each token's raw float32 bits (their
-    sum weighted by fixed random coefficients small enough for int64 not to overflow, so the same at any
-    position and on any device), then a bitwise comparison of the stored token with the new one; a call
+    Tokens are matched by content: an exact integer key of each token's raw float32 bits
+    (:func:`mind.utils.rows.group_rows`, the same at any position and on any device), then a bitwise comparison of the stored token with the new one; a call
     whose tokens collide with different stored ones is encoded without the cache, so the cache
     never changes a prediction. The stored encodings are dropped when a weight of the map encoder
     (``net.lane_encoder``, the only weights they depend on) changes through autograd-visible in-place
@@ -60,7 +58,7 @@ class CachedMapPredictor(nn.Module):
         self._index: dict[int, int] = {}
         self._bits: torch.Tensor | None = None  # [S, C] int32 bits of the stored tokens
         self._feat: torch.Tensor | None = None  # [S, D] their encodings
-        self._coef: torch.Tensor | None = None
+        self._columns = -1  # values per token of the stored keys
         self._stamp: tuple = ()
 
     # -- the Predictor contract ---------------------------------------------------------------
@@ -85,16 +83,11 @@ class CachedMapPredictor(nn.Module):
             return self.net.encode_lanes(inputs.lane_points, inputs.lane_attr)
         self._check_stamp(rows)
         bits = rows.contiguous().view(torch.int32)
-        if self._coef is None or self._coef.shape[0] != bits.shape[1] or self._coef.device != bits.device:
-            gen = torch.Generator().manual_seed(0)
-            top = 2 ** (62 - 31 - math.ceil(math.log2(bits.shape[1] + 1)))  # no int64 overflow in the sum
-            self._coef = torch.randint(1, top, (bits.shape[1],), generator=gen, dtype=torch.int64).to(bits.device)
+        if self._columns != bits.shape[1]:  # keys of another token width: the stored ones do not compare
+            self._columns = bits.shape[1]
             self.clear()
-        keys = (bits.long() * self._coef).sum(-1)  # [R] int64, |key| < 2^62: exact in any order
-        unique, inverse = torch.unique(keys, return_inverse=True)
+        unique, first, inverse = group_rows(bits)  # distinct int64 keys (exact in any order), their rows
         slot = torch.tensor([self._index.get(k, -1) for k in unique.tolist()], dtype=torch.int64, device=rows.device)
-        first = torch.full((len(unique),), rows.shape[0], dtype=torch.int64, device=rows.device)
-        first = first.scatter_reduce(0, inverse, torch.arange(rows.shape[0], device=rows.device), reduce="amin")
         new = slot < 0
         n_new = int(new.sum())
         stored = 0 if self._bits is None else self._bits.shape[0]

@@ -94,6 +94,7 @@ from mind.types import (
     curvature_limits,
 )
 from mind.utils.chunks import batch_chunks
+from mind.utils.rows import unique_rows
 from mind.utils.validate import check_numeric_fields
 
 ACTION_PARAMS = 5  # mu_x, mu_y, raw_sigma_x, raw_sigma_y, raw_rho  (kinematic: raw_a, raw_kappa, ...)
@@ -340,19 +341,23 @@ class ScenePredictor(nn.Module):
         A lane token's points are in its own frame, so the scenes of a batch that share a map
         (AIME's pseudo-observations of one depth: the same tokens, ordered by distance to each
         pseudo-ego) carry the same tokens. When every scene holds the first scene's tokens in some
-        order (a cheap per-token checksum says so), each distinct token is encoded once and shared;
-        the encoder works token by token, so this equals the per-scene encoding. Batches of
-        different maps take the plain path without sorting their tokens.
+        order (a cheap per-token checksum says so), each distinct token is encoded once and shared
+        (:func:`mind.utils.rows.unique_rows`: tokens compared bit for bit); the encoder works token by
+        token, so this equals the per-scene encoding. Batches of different maps take the plain path
+        without grouping their tokens.
         """
         b, n_lanes = lane_points.shape[:2]
         points = lane_points * self.lane_scale
-        if b > 1 and n_lanes > 0:
+        if b > 1 and n_lanes > 0 and points.dtype == torch.float32 and lane_attr.dtype == torch.float32:
             flat = torch.cat([points.reshape(b, n_lanes, -1), lane_attr.reshape(b, n_lanes, -1)], dim=-1)
+            rows = flat.reshape(b * n_lanes, -1)
             signature = flat.sum(-1).sort(dim=1).values  # [B, L]: equal rows give equal sums
-            if bool((signature == signature[:1]).all()):
-                unique, inverse = torch.unique(flat.reshape(b * n_lanes, -1), dim=0, return_inverse=True)
+            grouped = unique_rows(rows) if bool((signature == signature[:1]).all()) else None
+            if grouped is not None:
+                first, inverse = grouped
+                distinct = rows[first]
                 p, c = points.shape[2], points.shape[3]
-                feat = self.lane_encoder(unique[:, : p * c].view(len(unique), p, c), attrs=unique[:, p * c:])
+                feat = self.lane_encoder(distinct[:, : p * c].view(len(first), p, c), attrs=distinct[:, p * c:])
                 return feat[inverse].view(b, n_lanes, -1)
         return self.lane_encoder(points, attrs=lane_attr)
 

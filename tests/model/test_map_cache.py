@@ -9,6 +9,7 @@ from scene_factory import make_scene_inputs
 
 from mind.model.map_cache import CachedMapPredictor
 from mind.model.network import NetworkConfig, ScenePredictor
+from mind.utils import rows as rows_mod
 
 
 def _net(seed: int = 0) -> ScenePredictor:
@@ -76,7 +77,7 @@ def test_a_weight_change_drops_the_stored_encodings() -> None:
         assert cached.misses == misses and cached.hits > 0
 
 
-def test_the_cache_is_bounded_and_never_guesses_on_a_collision() -> None:
+def test_the_cache_is_bounded_and_never_guesses_on_a_collision(monkeypatch) -> None:
     net = _net()
     scenes = [make_scene_inputs(batch=1, agents=4, lanes=6, seed=s) for s in range(3)]
     cached = CachedMapPredictor(net, max_tokens=8)
@@ -84,10 +85,11 @@ def test_the_cache_is_bounded_and_never_guesses_on_a_collision() -> None:
         for s in scenes:
             _assert_same(cached(s), net(s))
             assert cached._bits.shape[0] <= 8
-        # coefficients that give every token one key: the cache must fall back to the plain path
-        cached._coef = torch.zeros_like(cached._coef)
-        cached.clear()
-        _assert_same(cached(scenes[0]), net(scenes[0]))
+        # keys that give every token one: the cache must fall back to the plain path
+        with monkeypatch.context() as patch:
+            patch.setattr(rows_mod, "row_keys", lambda bits: torch.zeros(bits.shape[0], dtype=torch.int64))
+            cached.clear()
+            _assert_same(cached(scenes[0]), net(scenes[0]))
         # more distinct tokens in one call than the cache holds: encoded, not stored
         small = CachedMapPredictor(net, max_tokens=2)
         _assert_same(small(scenes[1]), net(scenes[1]))
