@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -28,14 +29,22 @@ from mind.report.records import atomic_write_text
 METRICS = {"sim/score": "score", "sim/collisions": "collisions", "sim/avg_speed_mps": "avgSpd (m/s)",
            "sim/rms_acc_mps2": "rmsAcc (m/s²)", "sim/num_episodes": "episodes"}
 NOT_PARAMS = ("experiment", "task_name", "hydra.")
-#: what the tuning aliases of conf/task/closed_loop.yaml (task.aliases) hold, for the report's header
-TUNING_EPISODES = {
-    "tune": "synthetic intersections with reactive agents, seeds 3,500,000..",
-    "tune_slow": "synthetic intersections with reactive agents whose ego is handed over at <= 5 m/s, "
-                 "the first such seeds from 3,600,000",
-    "tune_both": "half `tune` (synthetic intersections with reactive agents, seeds 3,500,000..), half `tune_slow` "
-                 "(those whose ego is handed over at <= 5 m/s, the first such seeds from 3,600,000)",
-}
+def describe_alias(aliases: Mapping, name: str) -> str:
+    """In words, the episodes of the ``task.aliases`` entry ``name`` (a trial's resolved config): its
+    seeds, kind and hand-over speed, or its parts; ``see the trials config`` when the entry is missing."""
+    entry = aliases.get(name) if isinstance(aliases, Mapping) else None
+    if not isinstance(entry, Mapping):
+        return "see the trials config"
+    if "parts" in entry:
+        parts = [str(p) for p in entry["parts"]]
+        return "as many of each part: " + "; ".join(f"`{p}` ({describe_alias(aliases, p)})" for p in parts)
+    if not entry.get("suite"):
+        return ", ".join(f"{k} {v}" for k, v in entry.items())
+    kind = str(entry.get("kind", "synthetic")).replace("_", " ")
+    text = f"synthetic {kind} scenes with reactive agents, seeds from {int(entry.get('first_seed', 0)):,}"
+    if entry.get("max_handover_speed_mps") is not None:
+        text += f" whose ego is handed over at <= {float(entry['max_handover_speed_mps']):g} m/s"
+    return text
 
 
 def read_study(sweep: Path | str) -> pd.DataFrame:
@@ -49,6 +58,7 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
     sweep = Path(sweep)
     rows = []
     experiment = scenario = None
+    aliases: dict = {}
     for job in sorted((p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: int(p.name)):
         overrides = job / ".hydra" / "overrides.yaml"
         if not overrides.is_file():
@@ -63,6 +73,7 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
         record = json.loads((job / "record.json").read_text()) if (job / "record.json").is_file() else {}
         if scenario is None and isinstance(record.get("config"), dict):
             scenario = record["config"].get("scenario")
+            aliases = (record["config"].get("task") or {}).get("aliases") or {}
         row.update(status=record.get("status", "not started"), git_revision=record.get("git_revision"),
                    git_dirty=record.get("git_dirty"))
         metrics = json.loads((job / "metrics.json").read_text()) if (job / "metrics.json").is_file() else {}
@@ -73,6 +84,7 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
     frame = pd.DataFrame(rows)
     frame.attrs["experiment"] = experiment or sweep.name
     frame.attrs["scenario"] = None if scenario is None else str(scenario)
+    frame.attrs["aliases"] = aliases
     return frame
 
 
@@ -166,7 +178,7 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
         f"- git revision of the trials: {', '.join(f'`{r}`' for r in revisions) or 'unknown'} ({tree}); every "
         f"trial: `{(out_dir / (study + '.csv')).as_posix()}`",
         f"- trials: {len(done)} complete of {len(frame)}; {n_ep} episodes each of `scenario={frame.attrs['scenario']}` "
-        f"({TUNING_EPISODES.get(frame.attrs['scenario'], 'see the trials config')}; apart from Table III's suites and "
+        f"({describe_alias(frame.attrs['aliases'], str(frame.attrs['scenario']))}; apart from Table III's suites and "
         "every training / validation / test seed)",
         "- objective: `sim/score` = avgSpd - 10 × collision share - rmsAcc, maximised "
         + ("by Optuna's seeded TPE sampler" if best else "over the grid of the study's sweep (every value run)"),

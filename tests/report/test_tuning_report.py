@@ -7,7 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from mind.report.tuning import main, read_study
+from mind.report.tuning import describe_alias, main, read_study
+
+# as conf/task/closed_loop.yaml's task.aliases resolve in a trial's record
+ALIASES = {"tune": {"suite": True, "first_seed": 3500000, "kind": "intersection"},
+           "tune_slow": {"suite": True, "first_seed": 3600000, "kind": "intersection", "max_handover_speed_mps": 5.0},
+           "tune_both": {"parts": ["tune", "tune_slow"]}}
 
 
 def _trial(sweep: Path, n: int, params: dict, metrics: dict | None, status: str = "complete") -> None:
@@ -16,7 +21,7 @@ def _trial(sweep: Path, n: int, params: dict, metrics: dict | None, status: str 
     lines = [f"- {k}={v}" for k, v in params.items()] + ["- experiment=tune_toy"]
     (job / ".hydra" / "overrides.yaml").write_text("\n".join(lines) + "\n")
     (job / "record.json").write_text(json.dumps({"status": status, "git_revision": "abc1234def", "git_dirty": False,
-                                                 "config": {"scenario": "tune_both"}}))
+                                                 "config": {"scenario": "tune_both", "task": {"aliases": ALIASES}}}))
     if metrics is not None:
         (job / "metrics.json").write_text(json.dumps(metrics))
 
@@ -44,7 +49,10 @@ def test_report_names_the_best_trial_and_draws_the_study(tmp_path: Path, capsys)
     chosen = md.split("## Chosen values")[1].split("##")[0]
     assert "| `planner.a` | 0.25 |" in chosen and "| `planner.k` | 4 |" in chosen
     assert "2 complete of 3" in md and "`abc1234def`" in md and "best value 4.500" in md
-    assert "5 episodes each of `scenario=tune_both` (half `tune`" in md  # the episodes, from the records' config
+    # the episodes, in words from the records' config
+    assert ("5 episodes each of `scenario=tune_both` (as many of each part: `tune` (synthetic intersection scenes with "
+            "reactive agents, seeds from 3,500,000); `tune_slow` (synthetic intersection scenes with reactive agents, "
+            "seeds from 3,600,000 whose ego is handed over at <= 5 m/s); apart from") in md
     best_rows = [line for line in md.splitlines() if line.startswith("| 1 |") or line.startswith("| 0 |")]
     assert best_rows[0].startswith("| 1 | 4.500 | 0.00 [0.00, 0.43]")  # best first, with its Wilson interval
     assert "tune_toy.md" in capsys.readouterr().out
@@ -78,3 +86,11 @@ def test_a_grid_study_chooses_the_best_cell_among_the_values_it_varies(tmp_path:
     assert "| `planner.a` | 0.5 |" in chosen and "toy_margin" not in chosen
     assert "over the grid" in md and "TPE" not in md
     assert "`python evaluate.py -m experiment=tune_toy planner=toy_margin`" in md  # the study's own command
+
+
+def test_an_alias_is_described_from_the_config_it_ran_with() -> None:
+    changed = {**ALIASES, "tune": {**ALIASES["tune"], "first_seed": 4200000}}
+    assert "seeds from 4,200,000" in describe_alias(changed, "tune_both")  # not a restated constant
+    assert describe_alias(ALIASES, "missing") == "see the trials config"
+    assert describe_alias({"scen1": {"av2": "24520ce8", "synthetic_seed": 3000101}}, "scen1") == \
+        "av2 24520ce8, synthetic_seed 3000101"
