@@ -1,3 +1,0 @@
-- planner=aime_cap
-- scenario=scen1
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=aime_cap
-- scenario=scen2
-- experiment=table3

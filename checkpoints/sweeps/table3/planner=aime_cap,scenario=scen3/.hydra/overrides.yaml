@@ -1,3 +1,0 @@
-- planner=aime_cap
-- scenario=scen3
-- experiment=table3

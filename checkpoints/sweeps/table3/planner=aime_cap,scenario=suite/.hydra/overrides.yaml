@@ -1,3 +1,0 @@
-- planner=aime_cap
-- scenario=suite
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=aime_cap
-- scenario=suite_slow
-- experiment=table3

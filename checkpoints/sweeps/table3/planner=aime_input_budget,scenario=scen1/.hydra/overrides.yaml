@@ -1,3 +1,0 @@
-- planner=aime_input_budget
-- scenario=scen1
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=aime_input_budget
-- scenario=suite
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=aime_prob_floor
-- scenario=scen2
-- experiment=table3

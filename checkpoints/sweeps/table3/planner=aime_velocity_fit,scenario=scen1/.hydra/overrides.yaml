@@ -1,3 +1,0 @@
-- planner=aime_velocity_fit
-- scenario=scen1
-- experiment=table3

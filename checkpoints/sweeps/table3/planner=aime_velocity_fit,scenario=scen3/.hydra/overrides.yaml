@@ -1,3 +1,0 @@
-- planner=aime_velocity_fit
-- scenario=scen3
-- experiment=table3

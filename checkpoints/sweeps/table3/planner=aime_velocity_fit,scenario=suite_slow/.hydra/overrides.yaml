@@ -1,3 +1,0 @@
-- planner=aime_velocity_fit
-- scenario=suite_slow
-- experiment=table3

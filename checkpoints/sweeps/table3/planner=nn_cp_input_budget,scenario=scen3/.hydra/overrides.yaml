@@ -1,3 +1,0 @@
-- planner=nn_cp_input_budget
-- scenario=scen3
-- experiment=table3
