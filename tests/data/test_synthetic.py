@@ -62,6 +62,21 @@ def test_box_overlap_detects_known_cases():
     assert oriented_box_overlaps(pos, hdg, valid, sizes).tolist() == []
 
 
+def test_box_overlaps_of_new_rows_are_the_all_pairs_result_restricted_to_them():
+    """``first_new=a``: the pairs with a row from ``a`` on, in the all-pairs order (the scenery and walker
+    placement read only those)."""
+    rng = np.random.default_rng(0)
+    pos = rng.uniform(0.0, 12.0, (14, 6, 2))
+    hdg = rng.uniform(-np.pi, np.pi, (14, 6))
+    valid = rng.random((14, 6)) < 0.9
+    sizes = np.tile([4.6, 1.9], (14, 1))
+    every = oriented_box_overlaps(pos, hdg, valid, sizes)
+    assert len(every) > 10  # a crowded scene: the test has pairs of each kind to drop and keep
+    for first_new in (0, 1, 5, 13, 14):
+        expected = every[every[:, 1] >= first_new]
+        assert oriented_box_overlaps(pos, hdg, valid, sizes, first_new=first_new).tolist() == expected.tolist()
+
+
 def test_accelerations_speeds_and_velocity_consistency(scenes):
     for (kind, seed), sc in _each(scenes):
         t = sc.scenario.tracks
@@ -276,3 +291,13 @@ def test_failed_draws_are_redrawn_then_reported(monkeypatch):
     monkeypatch.setattr(generator, "check_rollout", lambda *a: "always rejected")
     with pytest.raises(ScenarioError, match="synthetic-street-000003.*always rejected"):
         generate_scenario("street", 3, replace(SyntheticConfig(), max_attempts=2))
+
+
+def test_nearest_path_distance_is_the_norm_table_minimum_to_the_bit():
+    from mind.data.synthetic.scenery import _nearest_distance
+
+    rng = np.random.default_rng(1)
+    paths, points = rng.normal(0.0, 30.0, (7, 40, 2)), rng.normal(0.0, 30.0, (25, 2))
+    table = np.linalg.norm(paths[:, :, None] - points[None, None], axis=-1).min(axis=(1, 2), initial=np.inf)
+    assert np.array_equal(_nearest_distance(paths, points), table)
+    assert np.isinf(_nearest_distance(paths, points[:0])).all()

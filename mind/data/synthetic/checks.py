@@ -22,7 +22,7 @@ MIN_VALID_STEPS: Final[int] = 5
 
 
 def oriented_box_overlaps(positions: np.ndarray, headings: np.ndarray, valid: np.ndarray,
-                          sizes: np.ndarray) -> np.ndarray:
+                          sizes: np.ndarray, first_new: int = 0) -> np.ndarray:
     """Pairs of oriented boxes that overlap at some step (:func:`mind.core.geometry.boxes_overlap`
     on the pairs whose bounding circles meet).
 
@@ -31,13 +31,20 @@ def oriented_box_overlaps(positions: np.ndarray, headings: np.ndarray, valid: np
         headings: float ``[A, T]`` (rad).
         valid: bool ``[A, T]``.
         sizes: float ``[A, 2]`` (length, width) in metres.
+        first_new: only the pairs ``(i, j)`` with ``j >= first_new`` (each involves a row from
+            ``first_new`` on): objects added to a scene whose rows before ``first_new`` are known
+            not to matter among themselves; ``0`` checks every pair.
     Returns:
-        int64 ``[K, 3]`` rows ``(i, j, t)`` with ``i < j`` of overlapping boxes.
+        int64 ``[K, 3]`` rows ``(i, j, t)`` with ``i < j`` of overlapping boxes, in the order of the
+        all-pairs result.
     """
     a = positions.shape[0]
     if a < 2:
         return np.zeros((0, 3), np.int64)
     iu, ju = np.triu_indices(a, 1)
+    if first_new > 0:
+        pick = ju >= first_new
+        iu, ju = iu[pick], ju[pick]
     radius = 0.5 * np.hypot(sizes[:, 0], sizes[:, 1])
     dist = np.linalg.norm(positions[iu] - positions[ju], axis=-1)  # [P, T]
     cand = valid[iu] & valid[ju] & (dist < (radius[iu] + radius[ju])[:, None])

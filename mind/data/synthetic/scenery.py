@@ -170,7 +170,7 @@ def place_scenery(lanes: LaneGraph, xy: np.ndarray, heading: np.ndarray, valid: 
     pos = np.concatenate([xy, np.repeat(cand_xy[:, None], num_steps, axis=1)])
     hdg = np.concatenate([heading, np.repeat(cand_h[:, None], num_steps, axis=1)])
     ok = np.concatenate([valid, np.ones((p, num_steps), bool)])
-    hits = oriented_box_overlaps(pos, hdg, ok, np.concatenate([sizes, size]))
+    hits = oriented_box_overlaps(pos, hdg, ok, np.concatenate([sizes, size]), first_new=a)
     kept = np.ones(p, bool)
     agent_hit = hits[(hits[:, 0] < a) & (hits[:, 1] >= a)]
     kept[agent_hit[:, 1] - a] = False
@@ -215,6 +215,15 @@ class Walkers:
     @property
     def num_objects(self) -> int:
         return int(len(self.size_m))
+
+
+def _nearest_distance(paths: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Distance ``[W]`` from each path of ``paths [W, T, 2]`` to its nearest point of ``points [P, 2]``
+    (``inf`` without points): the minimum of ``np.linalg.norm`` over the ``[W, T, P]`` table, to the
+    bit (the square root is monotone, so it is taken of the smallest squared distance only)."""
+    dx = paths[:, :, None, 0] - points[None, None, :, 0]
+    dy = paths[:, :, None, 1] - points[None, None, :, 1]
+    return np.sqrt((dx * dx + dy * dy).min(axis=(1, 2), initial=np.inf))
 
 
 def _sidewalk_paths(lanes: LaneGraph, offset_m: float, s0: np.ndarray, lane_row: np.ndarray, ds: np.ndarray,
@@ -302,8 +311,7 @@ def place_walkers(lanes: LaneGraph, xy: np.ndarray, heading: np.ndarray, valid: 
     hdg = np.arctan2(d[..., 1], d[..., 0])
     spd = np.linalg.norm(d, axis=-1)
     ego_xy = xy[ego][valid[ego]]
-    near = np.linalg.norm(pos[:, :, None] - ego_xy[None, None], axis=-1).min(axis=(1, 2), initial=np.inf)
-    near = near <= cfg.scenery_radius_m  # [W] (one [W, T, T'] distance table)
+    near = _nearest_distance(pos, ego_xy) <= cfg.scenery_radius_m  # [W]
     seen = on_edge & valid[ego][None] & (np.linalg.norm(pos - xy[ego][None], axis=-1) <= cfg.view_range_m)
     keep = near & (seen.sum(axis=1) >= MIN_WALKER_STEPS)
     clear = np.ones((w, num_steps), bool)
@@ -317,7 +325,7 @@ def place_walkers(lanes: LaneGraph, xy: np.ndarray, heading: np.ndarray, valid: 
     size = np.tile([ped_l, ped_w], (w, 1)).astype(np.float64)
     a = xy.shape[0]
     hits = oriented_box_overlaps(np.concatenate([xy, pos]), np.concatenate([heading, hdg]),
-                                 np.concatenate([valid, on_edge[keep]]), np.concatenate([sizes, size]))
+                                 np.concatenate([valid, on_edge[keep]]), np.concatenate([sizes, size]), first_new=a)
     kept = np.ones(w, bool)
     kept[hits[(hits[:, 0] < a) & (hits[:, 1] >= a)][:, 1] - a] = False
     for i, j in np.unique(hits[hits[:, 0] >= a][:, :2] - a, axis=0):
