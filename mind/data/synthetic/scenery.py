@@ -105,8 +105,9 @@ def _clear_of_lanes(lanes: LaneGraph, xy: np.ndarray, half_width_m: np.ndarray) 
 
     A point is clear when ``|xy - c| - h > half_width_m + LANE_CLEARANCE_M`` for every lane sample
     ``c`` of half width ``h``. Only samples within ``half_width_m + LANE_CLEARANCE_M + max(h)`` can
-    break that, so a KD-tree ball query finds them and the test runs on those alone (the same
-    answer as the full ``[S, L, K]`` distance table, without building it).
+    break that, so a KD-tree query finds the pairs within the largest such reach (a superset: a
+    farther sample passes the test on its own) and the test runs on those alone (the same answer
+    as the full ``[S, L, K]`` distance table, without building it).
     """
     if len(xy) == 0:
         return np.zeros(0, bool)
@@ -115,10 +116,8 @@ def _clear_of_lanes(lanes: LaneGraph, xy: np.ndarray, half_width_m: np.ndarray) 
                                      - lanes.right_boundaries.resample(_POINTS_PER_LANE), axis=-1).reshape(-1)
     half_width_m = np.broadcast_to(np.asarray(half_width_m, float), (len(xy),))
     reach = half_width_m + LANE_CLEARANCE_M + lane_half.max() + 1e-6  # [S] (the slack keeps ties inside)
-    near = cKDTree(centre).query_ball_point(xy, reach)
-    counts = np.fromiter((len(n) for n in near), int, len(near))
-    rows = np.repeat(np.arange(len(xy)), counts)
-    cols = np.fromiter((j for n in near for j in n), int, int(counts.sum()))
+    pairs = cKDTree(xy).sparse_distance_matrix(cKDTree(centre), float(reach.max()), output_type="ndarray")
+    rows, cols = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
     margin = np.full(len(xy), np.inf)
     np.minimum.at(margin, rows, np.linalg.norm(xy[rows] - centre[cols], axis=-1) - lane_half[cols])
     return margin - half_width_m - LANE_CLEARANCE_M > 0
