@@ -301,3 +301,36 @@ def test_nearest_path_distance_is_the_norm_table_minimum_to_the_bit():
     table = np.linalg.norm(paths[:, :, None] - points[None, None], axis=-1).min(axis=(1, 2), initial=np.inf)
     assert np.array_equal(_nearest_distance(paths, points), table)
     assert np.isinf(_nearest_distance(paths, points[:0])).all()
+
+
+@pytest.mark.parametrize("lanes", [(1, 1), (2, 1)])
+def test_route_pair_zones_are_those_of_each_pair_s_own_nearest_sample_query(lanes):
+    """``pair_table`` queries each route's samples once per kind of route; every pair's conflict zone
+    (where it starts and ends along route i) is that of querying the pair alone."""
+    from mind.data.synthetic.layouts import intersection_layout
+    from mind.data.synthetic.route_tables import (
+        PED_ROUTE_WIDTH_M,
+        VEH_PED_ZONE_MARGIN_M,
+        VEH_VEH_ZONE_MARGIN_M,
+        VEHICLE_ROUTE_WIDTH_M,
+        first_run,
+        pair_table,
+    )
+
+    rt = intersection_layout(*lanes, 3.5).routes
+    table = pair_table(rt)
+    stride = max(int(round(1.0 / rt.ds_m)), 1)
+    pts = [rt.xy[i, : int(np.floor(rt.length_m[i] / rt.ds_m)) + 1 : stride] for i in range(rt.num_routes)]
+    width = np.where(rt.is_ped, PED_ROUTE_WIDTH_M, VEHICLE_ROUTE_WIDTH_M)
+    assert rt.is_ped.any() and (~rt.is_ped).any()  # both kinds of route, so both thresholds are used
+    checked = 0
+    for i in range(rt.num_routes):
+        for j in range(rt.num_routes):
+            if i == j or table.relation[i, j] == 0:
+                continue
+            margin = VEH_PED_ZONE_MARGIN_M if (rt.is_ped[i] or rt.is_ped[j]) else VEH_VEH_ZONE_MARGIN_M
+            dist, _ = cKDTree(pts[j]).query(pts[i], distance_upper_bound=0.5 * (width[i] + width[j]) + margin)
+            a, _ = first_run(np.isfinite(dist))
+            assert table.zone_start_m[i, j] == a * rt.ds_m * stride
+            checked += 1
+    assert checked > 10

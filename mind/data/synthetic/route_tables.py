@@ -206,13 +206,28 @@ def pair_table(rt: RouteTable, *, right_hand_priority: bool = True) -> PairTable
     width = np.where(rt.is_ped, PED_ROUTE_WIDTH_M, VEHICLE_ROUTE_WIDTH_M)
     rank = {Maneuver.STRAIGHT: 2, Maneuver.NONE: 2, Maneuver.RIGHT: 1, Maneuver.LEFT: 0}
     runs: dict[tuple[int, int], tuple[int, int, np.ndarray]] = {}
+    # the zone threshold of a pair depends only on whether each route is a walkway: route j's tree is
+    # queried once with the points of every route of each kind (a point's answer does not depend on
+    # the others queried with it), then split per route i
+    kinds = [np.flatnonzero(rt.is_ped == ped) for ped in (False, True)]
+    bounds = np.cumsum([0] + [len(p) for p in pts])
+    found: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+    for j in range(r):
+        for rows in kinds:
+            if len(rows) == 0:
+                continue
+            ped_i = bool(rt.is_ped[rows[0]])
+            margin = VEH_PED_ZONE_MARGIN_M if (ped_i or rt.is_ped[j]) else VEH_VEH_ZONE_MARGIN_M
+            thr = 0.5 * (width[rows[0]] + width[j]) + margin
+            dist, nn = trees[j].query(np.concatenate([pts[i] for i in rows]), distance_upper_bound=thr)
+            start = np.cumsum([0] + [bounds[i + 1] - bounds[i] for i in rows])
+            for k, i in enumerate(rows):
+                found[(int(i), j)] = (dist[start[k] : start[k + 1]], nn[start[k] : start[k + 1]])
     for i in range(r):
         for j in range(r):
             if rt.is_ped[i] and rt.is_ped[j] and i != j:
                 continue
-            margin = VEH_PED_ZONE_MARGIN_M if (rt.is_ped[i] or rt.is_ped[j]) else VEH_VEH_ZONE_MARGIN_M
-            thr = 0.5 * (width[i] + width[j]) + margin
-            dist, nn = trees[j].query(pts[i], distance_upper_bound=thr)
+            dist, nn = found[(i, j)]
             close = np.isfinite(dist)
             if i == j:
                 close[:] = True
