@@ -58,3 +58,8 @@ task:
     tune_slow: {suite: true, first_seed: 3600000, kind: intersection, max_handover_speed_mps: 5.0}
     # both kinds of tune episodes, task.num_episodes of each, as Table III has both kinds of suite
     tune_both: {parts: [tune, tune_slow]}
+    # a tuning study's best trials scored again on other tuning seeds (python -m mind.tasks.rescore):
+    # from 3,550,000 and, slow hand-overs, from 3,650,000, apart from every seed a study's trials ran
+    rescore: {suite: true, first_seed: 3550000, kind: intersection}
+    rescore_slow: {suite: true, first_seed: 3650000, kind: intersection, max_handover_speed_mps: 5.0}
+    rescore_both: {parts: [rescore, rescore_slow]}

@@ -29,6 +29,9 @@ from mind.report.records import atomic_write_text
 METRICS = {"sim/score": "score", "sim/collisions": "collisions", "sim/avg_speed_mps": "avgSpd (m/s)",
            "sim/rms_acc_mps2": "rmsAcc (m/s²)", "sim/num_episodes": "episodes"}
 NOT_PARAMS = ("experiment", "task_name", "hydra.")
+#: what the dir of a study's second stage says of its first stage (conf/tuning/rescore.yaml, written by
+#: mind.tasks.rescore)
+PROVENANCE = "rescore.json"
 def describe_alias(aliases: Mapping, name: str) -> str:
     """In words, the episodes of the ``task.aliases`` entry ``name`` (a trial's resolved config): its
     seeds, kind and hand-over speed, or its parts; ``see the trials config`` when the entry is missing."""
@@ -142,6 +145,12 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
     settings = [c for c in overrides if c not in params and frame[c].astype(str).nunique() == 1]
     command = " ".join(["python evaluate.py -m", f"experiment={frame.attrs['experiment']}",
                         *(f"{c}={_fmt(frame[c].iloc[0])}" for c in settings)])
+    rescored = (sweep / PROVENANCE).is_file()
+    if rescored:  # the second stage of a study (mind.tasks.rescore), its command from the dir's provenance
+        origin = json.loads((sweep / PROVENANCE).read_text())
+        command = " ".join(["python -m mind.tasks.rescore", str(origin.get("study", "<study dir>")),
+                            f"--top {origin.get('top', '?')} --episodes {origin.get('episodes', '?')}",
+                            *([f"--out {origin['out']}"] if origin.get("out") else []), *origin.get("overrides", [])])
     revisions = sorted({str(r)[:10] for r in done["git_revision"] if isinstance(r, str) and r})
     flags = done["git_dirty"]
     tree = ("some trials from a dirty tree" if flags.eq(True).any() else
@@ -181,7 +190,9 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
         f"({describe_alias(frame.attrs['aliases'], str(frame.attrs['scenario']))}; apart from Table III's suites and "
         "every training / validation / test seed)",
         "- objective: `sim/score` = avgSpd - 10 × collision share - rmsAcc, maximised "
-        + ("by Optuna's seeded TPE sampler" if best else "over the grid of the study's sweep (every value run)"),
+        + ("by Optuna's seeded TPE sampler" if best else
+           "over the first stage's best trials, each scored again here" if rescored else
+           "over the grid of the study's sweep (every value run)"),
         "- chosen: the best trial"
         + (f" (`optimization_results.yaml`: best value {best['best_value']:.3f})" if best else "")
         + f"; with {n_ep} episodes one collision is a share of {1 / max(n_ep, 1):.2f}, so close scores are within noise",
