@@ -1,0 +1,10 @@
+- +tuning=rescore
+- planner=aime
+- planner.optim.ilqr.costs.decision=0.03713047471970113
+- planner.optim.ilqr.costs.collision=417.36606663702423
+- planner.optim.reward.lambda_safe=2.2764576235539935
+- planner.optim.reward.lambda_eff=0.9373297472336304
+- planner.tree.beta=4.484179873343466
+- planner.tree.delta_rad=0.8761713188455496
+- planner.tree.max_depth=4
+- task.num_episodes=25

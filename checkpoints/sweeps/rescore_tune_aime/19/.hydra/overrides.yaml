@@ -1,0 +1,10 @@
+- +tuning=rescore
+- planner=aime
+- planner.optim.ilqr.costs.decision=0.04063546602385142
+- planner.optim.ilqr.costs.collision=1686.789780449623
+- planner.optim.reward.lambda_safe=2.731281572388558
+- planner.optim.reward.lambda_eff=0.7368300984112072
+- planner.tree.beta=9.465970012901357
+- planner.tree.delta_rad=0.8696734944334125
+- planner.tree.max_depth=4
+- task.num_episodes=25

@@ -1,0 +1,10 @@
+- +tuning=rescore
+- planner=aime
+- planner.optim.ilqr.costs.decision=0.043403855355466286
+- planner.optim.ilqr.costs.collision=1853.0717114783083
+- planner.optim.reward.lambda_safe=1.9823181684328548
+- planner.optim.reward.lambda_eff=0.5957090153368785
+- planner.tree.beta=8.778585981940374
+- planner.tree.delta_rad=0.865289223742528
+- planner.tree.max_depth=4
+- task.num_episodes=25

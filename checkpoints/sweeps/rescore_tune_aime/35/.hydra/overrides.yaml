@@ -1,0 +1,10 @@
+- +tuning=rescore
+- planner=aime
+- planner.optim.ilqr.costs.decision=0.050848409800422364
+- planner.optim.ilqr.costs.collision=509.70447839246407
+- planner.optim.reward.lambda_safe=4.868737338096997
+- planner.optim.reward.lambda_eff=0.9344536066602218
+- planner.tree.beta=6.179048409758661
+- planner.tree.delta_rad=0.7289091797892961
+- planner.tree.max_depth=5
+- task.num_episodes=25

@@ -1,0 +1,13 @@
+- +tuning=rescore
+- planner=mb_cp
+- planner.optim.ilqr.costs.decision=0.25439580941181944
+- planner.optim.ilqr.costs.collision=956.9821715841067
+- planner.optim.reward.lambda_safe=8.2015109049131
+- planner.optim.reward.lambda_eff=0.5428607671933545
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=13.44288286542917
+- planner.model.max_scenarios=7
+- planner.model.branch_divergence_m=2.4998856714246567
+- planner.optim.reward.cvar_alpha=0.7678736102137902
+- task.num_episodes=25

@@ -1,0 +1,13 @@
+- +tuning=rescore
+- planner=mb_cp
+- planner.optim.ilqr.costs.decision=0.158991589696988
+- planner.optim.ilqr.costs.collision=614.1028069453428
+- planner.optim.reward.lambda_safe=1.2438088147597641
+- planner.optim.reward.lambda_eff=1.4156970268030378
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=12.371968855467195
+- planner.model.max_scenarios=5
+- planner.model.branch_divergence_m=1.9398662388904482
+- planner.optim.reward.cvar_alpha=0.9434369580609714
+- task.num_episodes=25
