@@ -12,15 +12,17 @@ defaults:
 
 name: aime
 # Chosen by experiment=tune_aime (the procedure every planner is tuned with: 40 trials x
-# (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml; MIND's own knobs
-# beta, delta and d_max searched beside the shared weights), its best trial 26 at dc50049 on the
-# planners' network: results/tuning/tune_aime.md. Every aime_<extra> ablation row inherits them; the
-# tree knobs are in planner/tree_closed_loop/aime.yaml.
+# (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml; then its 5 best trials
+# scored again on 25 `rescore` + 25 `rescore_slow` unseen episodes, python -m mind.tasks.rescore,
+# conf/tuning/rescore.yaml): trial 12 of the study at dc50049, the best of the second
+# stage (at 1798ab1's code), on the planners' network: results/tuning/tune_aime.md (MIND's own knobs
+# beta, delta and d_max searched beside the shared weights) and results/tuning/rescore_tune_aime.md.
+# Every aime_<extra> ablation row inherits them; the tree knobs are in planner/tree_closed_loop/aime.yaml.
 optim:
   ilqr:
     costs:
-      decision: 0.008607711290537778
-      collision: 818.2539626608897
+      decision: 0.03713047471970113
+      collision: 417.36606663702423
   reward:
-    lambda_safe: 1.4375676463367963
-    lambda_eff: 0.22958315011299696
+    lambda_safe: 2.2764576235539935
+    lambda_eff: 0.9373297472336304

@@ -19,21 +19,24 @@ _target_: mind.planning.model_based.ModelBasedPlanner
 _partial_: true
 name: mb_cp
 # Chosen by experiment=tune_mb_cp (the procedure every planner is tuned with: 40 trials x
-# (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml), its best trial 28 at dc50049:
-# results/tuning/tune_mb_cp.md. The _guard / _margin ablation rows inherit these values; mb_cp_simple
+# (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml; then its 5 best trials
+# scored again on 25 `rescore` + 25 `rescore_slow` unseen episodes, python -m mind.tasks.rescore,
+# conf/tuning/rescore.yaml): trial 4 of the study at dc50049, the best of the second
+# stage (at 1798ab1's code): results/tuning/tune_mb_cp.md and results/tuning/rescore_tune_mb_cp.md
+# (3 hypotheses per key agent, ModelBasedConfig's default). The _guard / _margin ablation rows inherit these values; mb_cp_simple
 # keeps its own structure. The model values depart from ModelBasedConfig's defaults, which stay MARC's
 # starting point:
 model:
-  hypotheses_per_key_agent: 2                 # default 3
-  interaction_radius_m: 15.849565995117128    # default 10.0
-  max_scenarios: 6                            # default 8
-  branch_divergence_m: 1.3110867943798978     # default 1.0
+  num_key_agents: 5                           # default 4
+  interaction_radius_m: 7.366120977181454     # default 10.0
+  max_scenarios: 5                            # default 8
+  branch_divergence_m: 1.2885708773104596     # default 1.0
 optim:
   ilqr:
     costs:
-      decision: 0.11713982919961984
-      collision: 1601.2292300367687
+      decision: 0.179753950286893
+      collision: 653.1598136458533
   reward:
-    lambda_safe: 1.3722916543935744
-    lambda_eff: 1.7459699890138758
-    cvar_alpha: 0.7361281196700417
+    lambda_safe: 10.72718739522941
+    lambda_eff: 0.21442839609561268
+    cvar_alpha: 0.4909686167540981

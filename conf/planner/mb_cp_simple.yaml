@@ -1,6 +1,6 @@
 # Planner "mb_cp_simple": the small MARC of the MB+CP ablation row: a fixed 1 s branch time (branch_step
-# at its default, 10 steps), the two nearest agents' most probable hypotheses (as many per agent as
-# planner=mb_cp keeps), policies scored by the expected reward (everything else as planner=mb_cp).
+# at its default, 10 steps), the two nearest agents' two most probable hypotheses each, policies scored
+# by the expected reward (everything else as planner=mb_cp).
 defaults:
   - mb_cp
   - _self_
@@ -8,6 +8,7 @@ defaults:
 name: mb_cp_simple
 model:
   num_key_agents: 2
+  hypotheses_per_key_agent: 2
   interaction_radius_m: 0.0   # the nearest agents, however far
   max_scenarios: 0            # every combination
   branch_divergence_m: 0.0    # the fixed branch_step
