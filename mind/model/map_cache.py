@@ -24,7 +24,8 @@ class CachedMapPredictor(nn.Module):
     """A :class:`~mind.model.network.ScenePredictor` whose map-token encodings persist across calls.
 
     Tokens are matched by content: an exact integer key of each token's raw float32 bits
-    (:func:`mind.utils.rows.group_rows`, the same at any position and on any device), then a bitwise comparison of the stored token with the new one; a call
+    (:func:`mind.utils.rows.group_rows`, the same at any position and on any device), then a bitwise
+    comparison of the stored token with the new one; a call
     whose tokens collide with different stored ones is encoded without the cache, so the cache
     never changes a prediction. The stored encodings are dropped when a weight of the map encoder
     (``net.lane_encoder``, the only weights they depend on) changes through autograd-visible in-place

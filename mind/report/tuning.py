@@ -148,8 +148,7 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
     rescored = (sweep / PROVENANCE).is_file()
     if rescored:  # the second stage of a study (mind.tasks.rescore), its command from the dir's provenance
         origin = json.loads((sweep / PROVENANCE).read_text())
-        command = " ".join(["python -m mind.tasks.rescore", str(origin.get("study", "<study dir>")),
-                            f"--top {origin.get('top', '?')} --episodes {origin.get('episodes', '?')}",
+        command = " ".join(["python -m mind.tasks.rescore", origin["study"], f"--top {origin['top']} --episodes {origin['episodes']}",
                             *([f"--out {origin['out']}"] if origin.get("out") else []), *origin.get("overrides", [])])
     revisions = sorted({str(r)[:10] for r in done["git_revision"] if isinstance(r, str) and r})
     flags = done["git_dirty"]

@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
              ", ".join(f"{c.trial}: {c.score:.3f}" for c in candidates), out_dir)
 
     def run(cmd: list[str]) -> int:
-        done = subprocess.run(cmd, cwd=Path.cwd(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         if done.returncode != 0:
             log.error("%s exited with %d: %s", " ".join(cmd[2:]), done.returncode, done.stderr.strip()[-2000:])
         return done.returncode

@@ -210,7 +210,6 @@ def pair_table(rt: RouteTable, *, right_hand_priority: bool = True) -> PairTable
     # queried once with the points of every route of each kind (a point's answer does not depend on
     # the others queried with it), then split per route i
     kinds = [np.flatnonzero(rt.is_ped == ped) for ped in (False, True)]
-    bounds = np.cumsum([0] + [len(p) for p in pts])
     found: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
     for j in range(r):
         for rows in kinds:
@@ -220,9 +219,9 @@ def pair_table(rt: RouteTable, *, right_hand_priority: bool = True) -> PairTable
             margin = VEH_PED_ZONE_MARGIN_M if (ped_i or rt.is_ped[j]) else VEH_VEH_ZONE_MARGIN_M
             thr = 0.5 * (width[rows[0]] + width[j]) + margin
             dist, nn = trees[j].query(np.concatenate([pts[i] for i in rows]), distance_upper_bound=thr)
-            start = np.cumsum([0] + [bounds[i + 1] - bounds[i] for i in rows])
-            for k, i in enumerate(rows):
-                found[(int(i), j)] = (dist[start[k] : start[k + 1]], nn[start[k] : start[k + 1]])
+            cuts = np.cumsum([len(pts[i]) for i in rows])[:-1]
+            for i, d, n in zip(rows, np.split(dist, cuts), np.split(nn, cuts)):
+                found[(int(i), j)] = (d, n)
     for i in range(r):
         for j in range(r):
             if rt.is_ped[i] and rt.is_ped[j] and i != j:
