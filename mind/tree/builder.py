@@ -434,11 +434,11 @@ def _predict_frontier(
         means_parts.append(means)
         covs_parts.append(covs)
         prob_parts.append(probs)
-    means = np.concatenate(means_parts)  # [M, K, A, S, 2]
-    covs = np.concatenate(covs_parts)
-    probs = np.concatenate(prob_parts)  # [M, K]
+    # (one chunk, the usual case, is used as it is: the arrays are this function's own)
+    means, covs, probs = (parts[0] if len(parts) == 1 else np.concatenate(parts)
+                          for parts in (means_parts, covs_parts, prob_parts))  # [M, K, A, S, 2] / [M, K]
     if cfg.accumulate_covariance:
-        covs = covs + frontier.cov0[:, None, :, None]
+        covs += frontier.cov0[:, None, :, None]
     k = means.shape[1]
     parent = np.repeat(np.arange(m), k)
     cand = _Candidates(
