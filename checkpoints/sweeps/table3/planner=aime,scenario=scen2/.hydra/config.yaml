@@ -42,11 +42,11 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 6.114435679537509
+    beta: 4.484179873343466
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 1.0239997491218356
-    max_depth: 5
+    delta_rad: 0.8761713188455496
+    max_depth: 4
     abandon_at_max_depth: true
     horizon_steps: 50
     prob_floor: 0.001
@@ -86,9 +86,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.008607711290537778
+        decision: 0.03713047471970113
         decision_min_std_m: 0.5
-        collision: 818.2539626608897
+        collision: 417.36606663702423
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -125,8 +125,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 1.4375676463367963
-      lambda_eff: 0.22958315011299696
+      lambda_safe: 2.2764576235539935
+      lambda_eff: 0.9373297472336304
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -381,3 +381,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

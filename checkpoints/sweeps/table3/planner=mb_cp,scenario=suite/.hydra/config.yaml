@@ -64,9 +64,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.11713982919961984
+        decision: 0.179753950286893
         decision_min_std_m: 0.5
-        collision: 1601.2292300367687
+        collision: 653.1598136458533
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -103,8 +103,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 1.3722916543935744
-      lambda_eff: 1.7459699890138758
+      lambda_safe: 10.72718739522941
+      lambda_eff: 0.21442839609561268
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -112,7 +112,7 @@ planner:
       comfort_jerk: 0.1
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
-      cvar_alpha: 0.7361281196700417
+      cvar_alpha: 0.4909686167540981
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -160,12 +160,12 @@ planner:
     sigma0_m: 0.3
     sigma_lon_growth_mps: 0.8
     sigma_lat_growth_mps: 0.25
-    num_key_agents: 4
-    hypotheses_per_key_agent: 2
-    interaction_radius_m: 15.849565995117128
-    max_scenarios: 6
+    num_key_agents: 5
+    hypotheses_per_key_agent: 3
+    interaction_radius_m: 7.366120977181454
+    max_scenarios: 5
     branch_step: 10
-    branch_divergence_m: 1.3110867943798978
+    branch_divergence_m: 1.2885708773104596
     ego_go_accel_mps2: 1.0
     ego_yield_decel_mps2: 2.0
     ego_lane_change_s: 3.0
@@ -386,3 +386,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

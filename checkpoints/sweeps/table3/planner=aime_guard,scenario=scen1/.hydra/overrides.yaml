@@ -1,3 +1,0 @@
-- planner=aime_guard
-- scenario=scen1
-- experiment=table3

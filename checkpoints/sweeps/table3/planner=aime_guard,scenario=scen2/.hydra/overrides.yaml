@@ -1,3 +1,0 @@
-- planner=aime_guard
-- scenario=scen2
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=aime_guard
-- scenario=scen3
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=aime_guard
-- scenario=suite
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=aime_margin
-- scenario=scen1
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=aime_margin
-- scenario=scen2
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=aime_margin
-- scenario=scen3
-- experiment=table3

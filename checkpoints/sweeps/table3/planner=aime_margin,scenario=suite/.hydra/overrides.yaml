@@ -1,3 +1,0 @@
-- planner=aime_margin
-- scenario=suite
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=aime_margin
-- scenario=suite_slow
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=mb_cp_guard
-- scenario=scen3
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=mb_cp_guard
-- scenario=suite
-- experiment=table3

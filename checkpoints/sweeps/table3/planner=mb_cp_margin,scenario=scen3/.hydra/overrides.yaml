@@ -1,3 +1,0 @@
-- planner=mb_cp_margin
-- scenario=scen3
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=mb_cp_margin
-- scenario=suite
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=mb_cp_simple
-- scenario=scen3
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=mb_cp_simple
-- scenario=suite
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=nn_cp_guard
-- scenario=scen1
-- experiment=table3

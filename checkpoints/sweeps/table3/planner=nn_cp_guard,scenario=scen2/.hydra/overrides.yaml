@@ -1,3 +1,0 @@
-- planner=nn_cp_guard
-- scenario=scen2
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=nn_cp_guard
-- scenario=suite
-- experiment=table3

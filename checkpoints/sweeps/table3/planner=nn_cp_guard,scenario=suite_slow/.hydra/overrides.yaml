@@ -1,3 +1,0 @@
-- planner=nn_cp_guard
-- scenario=suite_slow
-- experiment=table3

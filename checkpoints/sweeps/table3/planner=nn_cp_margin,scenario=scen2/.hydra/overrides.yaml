@@ -1,3 +1,0 @@
-- planner=nn_cp_margin
-- scenario=scen2
-- experiment=table3

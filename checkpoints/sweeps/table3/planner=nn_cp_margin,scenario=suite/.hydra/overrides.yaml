@@ -1,3 +1,0 @@
-- planner=nn_cp_margin
-- scenario=suite
-- experiment=table3
