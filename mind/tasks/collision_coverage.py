@@ -9,7 +9,9 @@ and, for every episode with a collision, takes the first agent whose box overlap
 ``--seconds`` before the contact (one in ``--every``) it scores the scenario tree the planner built
 at that cycle against what that agent then did up to the contact (:func:`tree_coverage`): the
 lowest ADE over the tree's leaves, the probability-weighted ADE, the probability of the leaves whose
-position at the contact lies within ``--radius`` metres of the agent's, and the number of leaves.
+position at the contact lies within ``--radius`` metres of the agent's, the number of leaves and of
+policies, and the lowest ADE and that probability within the sub-tree of the policy the planner
+executed (its probabilities conditioned on that policy: the futures its plan hedged against).
 
 With ``--reference`` a second planner (another ``planner=`` config, e.g. ``nn_cp``, the single-shot
 tree of the same network) plans on the very same observations, without driving, and its trees are
@@ -25,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -55,7 +58,8 @@ from mind.tree.scenario_tree import ScenarioTree
 log = logging.getLogger(__name__)
 
 #: the columns of ``collisions.csv`` that :func:`summarise` averages
-COVERAGE_FIELDS = ("min_ade_m", "prob_ade_m", "prob_within", "leaves")
+COVERAGE_FIELDS = ("min_ade_m", "prob_ade_m", "prob_within", "leaves", "policies", "executed_min_ade_m",
+                   "executed_prob_within")
 
 
 @dataclass(frozen=True)
@@ -130,12 +134,14 @@ def tree_coverage(tree: ScenarioTree, track_row: int, path_xy: np.ndarray, radiu
                     prob_within=float(prob[err[:, -1] <= radius_m].sum()), leaves=len(prob))
 
 
-def _last_tree(planner: object) -> ScenarioTree | None:
-    """The scenario tree of a planner's last cycle (through wrappers such as the emergency guard)."""
+def _last_cycle(planner: object) -> tuple[ScenarioTree, int | None] | None:
+    """The scenario tree of a planner's last cycle and the index of the policy it executed (``None``
+    when it does not say), through wrappers such as the emergency guard."""
     for _ in range(4):
         last = getattr(planner, "last", None)
         if last is not None and getattr(last, "tree", None) is not None:
-            return last.tree
+            selection = getattr(last, "selection", None)
+            return last.tree, None if selection is None else int(selection.best_tree)
         planner = getattr(planner, "inner", None)
         if planner is None:
             return None
@@ -143,23 +149,23 @@ def _last_tree(planner: object) -> ScenarioTree | None:
 
 
 class TreeKeeper:
-    """Drives with ``planner`` and keeps each cycle's scenario tree, with that of ``reference`` (which
-    plans on the same observation without driving) beside it."""
+    """Drives with ``planner`` and keeps each cycle's scenario tree and executed policy, with those of
+    ``reference`` (which plans on the same observation without driving) beside them."""
 
     def __init__(self, planner: object, reference: object | None = None) -> None:
         self.planner, self.reference = planner, reference
-        self.trees: list[ScenarioTree | None] = []
-        self.reference_trees: list[ScenarioTree | None] = []
+        self.trees: list[tuple[ScenarioTree, int | None] | None] = []
+        self.reference_trees: list[tuple[ScenarioTree, int | None] | None] = []
 
     def plan(self, obs: Observation) -> PlanOutput:
         out = self.planner.plan(obs)  # type: ignore[attr-defined]
-        tree = _last_tree(self.planner)
-        if tree is None:
+        cycle = _last_cycle(self.planner)
+        if cycle is None:
             raise ValueError(f"{type(self.planner).__name__} keeps no scenario tree of its last cycle (.last.tree)")
-        self.trees.append(tree)
+        self.trees.append(cycle)
         if self.reference is not None:
             self.reference.plan(obs)  # type: ignore[attr-defined]
-            self.reference_trees.append(_last_tree(self.reference))
+            self.reference_trees.append(_last_cycle(self.reference))
         return out
 
     def reset(self) -> None:
@@ -186,10 +192,16 @@ def episode_rows(episode: Episode, keeper: TreeKeeper, track_ids: Sequence[str],
         for name, trees in ((names[0], keeper.trees), (names[1], keeper.reference_trees)):
             if name is None or cycle >= len(trees) or trees[cycle] is None:
                 continue
-            cov = tree_coverage(trees[cycle], row, path, radius_m)
-            if cov is not None:
-                rows.append({"planner": name, "before_contact_s": round((contact.step - cycle) * episode.dt_s, 3),
-                             "cycle": cycle, **asdict(cov)})
+            tree, executed = trees[cycle]
+            cov = tree_coverage(tree, row, path, radius_m)
+            if cov is None:
+                continue
+            # the executed policy's own sub-tree (probabilities conditioned on it): what its plan hedged against
+            own = None if executed is None else tree_coverage(tree.policy_tree(executed), row, path, radius_m)
+            rows.append({"planner": name, "before_contact_s": round((contact.step - cycle) * episode.dt_s, 3),
+                         "cycle": cycle, **asdict(cov), "policies": len(tree.policies()),
+                         "executed_min_ade_m": math.nan if own is None else own.min_ade_m,
+                         "executed_prob_within": math.nan if own is None else own.prob_within})
     return contact, rows
 
 
@@ -197,7 +209,7 @@ def summarise(cycles: pd.DataFrame) -> pd.DataFrame:
     """Means of :data:`COVERAGE_FIELDS` per planner over the scored cycles, with their count."""
     if cycles.empty:
         return pd.DataFrame(columns=["planner", "cycles", *COVERAGE_FIELDS])
-    out = cycles.groupby("planner", sort=False)[list(COVERAGE_FIELDS)].mean()
+    out = cycles.groupby("planner", sort=False)[[f for f in COVERAGE_FIELDS if f in cycles]].mean()
     out.insert(0, "cycles", cycles.groupby("planner", sort=False).size())
     return out.reset_index()
 
@@ -264,7 +276,8 @@ def write_analysis(out_dir: Path, cycles: pd.DataFrame, episodes: pd.DataFrame, 
         f"- episodes: {len(episodes)}, with a collision: {hits}",
         f"- scored: the cycles of the last {seconds:g} s before each first contact (one in {every}); per cycle "
         f"the tree's leaves against the hit agent's simulated path up to the contact; prob_within = probability "
-        f"of the leaves ending within {radius_m:g} m of the agent at the contact",
+        f"of the leaves ending within {radius_m:g} m of the agent at the contact; executed_*: the same within the "
+        f"executed policy's sub-tree",
         "",
         markdown_table(summary) if len(summary) else "(no collision)",
         "",

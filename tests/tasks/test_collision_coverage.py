@@ -11,6 +11,8 @@ import pytest
 from mind.sim.runner import Episode
 from mind.tasks.collision_coverage import (
     Contact,
+    TreeKeeper,
+    episode_rows,
     first_contact,
     run,
     summarise,
@@ -108,6 +110,7 @@ def test_run_writes_the_analysis(tmp_path):
     assert bool(episodes["collision"].iloc[0]) == (len(frame) > 0)
     if len(frame):
         assert set(frame["planner"]) == {"nn_cp", "ss"}
+        assert frame["executed_prob_within"].between(0.0, 1.0).all() and (frame["policies"] >= 1).all()
 
 
 def test_write_analysis_tables_the_means(tmp_path):
@@ -121,3 +124,21 @@ def test_write_analysis_tables_the_means(tmp_path):
     assert "episodes: 2, with a collision: 1" in text
     assert "| aime | 1 | 1.0 | 2.0 | 0.25 | 10.0 |" in text and "| nn_cp | 1 | 0.5 | 1.0 | 0.5 | 6.0 |" in text
     assert pd.read_csv(tmp_path / "collisions.csv").shape == (2, 5)
+
+
+def test_episode_rows_score_the_executed_policy_on_its_own():
+    # the ego reaches the standing car at step 6; policy 0 (p 0.7) has the car where it stands, policy 1 (p 0.3) 5 m aside
+    ep = _episode([(10.5, 0.0)])
+    tree = _tree((0.0, 0.0, 0.0))
+    means = tree.means.copy()
+    means[1, 1] = (10.5, 0.0)
+    means[2, 1] = (10.5, 5.0)
+    tree = ScenarioTree(**{**tree.__dict__, "means": means, "agent_track_index": np.array([0, 1])})
+    for executed, expected in ((0, 1.0), (1, 0.0)):
+        keeper = TreeKeeper(planner=None)
+        keeper.trees = [(tree, executed)] * 12
+        contact, rows = episode_rows(ep, keeper, ep.track_ids, seconds=3.0, every=5, radius_m=2.0, names=("aime", None))
+        assert contact == Contact(track=1, step=6)
+        assert [r["cycle"] for r in rows] == [0, 5] and {r["planner"] for r in rows} == {"aime"}
+        assert all(r["prob_within"] == pytest.approx(0.7) and r["policies"] == 2 for r in rows)
+        assert all(r["executed_prob_within"] == pytest.approx(expected) for r in rows)
