@@ -43,7 +43,7 @@ from mind.core.geometry import boxes_overlap
 from mind.core.interfaces import Observation, PlanOutput
 from mind.core.state import S
 from mind.report.dashboard import markdown_table
-from mind.report.records import atomic_write_text, git_info
+from mind.report.records import GitInfo, atomic_write_text, git_info
 from mind.sim.runner import Episode
 from mind.tasks.closed_loop import (
     _predictor_loader,
@@ -217,6 +217,7 @@ def summarise(cycles: pd.DataFrame) -> pd.DataFrame:
 def run(overrides: Sequence[str], reference: str | None, seconds: float, every: int, radius_m: float,
         out_dir: Path) -> pd.DataFrame:
     """Run the job's episodes and write the analysis (module docstring); returns the per-cycle rows."""
+    git = git_info()  # the checkout as the run starts (its own outputs may land inside it)
     cfg = compose_closed_loop(list(overrides), out_dir)
     threads = cfg.task.get("num_threads")
     if threads:
@@ -255,18 +256,19 @@ def run(overrides: Sequence[str], reference: str | None, seconds: float, every: 
     command = (f"python -m mind.tasks.collision_coverage {' '.join(overrides)}"
                f"{'' if reference is None else f' --reference {reference}'} --seconds {seconds:g} --every {every} "
                f"--radius {radius_m:g}")
-    write_analysis(out_dir, frame, pd.DataFrame(episodes), names[0], command, seconds, every, radius_m)
+    write_analysis(out_dir, frame, pd.DataFrame(episodes), names[0], command, seconds, every, radius_m, git)
     return frame
 
 
 def write_analysis(out_dir: Path, cycles: pd.DataFrame, episodes: pd.DataFrame, planner: str, command: str,
-                   seconds: float, every: int, radius_m: float) -> None:
-    """``collisions.csv``, ``episodes.csv`` and ``summary.md`` of an analysis into ``out_dir`` (module docstring)."""
+                   seconds: float, every: int, radius_m: float, git: GitInfo | None = None) -> None:
+    """``collisions.csv``, ``episodes.csv`` and ``summary.md`` of an analysis into ``out_dir`` (module
+    docstring). ``git``: the checkout the analysis ran from (default: as it is now, before writing)."""
+    git = git_info() if git is None else git
     out_dir.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out_dir / "collisions.csv", cycles.to_csv(index=False))
     atomic_write_text(out_dir / "episodes.csv", episodes.to_csv(index=False))
     summary = summarise(cycles).round(2)
-    git = git_info()
     hits = int(episodes["collision"].sum()) if len(episodes) else 0
     lines = [
         f"# What the scenario trees knew of the agent the ego hit: {planner}",
