@@ -184,11 +184,16 @@ def episode_rows(episode: Episode, keeper: TreeKeeper, track_ids: Sequence[str],
         return None, []
     row = list(track_ids).index(episode.track_ids[contact.track])
     lookback = int(round(seconds / episode.dt_s))
+    # the episode step of each planning cycle (one cycle per simulated step unless the episode says otherwise)
+    plan_steps = (np.searchsorted(episode.steps, [p.step for p in episode.plans]) if episode.plans
+                  else np.arange(len(keeper.trees)))
+    scored = set(range(max(0, contact.step - lookback), contact.step, every))
     rows = []
-    for cycle in range(max(0, contact.step - lookback), contact.step, every):
-        if cycle >= len(keeper.trees):
-            break
-        path = episode.agent_positions[contact.track, cycle + 1: contact.step + 1]
+    for cycle in range(min(len(keeper.trees), len(plan_steps))):
+        step = int(plan_steps[cycle])
+        if step not in scored:
+            continue
+        path = episode.agent_positions[contact.track, step + 1: contact.step + 1]
         for name, trees in ((names[0], keeper.trees), (names[1], keeper.reference_trees)):
             if name is None or cycle >= len(trees) or trees[cycle] is None:
                 continue
@@ -198,7 +203,7 @@ def episode_rows(episode: Episode, keeper: TreeKeeper, track_ids: Sequence[str],
                 continue
             # the executed policy's own sub-tree (probabilities conditioned on it): what its plan hedged against
             own = None if executed is None else tree_coverage(tree.policy_tree(executed), row, path, radius_m)
-            rows.append({"planner": name, "before_contact_s": round((contact.step - cycle) * episode.dt_s, 3),
+            rows.append({"planner": name, "before_contact_s": round((contact.step - step) * episode.dt_s, 3),
                          "cycle": cycle, **asdict(cov), "policies": len(tree.policies()),
                          "executed_min_ade_m": math.nan if own is None else own.min_ade_m,
                          "executed_prob_within": math.nan if own is None else own.prob_within})
