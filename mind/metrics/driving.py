@@ -173,6 +173,19 @@ def time_to_collision(
     return np.where(hit.any(-1), tau[first], np.inf)
 
 
+def ego_box_overlaps(ego_states: np.ndarray, ego_size: np.ndarray, ego_box_offset_m: float, agent_xy: np.ndarray,
+                     agent_heading: np.ndarray, agent_valid: np.ndarray, agent_size: np.ndarray) -> np.ndarray:
+    """bool ``[A, T]``: agent ``a``'s box overlaps the ego's at step ``t`` (the collision test of
+    :func:`driving_metrics`). The ego box (``ego_size`` ``[2]``) is centred ``ego_box_offset_m`` ahead
+    of the state's ``(x, y)`` along its yaw; agents as in :func:`driving_metrics`."""
+    ego_states = np.asarray(ego_states, dtype=np.float64)
+    yaw = ego_states[:, S.YAW]
+    centre = ego_states[:, [S.X, S.Y]] + ego_box_offset_m * np.stack([np.cos(yaw), np.sin(yaw)], axis=-1)
+    size_a = np.asarray(agent_size, dtype=np.float64)[:, None, :]
+    return agent_valid & boxes_overlap(centre[None], yaw[None], np.asarray(ego_size, dtype=np.float64),
+                                       agent_xy, agent_heading, size_a)
+
+
 def driving_metrics(
     ego_states: np.ndarray,
     dt_s: float,
@@ -222,7 +235,7 @@ def driving_metrics(
     ego_xy = rear_axle + ego_box_offset_m * heading_u  # box centres [T, 2]
     size_e = np.asarray(ego_size, dtype=np.float64)
     size_a = np.asarray(agent_size, dtype=np.float64)[:, None, :]
-    overlap = agent_valid & boxes_overlap(ego_xy[None], ego_yaw[None], size_e, agent_xy, agent_heading, size_a)
+    overlap = ego_box_overlaps(ego_states, size_e, ego_box_offset_m, agent_xy, agent_heading, agent_valid, agent_size)
     if agent_valid.any():
         dist = box_distance(ego_xy[None], ego_yaw[None], size_e, agent_xy, agent_heading, size_a)
         min_dist = float(dist[agent_valid].min())

@@ -39,9 +39,9 @@ import torch
 from hydra.utils import instantiate
 from tqdm import tqdm
 
-from mind.core.geometry import boxes_overlap
+from mind.core.geometry import from_frame
 from mind.core.interfaces import Observation, PlanOutput
-from mind.core.state import S
+from mind.metrics.driving import ego_box_overlaps
 from mind.report.dashboard import markdown_table
 from mind.report.records import GitInfo, atomic_write_text, git_info
 from mind.sim.runner import Episode
@@ -89,16 +89,11 @@ class Coverage:
 
 def first_contact(episode: Episode) -> Contact | None:
     """The first step at which an agent's box overlaps the ego's, and that agent (the lowest row
-    among several at that step); ``None`` without a contact. Boxes as in the collision metric
-    (:func:`mind.metrics.driving.episode_metrics`): the ego's centred ``ego_box_offset_m`` ahead of
-    its state's position."""
-    ego = episode.ego_states
-    heading = np.stack([np.cos(ego[:, S.YAW]), np.sin(ego[:, S.YAW])], -1)
-    centre = ego[:, [S.X, S.Y]] + episode.ego_box_offset_m * heading
-    overlap = episode.agent_valid & boxes_overlap(
-        centre[None], ego[None, :, S.YAW], episode.box_sizes[episode.ego_index],
-        episode.agent_positions, episode.agent_headings, episode.box_sizes[:, None, :],
-    )
+    among several at that step); ``None`` without a contact. The collision metric's test
+    (:func:`mind.metrics.driving.ego_box_overlaps`)."""
+    overlap = ego_box_overlaps(episode.ego_states, episode.box_sizes[episode.ego_index], episode.ego_box_offset_m,
+                               episode.agent_positions, episode.agent_headings, episode.agent_valid,
+                               episode.box_sizes)
     overlap[episode.ego_index] = False
     rows, steps = np.nonzero(overlap)
     if not len(steps):
@@ -126,8 +121,7 @@ def tree_coverage(tree: ScenarioTree, track_row: int, path_xy: np.ndarray, radiu
     traj = tree.trajectories(covariances=False)
     prob = tree.prob[traj.nodes]
     prob = prob / prob.sum()
-    c, s = np.cos(tree.origin[2]), np.sin(tree.origin[2])
-    means = traj.means[:, col[0], :n].astype(np.float64) @ np.array([[c, s], [-s, c]]) + tree.origin[:2]
+    means = from_frame(traj.means[:, col[0], :n], tree.origin)  # root scene frame -> map [L, n, 2]
     err = np.linalg.norm(means - np.asarray(path_xy, dtype=np.float64)[None, :n], axis=-1)  # [L, n]
     ade = err.mean(axis=1)
     return Coverage(min_ade_m=float(ade.min()), prob_ade_m=float(prob @ ade),
@@ -135,17 +129,13 @@ def tree_coverage(tree: ScenarioTree, track_row: int, path_xy: np.ndarray, radiu
 
 
 def _last_cycle(planner: object) -> tuple[ScenarioTree, int | None] | None:
-    """The scenario tree of a planner's last cycle and the index of the policy it executed (``None``
-    when it does not say), through wrappers such as the emergency guard."""
-    for _ in range(4):
-        last = getattr(planner, "last", None)
-        if last is not None and getattr(last, "tree", None) is not None:
-            selection = getattr(last, "selection", None)
-            return last.tree, None if selection is None else int(selection.best_tree)
-        planner = getattr(planner, "inner", None)
-        if planner is None:
-            return None
-    return None
+    """The scenario tree of a planner's last cycle (``.last``, which wrappers such as the emergency
+    guard forward) and the index of the policy it executed (``None`` when it does not say)."""
+    last = getattr(planner, "last", None)
+    if last is None or getattr(last, "tree", None) is None:
+        return None
+    selection = getattr(last, "selection", None)
+    return last.tree, None if selection is None else int(selection.best_tree)
 
 
 class TreeKeeper:
