@@ -16,6 +16,13 @@ Per step ``s`` with state ``x_s`` and control ``u_s``::
 ``Q(tau) = sum_s R_s`` per tree; the executed policy is the argmax over trees whose solve did not
 fall back to braking (if all fell back, the first tree's braking plan is executed).
 
+**Policy prior** (``policy_log_prior`` ``kappa >= 0``; 0 = the paper's selection): the step
+probabilities above are conditioned on each policy, so ``Q`` alone never compares how likely the
+policies themselves are, and a policy whose scenario has the other agents behave favourably wins
+however unlikely the network finds it. With ``kappa > 0`` the argmax is over
+``Q(tau_i) + kappa * log p_i``, ``p_i`` the probability of policy ``i``'s root child in the scenario
+tree (a log prior on the policy: MAP rather than best-case selection).
+
 **Risk-aware evaluation** (MARC's CVaR; ``cvar_alpha < 1``): each leaf of a trajectory tree is one
 scenario, with the probability of its segment and the reward of its root-to-leaf path
 ``sum_s (lambda_safe F_safe + lambda_eff F_eff + lambda_comf F_comf)`` (no ``lambda_p``: the
@@ -53,7 +60,8 @@ class RewardConfig:
 
     ``lambda_safe`` 10: a near-contact step (``F_safe`` -1 per agent) outweighs 2 m/s of lost speed
     (``F_eff`` -0.5 per m/s) tenfold. ``cvar_alpha`` in ``(0, 1]``: the tail mass of the risk-aware
-    evaluation (module docstring; 1 = the ``lambda_p``-weighted sum).
+    evaluation (module docstring; 1 = the ``lambda_p``-weighted sum). ``policy_log_prior``: the
+    weight ``kappa`` of the policies' log probability in the selection (module docstring; 0 = none).
     """
 
     lambda_safe: float = 10.0
@@ -66,6 +74,7 @@ class RewardConfig:
     comfort_steer_rate: float = 1.0
     comfort_lateral_accel: float = 0.2
     cvar_alpha: float = 1.0
+    policy_log_prior: float = 0.0
 
     def __post_init__(self) -> None:
         check_numeric_fields(self, "planner reward")
@@ -242,13 +251,27 @@ class ContingencyPlanner:
         self.solver = TreeILQR(config.ilqr)
 
     def plan(
-        self, problem: TrajectoryTreeProblem, warm_start: WarmStart | None = None
+        self, problem: TrajectoryTreeProblem, warm_start: WarmStart | None = None,
+        policy_prob: torch.Tensor | None = None,
     ) -> PolicySelection:
+        """Solve, score and select (module docstring). ``policy_prob``: ``[B]`` probability of each
+        policy, read when ``reward.policy_log_prior > 0`` (then required)."""
+        kappa = self.config.reward.policy_log_prior
+        if kappa > 0:
+            if policy_prob is None:
+                raise ValueError("planner reward.policy_log_prior > 0 needs the policies' probabilities (policy_prob)")
+            policy_prob = torch.as_tensor(policy_prob, dtype=torch.float64).reshape(-1)
+            if policy_prob.shape[0] != problem.num_trees:
+                raise ValueError(f"policy_prob has {policy_prob.shape[0]} entries for {problem.num_trees} policies")
         t0 = time.perf_counter()
         result = self.solver.solve(problem, warm_start=warm_start)
         t1 = time.perf_counter()
         terms = tree_rewards(problem, result.states, result.controls, self.config.reward, self.solver, result.targets)
-        score = torch.where(result.fallback, torch.full_like(terms.total, -math.inf), terms.total)
+        score = terms.total
+        if kappa > 0:
+            prior = kappa * torch.log(policy_prob.to(score.dtype).clamp_min(1e-12))
+            score = score + prior.to(score.device)
+        score = torch.where(result.fallback, torch.full_like(score, -math.inf), score)
         best = int(torch.argmax(score)) if bool(torch.isfinite(score).any()) else 0
         first = result.first_controls(problem)[best]
         t2 = time.perf_counter()

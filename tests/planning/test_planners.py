@@ -425,3 +425,25 @@ class _Uncached:
 
     def __call__(self, inputs, use_route=True, num_steps=None):
         return self.net(inputs, use_route=use_route, num_steps=num_steps)
+
+
+@pytest.mark.parametrize("name", ["aime", "nn_cp"])
+def test_policy_log_prior_weighs_each_policy_by_its_tree_probability(name, tiny_net, optim, av2_observations):
+    changed = 0
+    for kappa in (25.0, 1e6):  # 1e6: the prior decides alone
+        prior_optim = replace(optim, reward=replace(optim.reward, policy_log_prior=kappa))
+        planner = make_planner(name, tiny_net, prior_optim)
+        for obs in av2_observations:
+            planner.reset()
+            planner.plan(obs)
+            last = planner.last
+            sel = last.selection
+            p = last.tree.prob[last.policies.policy_nodes]  # each trajectory tree's root child in the scenario tree
+            assert len(p) == sel.problem.num_trees and np.all(p > 0) and p.sum() == pytest.approx(1.0)
+            fallback = sel.result.fallback.numpy()
+            score = np.where(fallback, -np.inf, sel.rewards.total.numpy() + kappa * np.log(p))
+            plain = np.where(fallback, -np.inf, sel.rewards.total.numpy())
+            if np.isfinite(score).any():
+                assert sel.best_tree == int(np.argmax(score))
+                changed += int(np.argmax(plain)) != sel.best_tree
+    assert changed  # on these observations the prior overrules the reward at least once

@@ -173,3 +173,34 @@ def test_cvar_at_one_is_the_expectation_and_a_lower_alpha_is_more_cautious() -> 
     assert bool((tail.total <= mean.total + 1e-9).all())  # the worst 20 % of the mass is no better than the mean
     with pytest.raises(ValueError, match="reward.cvar_alpha"):
         RewardConfig(cvar_alpha=0.0)
+
+
+def test_policy_log_prior_shifts_the_selection_by_kappa_log_p() -> None:
+    # two policies over the same cut-in scenario: one goes at 7 m/s, one yields; the prior is the
+    # policies' probability in the scenario tree, which Q (conditioned on each policy) never sees
+    go = [ScenarioSegment(-1, 5, 1.0, ego_speed_mps=7.0), ScenarioSegment(0, 20, 1.0, cut_in=True, ego_speed_mps=7.0)]
+    yld = [ScenarioSegment(-1, 5, 1.0), ScenarioSegment(0, 20, 1.0, cut_in=True, ego_speed_mps=3.0)]
+    problem = build_problem([*go, *[dataclasses.replace(s, parent=s.parent + 2 if s.parent >= 0 else -1) for s in yld]])
+    base = load_planner_config()
+    plain = ContingencyPlanner(base).plan(problem)
+    q = plain.rewards.total
+    worse = 1 - int(torch.argmax(q))
+    # the prior that makes the lower-Q policy win: kappa * (log p_worse - log p_better) > Q gap
+    p = torch.full((2,), 0.01, dtype=torch.float64)
+    p[worse] = 0.99
+    gap = float(q.max() - q[worse])
+    kappa = 1.1 * gap / float(torch.log(p[worse] / p[1 - worse]))
+    cfg = dataclasses.replace(base, reward=dataclasses.replace(base.reward, policy_log_prior=kappa))
+    prior = ContingencyPlanner(cfg).plan(problem, policy_prob=p)
+    assert prior.best_tree == worse
+    torch.testing.assert_close(prior.rewards.total, q)  # the reward terms themselves are unchanged
+    # half that weight is not enough; equal probabilities never change the selection
+    half = dataclasses.replace(base, reward=dataclasses.replace(base.reward, policy_log_prior=kappa / 2.2))
+    assert ContingencyPlanner(half).plan(problem, policy_prob=p).best_tree == 1 - worse
+    assert ContingencyPlanner(cfg).plan(problem, policy_prob=torch.tensor([0.5, 0.5])).best_tree == 1 - worse
+    with pytest.raises(ValueError, match="policy_prob"):
+        ContingencyPlanner(cfg).plan(problem)
+    with pytest.raises(ValueError, match="3 entries for 2"):
+        ContingencyPlanner(cfg).plan(problem, policy_prob=torch.ones(3) / 3)
+    with pytest.raises(ValueError, match="policy_log_prior"):
+        RewardConfig(policy_log_prior=-1.0)
