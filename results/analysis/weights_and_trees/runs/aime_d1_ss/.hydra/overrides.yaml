@@ -1,0 +1,9 @@
+- task=closed_loop
+- planner=aime
+- scenario=tune_slow
+- task.num_episodes=80
+- task.num_threads=1
+- planner.tree.max_depth=1
+- planner.tree.merge=false
+- planner.tree.prob_floor=0.0
+- planner.tree.route_deviation_m=null

@@ -1,0 +1,13 @@
+- task=closed_loop
+- planner=aime
+- scenario=tune_slow
+- task.num_episodes=80
+- task.num_threads=1
+- planner.tree.max_depth=1
+- planner.tree.merge=false
+- planner.tree.prob_floor=0.0
+- planner.tree.route_deviation_m=null
+- planner.optim.ilqr.costs.decision=0.13404984640875658
+- planner.optim.ilqr.costs.collision=1483.3420540548518
+- planner.optim.reward.lambda_safe=9.397785732840362
+- planner.optim.reward.lambda_eff=0.197199650476106

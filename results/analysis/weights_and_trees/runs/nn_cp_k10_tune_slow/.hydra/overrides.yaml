@@ -1,0 +1,6 @@
+- task=closed_loop
+- planner=nn_cp
+- scenario=tune_slow
+- task.num_episodes=80
+- task.num_threads=1
+- planner.optim.reward.policy_log_prior=10

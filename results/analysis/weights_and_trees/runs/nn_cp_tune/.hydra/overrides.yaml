@@ -1,0 +1,5 @@
+- task=closed_loop
+- planner=nn_cp
+- scenario=tune
+- task.num_episodes=80
+- task.num_threads=1
