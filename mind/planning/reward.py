@@ -222,9 +222,11 @@ class PolicySelection:
     """Outcome of one planning cycle.
 
     Attributes:
-        best_tree: index of the executed policy (tree).
+        best_tree: index of the executed policy (tree): the argmax of ``score``.
         first_control: ``[2]`` its first control (jerk m/s³, steer rate rad/s).
-        rewards: :class:`RewardTerms` of every tree (fallback trees ranked last).
+        rewards: :class:`RewardTerms` of every tree (as computed; fallbacks not masked).
+        score: ``[B]`` what the policies were ranked by: ``rewards.total`` plus the policy prior
+            (module docstring), ``-inf`` for trees whose solve fell back.
         problem, result: all trees and their solutions, for inspection.
         solve_ms, reward_ms, total_ms: wall times.
     """
@@ -232,6 +234,7 @@ class PolicySelection:
     best_tree: int
     first_control: torch.Tensor
     rewards: RewardTerms
+    score: torch.Tensor
     problem: TrajectoryTreeProblem
     result: ILQRResult
     solve_ms: float
@@ -255,7 +258,7 @@ class ContingencyPlanner:
         policy_prob: torch.Tensor | None = None,
     ) -> PolicySelection:
         """Solve, score and select (module docstring). ``policy_prob``: ``[B]`` probability of each
-        policy, read when ``reward.policy_log_prior > 0`` (then required)."""
+        policy, read only when ``reward.policy_log_prior > 0`` (then required; at 0 it is ignored)."""
         kappa = self.config.reward.policy_log_prior
         if kappa > 0:
             if policy_prob is None:
@@ -279,6 +282,7 @@ class ContingencyPlanner:
             best_tree=best,
             first_control=first,
             rewards=terms,
+            score=score,
             problem=problem,
             result=result,
             solve_ms=(t1 - t0) * 1e3,

@@ -5,20 +5,20 @@ with a reference job on the same seeds.
         [--reference "NN+CP weights"] [--title T] --out results/analysis/NAME.md
 
 Each ``DIR`` is the run dir of one ``evaluate.py task=closed_loop`` job (its ``episodes.csv``,
-``record.json`` and ``.hydra/overrides.yaml``; a job still running is read from its
-``episodes.partial.jsonl``). Per job: episodes, collisions, the collision share
-with its Wilson 95 % interval, mean avgSpd and rmsAcc with bootstrap 95 % intervals
-(:mod:`mind.metrics.intervals`), and against the reference job (default: the first) on the seeds
-both ran: the collision discordance (this job collided, the reference did not / the reverse), the
-exact McNemar p-value and the paired Wilcoxon p-value of avgSpd. Writes the markdown table with
-each job's git revision and overrides (a ``.csv`` beside it). A job still running is read as far
-as its ``episodes.csv`` goes, and the table says so.
+``record.json`` and ``.hydra/overrides.yaml``; a job still running, or stopped, is read from its
+``episodes.partial.jsonl`` as far as it has gone, and the report says so). Per job: episodes,
+collisions, the collision share with its Wilson 95 % interval, mean avgSpd with its bootstrap 95 %
+interval (:mod:`mind.metrics.intervals`) and mean rmsAcc; and against the reference job (default:
+the first) on the episodes both ran (the same scenario id and seed): the collision discordance
+(this job collided and the reference did not / the reverse), the exact McNemar p-value and the
+paired Wilcoxon p-value of avgSpd. Writes the markdown table with each job's command and git
+revision, and a ``.csv`` beside it.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import shlex
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -36,7 +36,11 @@ from mind.metrics.intervals import (
 )
 from mind.report.dashboard import markdown_table
 from mind.report.records import atomic_write_text
-from mind.tasks.closed_loop import EPISODE_LOG, EpisodeRecord, episode_table
+from mind.report.sweep_records import read_json
+from mind.tasks.closed_loop import EPISODE_LOG, episode_table, read_episode_lines
+
+#: what makes two jobs' rows the same episode
+EPISODE_KEY = ("scenario_id", "seed")
 
 
 @dataclass(frozen=True)
@@ -56,8 +60,9 @@ def load_run(label: str, path: str | Path) -> Run:
     """Read one job dir (module docstring).
 
     Raises:
-        FileNotFoundError: the dir has no ``episodes.csv``.
-        ValueError: it lacks a column the comparison reads, or two rows share a seed.
+        FileNotFoundError: the dir has neither ``episodes.csv`` nor ``episodes.partial.jsonl``.
+        ValueError: no finished episode, a column the comparison reads is missing or has a missing
+            collision value, two rows are the same episode, or ``record.json`` is unreadable.
     """
     path = Path(path)
     csv = path / "episodes.csv"
@@ -65,27 +70,23 @@ def load_run(label: str, path: str | Path) -> Run:
         episodes = pd.read_csv(csv)
     elif (path / EPISODE_LOG).is_file():  # a job still running (or stopped): the episodes it finished
         csv = path / EPISODE_LOG
-        lines = csv.read_text().splitlines()[1:]  # the first line is the job's fingerprint
-        records = []
-        for line in lines:
-            try:
-                records.append(EpisodeRecord.from_json(json.loads(line)))
-            except (ValueError, KeyError, TypeError):  # a line cut by a kill
-                break
-        episodes = episode_table(records)
+        episodes = episode_table(read_episode_lines(csv.read_text().splitlines()[1:]))  # after the fingerprint
     else:
         raise FileNotFoundError(f"{path}: neither episodes.csv nor {EPISODE_LOG} (not a closed-loop job dir)")
     if episodes.empty:
         raise ValueError(f"{csv}: no finished episode")
-    missing = [c for c in ("seed", "collision", "avg_speed_mps", "rms_acc_mps2") if c not in episodes]
+    missing = [c for c in (*EPISODE_KEY, "collision", "avg_speed_mps", "rms_acc_mps2") if c not in episodes]
     if missing:
         raise ValueError(f"{csv}: missing column(s) {missing}")
-    if episodes["seed"].duplicated().any():
-        raise ValueError(f"{csv}: seeds repeat ({episodes['seed'][episodes['seed'].duplicated()].tolist()[:5]})")
-    record = json.loads((path / "record.json").read_text()) if (path / "record.json").is_file() else {}
+    if episodes["collision"].isna().any():
+        raise ValueError(f"{csv}: {int(episodes['collision'].isna().sum())} episode(s) without a collision value")
+    same = episodes.duplicated(list(EPISODE_KEY))
+    if same.any():
+        raise ValueError(f"{csv}: episodes repeat ({episodes.loc[same, 'scenario_id'].tolist()[:5]})")
+    record = read_json(path / "record.json") or {}
     over = path / ".hydra" / "overrides.yaml"
     overrides = tuple(str(o) for o in OmegaConf.load(over)) if over.is_file() else ()
-    return Run(label=label, path=path, episodes=episodes.set_index("seed", drop=False),
+    return Run(label=label, path=path, episodes=episodes.set_index(list(EPISODE_KEY), drop=False),
                revision=str(record.get("git_revision") or "unknown"), dirty=bool(record.get("git_dirty", True)),
                complete=record.get("status") == "complete", overrides=overrides)
 
@@ -103,18 +104,18 @@ def compare(runs: Sequence[Run], reference: str | None = None) -> pd.DataFrame:
     rows = []
     for run in runs:
         ep = run.episodes
-        hit = ep["collision"].astype(bool).to_numpy()
+        hit = ep["collision"].to_numpy(dtype=float) > 0.5
         lo, hi = wilson_interval(int(hit.sum()), len(hit))
         spd_lo, spd_hi = bootstrap_mean_interval(ep["avg_speed_mps"].to_numpy(dtype=float))
         row = {"run": run.label, "episodes": len(ep), "collisions": int(hit.sum()),
-               "collision_share": hit.mean() if len(hit) else np.nan, "collision_lo": lo, "collision_hi": hi,
+               "collision_share": hit.mean(), "collision_lo": lo, "collision_hi": hi,
                "avg_spd": ep["avg_speed_mps"].mean(), "avg_spd_lo": spd_lo, "avg_spd_hi": spd_hi,
                "rms_acc": ep["rms_acc_mps2"].mean()}
         common = ep.index.intersection(ref.episodes.index)
         row["paired_episodes"] = len(common)
         if run is not ref and len(common):
-            a = ep.loc[common, "collision"].astype(bool).to_numpy()
-            b = ref.episodes.loc[common, "collision"].astype(bool).to_numpy()
+            a = ep.loc[common, "collision"].to_numpy(dtype=float) > 0.5
+            b = ref.episodes.loc[common, "collision"].to_numpy(dtype=float) > 0.5
             row["only_this"], row["only_reference"] = int((a & ~b).sum()), int((b & ~a).sum())
             row["collision_p"] = paired_share_test(a.astype(float), b.astype(float))
             row["avg_spd_p"] = paired_mean_test(ep.loc[common, "avg_speed_mps"].to_numpy(dtype=float),
@@ -165,10 +166,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         runs.append(load_run(label, path))
     table = compare(runs, args.reference)
     reference = args.reference or runs[0].label
-    command = "python -m mind.report.compare_runs " + " ".join(f'--run "{s}"' for s in args.run)
+    words = [w for spec in args.run for w in ("--run", spec)]
     if args.reference:
-        command += f' --reference "{args.reference}"'
-    command += f' --title "{args.title}" --out {args.out}'
+        words += ["--reference", args.reference]
+    command = shlex.join(["python", "-m", "mind.report.compare_runs", *words, "--title", args.title,
+                          "--out", str(args.out)])
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, render(table, runs, reference, args.title, command))
     atomic_write_text(args.out.with_suffix(".csv"), table.to_csv(index=False))

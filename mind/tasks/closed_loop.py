@@ -389,6 +389,18 @@ class EpisodeRecord:
                              [float(x) for x in data["plan_latency_s"]])
 
 
+def read_episode_lines(lines: Sequence[str]) -> list[EpisodeRecord]:
+    """The episode records of an episode log's lines after its header, up to the first line that does
+    not parse (one cut by a kill)."""
+    done = []
+    for line in lines:
+        try:
+            done.append(EpisodeRecord.from_json(json.loads(line)))
+        except (ValueError, KeyError, TypeError):
+            break
+    return done
+
+
 class EpisodeLog:
     """The finished episodes of a job, one JSON line each, appended (and flushed to disk) as each
     episode ends. The first line holds a fingerprint of the job (:func:`job_fingerprint`: its resolved
@@ -408,12 +420,7 @@ class EpisodeLog:
             if head.get("fingerprint") != self.fingerprint:
                 log.warning("%s: written by another config, code or checkpoint; the episodes run again", self.path)
                 return []
-            done = []
-            for line in lines[1:]:
-                try:
-                    done.append(EpisodeRecord.from_json(json.loads(line)))
-                except (ValueError, KeyError, TypeError):  # a line cut by the kill: the episode runs again
-                    break
+            done = read_episode_lines(lines[1:])  # a line cut by the kill: that episode runs again
         except (ValueError, KeyError, TypeError, AttributeError) as err:
             log.warning("%s: unreadable (%s); the episodes run again", self.path, err)
             return []

@@ -438,10 +438,17 @@ def test_policy_log_prior_weighs_each_policy_by_its_tree_probability(name, tiny_
             planner.plan(obs)
             last = planner.last
             sel = last.selection
-            p = last.tree.prob[last.policies.policy_nodes]  # each trajectory tree's root child in the scenario tree
-            assert len(p) == sel.problem.num_trees and np.all(p > 0) and p.sum() == pytest.approx(1.0)
+            # each trajectory tree's first segment is the policy's root child in the scenario tree
+            prob = sel.problem
+            roots = [int(np.flatnonzero((prob.seg_tree.numpy() == b) & (prob.seg_parent.numpy() < 0))[0])
+                     for b in range(prob.num_trees)]
+            nodes = last.policies.segment_node[roots]
+            np.testing.assert_array_equal(nodes, last.tree.policies())
+            p = last.tree.prob[nodes]
+            assert np.all(p > 0) and p.sum() == pytest.approx(1.0)
             fallback = sel.result.fallback.numpy()
             score = np.where(fallback, -np.inf, sel.rewards.total.numpy() + kappa * np.log(p))
+            np.testing.assert_allclose(sel.score.numpy(), score)
             plain = np.where(fallback, -np.inf, sel.rewards.total.numpy())
             if np.isfinite(score).any():
                 assert sel.best_tree == int(np.argmax(score))

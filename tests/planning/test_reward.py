@@ -194,6 +194,12 @@ def test_policy_log_prior_shifts_the_selection_by_kappa_log_p() -> None:
     prior = ContingencyPlanner(cfg).plan(problem, policy_prob=p)
     assert prior.best_tree == worse
     torch.testing.assert_close(prior.rewards.total, q)  # the reward terms themselves are unchanged
+    torch.testing.assert_close(prior.score, q + kappa * torch.log(p))  # what the policies were ranked by
+    # kappa = 0 (the paper's selection) ignores any probabilities it is given
+    zero = ContingencyPlanner(base).plan(problem, policy_prob=torch.zeros(2))
+    assert zero.best_tree == plain.best_tree
+    torch.testing.assert_close(zero.first_control, plain.first_control, rtol=0, atol=0)
+    torch.testing.assert_close(zero.score, plain.rewards.total, rtol=0, atol=0)
     # half that weight is not enough; equal probabilities never change the selection
     half = dataclasses.replace(base, reward=dataclasses.replace(base.reward, policy_log_prior=kappa / 2.2))
     assert ContingencyPlanner(half).plan(problem, policy_prob=p).best_tree == 1 - worse

@@ -30,7 +30,8 @@ def _job(path: Path, seeds, collision, speed, partial: bool = False, revision: s
             lines.append(json.dumps(rec.to_json()))
         (path / EPISODE_LOG).write_text("\n".join(lines) + "\n" + '{"spec": {"sou')  # the last line cut by a kill
     else:
-        pd.DataFrame({"seed": seeds, "collision": np.asarray(collision, dtype=float), "avg_speed_mps": speed,
+        pd.DataFrame({"scenario_id": [f"synthetic-intersection-{s}" for s in seeds], "seed": seeds,
+                      "collision": np.asarray(collision, dtype=float), "avg_speed_mps": speed,
                       "rms_acc_mps2": 1.0}).to_csv(path / "episodes.csv", index=False)
     return path
 
@@ -41,10 +42,11 @@ def test_compare_pairs_on_common_seeds_and_matches_the_interval_functions(tmp_pa
     ca, cb = rng.random(40) < 0.3, rng.random(40) < 0.1
     va, vb = rng.normal(6.0, 0.5, 40), rng.normal(5.5, 0.5, 40)
     ref = load_run("ref", _job(tmp_path / "a", seeds, cb, vb))
-    # the other job ran 30 of those seeds plus 5 the reference did not
-    other_seeds = np.concatenate([seeds[:30], np.arange(900, 905)])
-    other = load_run("other", _job(tmp_path / "b", other_seeds, np.concatenate([ca[:30], [True] * 5]),
-                                   np.concatenate([va[:30], [7.0] * 5])))
+    # the other job ran 30 of those seeds, in another order, after 5 the reference did not
+    order = rng.permutation(30)
+    other_seeds = np.concatenate([np.arange(900, 905), seeds[:30][order]])
+    other = load_run("other", _job(tmp_path / "b", other_seeds, np.concatenate([[True] * 5, ca[:30][order]]),
+                                   np.concatenate([[7.0] * 5, va[:30][order]])))
     table = compare([ref, other]).set_index("run")
     assert table.loc["other", "episodes"] == 35 and table.loc["other", "collisions"] == ca[:30].sum() + 5
     lo, hi = wilson_interval(int(ca[:30].sum()) + 5, 35)
@@ -68,8 +70,20 @@ def test_bad_inputs_name_the_problem(tmp_path):
     with pytest.raises(FileNotFoundError, match="empty"):
         load_run("x", tmp_path / "empty")
     job = _job(tmp_path / "j", [1, 1], [0, 0], [5.0, 5.0])
-    with pytest.raises(ValueError, match="seeds repeat"):
+    with pytest.raises(ValueError, match="episodes repeat"):
         load_run("x", job)
+    broken = _job(tmp_path / "k", [1, 2], [0, 1], [5.0, 5.0])
+    pd.read_csv(broken / "episodes.csv").drop(columns="rms_acc_mps2").to_csv(broken / "episodes.csv", index=False)
+    with pytest.raises(ValueError, match="rms_acc_mps2"):
+        load_run("x", broken)
+    pd.read_csv(broken / "episodes.csv").assign(rms_acc_mps2=1.0, collision=[0.0, np.nan]).to_csv(
+        broken / "episodes.csv", index=False)
+    with pytest.raises(ValueError, match="without a collision value"):
+        load_run("x", broken)
+    corrupt = _job(tmp_path / "c", [1], [0], [5.0])
+    (corrupt / "record.json").write_text("{not json")
+    with pytest.raises(ValueError, match="record.json"):
+        load_run("x", corrupt)
     good = load_run("g", _job(tmp_path / "g", [1], [0], [5.0]))
     with pytest.raises(ValueError, match="reference"):
         compare([good], reference="nope")

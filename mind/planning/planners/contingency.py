@@ -151,8 +151,7 @@ class ContingencyTreePlanner:
             tree, x0, to_frame(route_xy, origin), obs.target_speed_mps, sizes, self.plan_dt_s, self.bridge, self.dtype
         )
         warm = self._warm_start(obs.time_s)
-        sel = self.contingency.plan(policies.problem, warm_start=warm,
-                                    policy_prob=torch.as_tensor(tree.prob[policies.policy_nodes]))
+        sel = self.contingency.plan(policies.problem, warm_start=warm, policy_prob=tree.prob[policies.policy_nodes])
         t2 = time.perf_counter()
         problem, result = policies.problem, sel.result
         best = sel.best_tree
