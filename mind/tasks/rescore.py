@@ -33,8 +33,9 @@ from mind.report.tuning import NOT_PARAMS, PROVENANCE, read_study, write_report
 
 log = logging.getLogger(__name__)
 REPO_ROOT = Path(__file__).resolve().parents[2]
-#: overrides of a first-stage trial that the second stage sets itself
-_SET_HERE = ("planner=", "scenario=", "task.num_episodes=")
+#: overrides of a trial that the second stage sets itself (``+tuning=``: a second-stage study scored
+#: again, a third stage on more episodes, carries its trials' own values only)
+_SET_HERE = ("planner=", "scenario=", "task.num_episodes=", "+tuning=")
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,8 @@ def _trial(study: Path, n: int, overrides: list[str], score: float | None, plann
 def test_the_best_trials_by_score_with_their_own_overrides(tmp_path: Path) -> None:
     study = tmp_path / "tune_nn_cp"
     _trial(study, 0, ["planner.optim.reward.lambda_eff=0.5"], 3.0)
-    _trial(study, 1, ["planner.optim.reward.lambda_eff=2.0", "task.num_episodes=5", "planner=nn_cp"], 5.0)
+    _trial(study, 1, ["+tuning=rescore", "planner.optim.reward.lambda_eff=2.0", "task.num_episodes=5", "planner=nn_cp"],
+           5.0)  # (a second-stage trial: scored again by a third stage, its +tuning is set anew)
     _trial(study, 2, ["planner.optim.reward.lambda_eff=1.0"], 5.0)  # a tie: the earlier trial first
     _trial(study, 3, ["planner.optim.reward.lambda_eff=9.0"], None, status="interrupted")
     picked = best_trials(study, 2)
@@ -35,7 +36,7 @@ def test_the_best_trials_by_score_with_their_own_overrides(tmp_path: Path) -> No
     # what the second stage sets itself (planner, episodes) and the study's experiment are not carried over
     assert picked[0].overrides == ("planner.optim.reward.lambda_eff=2.0",) and picked[0].planner == "nn_cp"
     cmd = rescore_command(picked[0], tmp_path / "out", 25, ("sim.synthetic.config.episode_length_s=5.4",))
-    assert cmd[2:5] == ["-m", "+tuning=rescore", "planner=nn_cp"]
+    assert cmd[2:5] == ["-m", "+tuning=rescore", "planner=nn_cp"] and cmd.count("+tuning=rescore") == 1
     assert "task.num_episodes=25" in cmd and f"hydra.sweep.dir={(tmp_path / 'out' / '1').as_posix()}" in cmd
     assert cmd[-1] == "sim.synthetic.config.episode_length_s=5.4" and len(best_trials(study, 10)) == 3
 
