@@ -1,4 +1,4 @@
-"""mind.report.compare_runs: closed-loop job dirs side by side, paired on their common seeds."""
+"""mind.tasks.compare_runs: closed-loop job dirs side by side, paired on their common seeds."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pandas as pd
 import pytest
 
 from mind.metrics.intervals import paired_mean_test, paired_share_test, wilson_interval
-from mind.report.compare_runs import compare, load_run, main
 from mind.tasks.closed_loop import EPISODE_LOG, EpisodeRecord, EpisodeSpec
+from mind.tasks.compare_runs import compare, load_run, main
 from mind.types import ScenarioKind
 
 

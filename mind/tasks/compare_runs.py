@@ -1,7 +1,7 @@
 """Closed-loop jobs side by side: collision share and avgSpd with their intervals, each job paired
 with a reference job on the same seeds.
 
-    python -m mind.report.compare_runs --run "MIND weights=DIR" --run "NN+CP weights=DIR2" \\
+    python -m mind.tasks.compare_runs --run "MIND weights=DIR" --run "NN+CP weights=DIR2" \\
         [--reference "NN+CP weights"] [--title T] --out results/analysis/NAME.md
 
 Each ``DIR`` is the run dir of one ``evaluate.py task=closed_loop`` job (its ``episodes.csv``,
@@ -152,7 +152,7 @@ def render(table: pd.DataFrame, runs: Sequence[Run], reference: str, title: str,
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m mind.report.compare_runs", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m mind.tasks.compare_runs", description=__doc__.split("\n\n")[0])
     parser.add_argument("--run", action="append", required=True, metavar="LABEL=DIR", help="a job dir and its label")
     parser.add_argument("--reference", default=None, help="the label every run is paired with (default: the first)")
     parser.add_argument("--title", default="Closed-loop jobs compared on the same seeds")
@@ -169,7 +169,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     words = [w for spec in args.run for w in ("--run", spec)]
     if args.reference:
         words += ["--reference", args.reference]
-    command = shlex.join(["python", "-m", "mind.report.compare_runs", *words, "--title", args.title,
+    command = shlex.join(["python", "-m", "mind.tasks.compare_runs", *words, "--title", args.title,
                           "--out", str(args.out)])
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, render(table, runs, reference, args.title, command))
