@@ -1,0 +1,3 @@
+- task=prediction
+- predictor=constant_velocity
+- data=av2_samples

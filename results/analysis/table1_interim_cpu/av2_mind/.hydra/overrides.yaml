@@ -1,0 +1,4 @@
+- task=prediction
+- predictor=mind
+- data=av2_samples
+- ckpt_path=checkpoints/scale/cpu/best.ckpt

@@ -1,0 +1,10 @@
+- task=prediction
+- predictor=mind
+- data=synthetic
+- +data/synthetic_world=av2_like
+- +data/real_maps=av2_samples
+- data.synthetic.mix=[0.3,1.5,8.2,1.1]
+- data.synthetic.num_train=100000
+- data.synthetic.num_val=2000
+- data.num_workers=0
+- ckpt_path=checkpoints/scale/cpu/best.ckpt
