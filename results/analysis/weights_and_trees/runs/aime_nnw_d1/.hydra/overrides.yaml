@@ -1,0 +1,10 @@
+- task=closed_loop
+- planner=aime
+- scenario=tune_slow
+- task.num_episodes=80
+- task.num_threads=1
+- planner.optim.ilqr.costs.decision=0.13404984640875658
+- planner.optim.ilqr.costs.collision=1483.3420540548518
+- planner.optim.reward.lambda_safe=9.397785732840362
+- planner.optim.reward.lambda_eff=0.197199650476106
+- planner.tree.max_depth=1
