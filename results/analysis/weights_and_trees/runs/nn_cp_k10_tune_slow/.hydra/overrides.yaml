@@ -2,5 +2,5 @@
 - planner=nn_cp
 - scenario=tune_slow
 - task.num_episodes=80
-- task.num_threads=1
+- task.num_threads=2
 - planner.optim.reward.policy_log_prior=10
