@@ -21,4 +21,6 @@ hydra:
     params:
       planner.tree.beta: interval(3.0, 15.0)
       planner.tree.delta_rad: interval(0.26, 1.05)
-      planner.tree.max_depth: int(interval(3, 6))
+      # [1, 6]: the study at dc50049 searched [3, 6] only; on the tuning seeds shallower trees drove
+      # faster at equal weights with no more collisions (results/analysis/weights_and_trees/README.md)
+      planner.tree.max_depth: int(interval(1, 6))
