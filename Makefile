@@ -64,7 +64,7 @@ episodes: setup
 # the experiments of Tables I-III with smaller sweeps and fewer sequences / episodes.
 QUICK_DIR ?= /tmp/mind-quick
 reproduce-quick: setup
-	$(PY) evaluate.py -m experiment=table1 hydra.sweeper.params.data=synthetic data.synthetic.num_test=16 \
+	$(PY) evaluate.py -m experiment=table1 hydra.sweeper.params.data=synthetic_av2_like data.synthetic.num_test=16 \
 	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table1 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)
 	$(PY) evaluate.py -m experiment=table1 hydra.sweeper.params.data=av2_samples \
 	  hydra.sweep.dir=$(QUICK_DIR)/multirun/table1 hydra.callbacks.aggregate.results_dir=$(QUICK_DIR)

@@ -14,6 +14,7 @@ rows:
     source: data
     labels:
       synthetic: synthetic test split
+      synthetic_av2_like: synthetic test split (AV2-like world + sample maps)
       av2_samples: AV2 samples (4)
       av2_test: AV2 test split (paper)
   - name: method
