@@ -12,17 +12,18 @@ defaults:
 
 name: aime
 # Chosen by experiment=tune_aime (the procedure every planner is tuned with: 40 trials x
-# (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml; then its 5 best trials
-# scored again on 25 `rescore` + 25 `rescore_slow` unseen episodes, python -m mind.tasks.rescore,
-# conf/tuning/rescore.yaml): trial 12 of the study at dc50049, the best of the second
-# stage (at 1798ab1's code), on the planners' network: results/tuning/tune_aime.md (MIND's own knobs
-# beta, delta and d_max searched beside the shared weights) and results/tuning/rescore_tune_aime.md.
+# (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml; its 5 best trials
+# scored again on 25 `rescore` + 25 `rescore_slow` unseen episodes, then the 2 best of those on 100 + 100,
+# python -m mind.tasks.rescore, conf/tuning/rescore.yaml): trial 23 of the study at 0c530f9 (d_max
+# searched in [1, 6]), the best of the third stage, on the planners' network: results/tuning/tune_aime.md
+# (MIND's own knobs beta, delta and d_max searched beside the shared weights),
+# results/tuning/rescore_tune_aime.md and results/tuning/rescore_rescore_tune_aime.md.
 # Every aime_<extra> ablation row inherits them; the tree knobs are in planner/tree_closed_loop/aime.yaml.
 optim:
   ilqr:
     costs:
-      decision: 0.03713047471970113
-      collision: 417.36606663702423
+      decision: 0.08490602473962307
+      collision: 266.9558749002845
   reward:
-    lambda_safe: 2.2764576235539935
-    lambda_eff: 0.9373297472336304
+    lambda_safe: 1.1915781909709116
+    lambda_eff: 1.878693949873485

@@ -78,7 +78,7 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
             scenario = record["config"].get("scenario")
             aliases = (record["config"].get("task") or {}).get("aliases") or {}
         row.update(status=record.get("status", "not started"), git_revision=record.get("git_revision"),
-                   git_dirty=record.get("git_dirty"))
+                   git_dirty=record.get("git_dirty"), code=(record.get("inputs") or {}).get("code"))
         metrics = json.loads((job / "metrics.json").read_text()) if (job / "metrics.json").is_file() else {}
         row.update({k: float(metrics.get(k, math.nan)) for k in METRICS})
         rows.append(row)
@@ -130,7 +130,7 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
     best = OmegaConf.to_container(OmegaConf.load(results)) if results.is_file() else None
     # the tuned parameters are the sampler's (other overrides of the command are settings, not choices)
     # (a grid study's: the overrides that vary across its trials; one set on every trial is a setting)
-    overrides = [c for c in frame.columns if c not in ("trial", "status", "git_revision", "git_dirty", *METRICS)]
+    overrides = [c for c in frame.columns if c not in ("trial", "status", "git_revision", "git_dirty", "code", *METRICS)]
     params = list(best["best_params"]) if best else (
         [c for c in overrides if frame[c].astype(str).nunique() > 1] or overrides)
     missing = [p for p in params if p not in frame.columns]
@@ -154,6 +154,11 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
     flags = done["git_dirty"]
     tree = ("some trials from a dirty tree" if flags.eq(True).any() else
             "tree state not recorded for some trials" if flags.isna().any() else "clean tree")
+    # the code the trials ran (records.code_fingerprint: mind, conf and the entry points as run), which a
+    # dirty tree whose edits lie elsewhere (a report written beside the trials) leaves as it is
+    codes = sorted({str(c)[:12] for c in done["code"] if isinstance(c, str) and c}) if "code" in done else []
+    if codes:
+        tree += f"; code fingerprint {', '.join(f'`{c}`' for c in codes)}"
     n_ep = int(done["sim/num_episodes"].max()) if done["sim/num_episodes"].notna().any() else 0
 
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -15,13 +15,17 @@ ALIASES = {"tune": {"suite": True, "first_seed": 3500000, "kind": "intersection"
            "tune_both": {"parts": ["tune", "tune_slow"]}}
 
 
-def _trial(sweep: Path, n: int, params: dict, metrics: dict | None, status: str = "complete") -> None:
+def _trial(sweep: Path, n: int, params: dict, metrics: dict | None, status: str = "complete",
+           dirty: bool = False, code: str | None = None) -> None:
     job = sweep / str(n)
     (job / ".hydra").mkdir(parents=True)
     lines = [f"- {k}={v}" for k, v in params.items()] + ["- experiment=tune_toy"]
     (job / ".hydra" / "overrides.yaml").write_text("\n".join(lines) + "\n")
-    (job / "record.json").write_text(json.dumps({"status": status, "git_revision": "abc1234def", "git_dirty": False,
-                                                 "config": {"scenario": "tune_both", "task": {"aliases": ALIASES}}}))
+    record = {"status": status, "git_revision": "abc1234def", "git_dirty": dirty,
+              "config": {"scenario": "tune_both", "task": {"aliases": ALIASES}}}
+    if code is not None:
+        record["inputs"] = {"code": code}
+    (job / "record.json").write_text(json.dumps(record))
     if metrics is not None:
         (job / "metrics.json").write_text(json.dumps(metrics))
 
@@ -94,3 +98,21 @@ def test_an_alias_is_described_from_the_config_it_ran_with() -> None:
     assert describe_alias(ALIASES, "missing") == "see the trials config"
     assert describe_alias({"scen1": {"av2": "24520ce8", "synthetic_seed": 3000101}}, "scen1") == \
         "av2 24520ce8, synthetic_seed 3000101"
+
+
+def test_the_header_names_the_code_the_trials_ran_beside_a_dirty_tree(tmp_path: Path) -> None:
+    """A trial from a dirty tree whose code fingerprint is the clean trials' ran the same code (the edits
+    lay outside mind/, conf/ and the entry points); the header says both, and a trial of other code shows
+    as a second fingerprint."""
+    sweep = tmp_path / "tune_toy"
+    _trial(sweep, 0, {"planner.a": 1.5}, _metrics(2.0, 0.0), code="7ba4e7405230" + "0" * 52)
+    _trial(sweep, 1, {"planner.a": 3.0}, _metrics(4.0, 0.0), dirty=True, code="7ba4e7405230" + "0" * 52)
+    (sweep / "optimization_results.yaml").write_text("name: optuna\nbest_params:\n  planner.a: 3.0\nbest_value: 4.0\n")
+    main([str(sweep), "--out", str(tmp_path / "out")])
+    header = (tmp_path / "out" / "tune_toy.md").read_text().split("## Chosen values")[0]
+    assert "(some trials from a dirty tree; code fingerprint `7ba4e7405230`)" in header
+    assert "code" not in (tmp_path / "out" / "tune_toy.md").read_text().split("## Best")[1].split("\n")[2]  # not a tuned column
+    _trial(sweep, 2, {"planner.a": 0.5}, _metrics(1.0, 0.0), code="ffff" + "0" * 60)
+    main([str(sweep), "--out", str(tmp_path / "out")])
+    header = (tmp_path / "out" / "tune_toy.md").read_text().split("## Chosen values")[0]
+    assert "code fingerprint `7ba4e7405230`, `ffff00000000`" in header
