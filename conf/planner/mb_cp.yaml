@@ -21,8 +21,10 @@ name: mb_cp
 # Chosen by experiment=tune_mb_cp (the procedure every planner is tuned with: 40 trials x
 # (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml; then its 5 best trials
 # scored again on 25 `rescore` + 25 `rescore_slow` unseen episodes, python -m mind.tasks.rescore,
-# conf/tuning/rescore.yaml): trial 4 of the study at dc50049, the best of the second
-# stage (at 1798ab1's code): results/tuning/tune_mb_cp.md and results/tuning/rescore_tune_mb_cp.md
+# conf/tuning/rescore.yaml; then the 2 best of those on 100 + 100): trial 4 of the study at dc50049,
+# the best of the second stage (at 1798ab1's code) and of the third (at 0c530f9):
+# results/tuning/tune_mb_cp.md, results/tuning/rescore_tune_mb_cp.md and
+# results/tuning/rescore_rescore_tune_mb_cp.md
 # (3 hypotheses per key agent, ModelBasedConfig's default). The _guard / _margin ablation rows inherit these values; mb_cp_simple
 # keeps its own structure. The model values depart from ModelBasedConfig's defaults, which stay MARC's
 # starting point:

@@ -9,9 +9,10 @@ name: nn_cp
 # Chosen by experiment=tune_nn_cp (the procedure every planner is tuned with: 40 trials x
 # (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml; then its 5 best trials
 # scored again on 25 `rescore` + 25 `rescore_slow` unseen episodes, python -m mind.tasks.rescore,
-# conf/tuning/rescore.yaml): trial 35 of the study at dc50049, the best of the second
-# stage (at 1798ab1's code), on the planners' network: results/tuning/tune_nn_cp.md and
-# results/tuning/rescore_tune_nn_cp.md. The _guard / _margin / _input_budget ablation rows inherit these values.
+# conf/tuning/rescore.yaml; then the 2 best of those on 100 + 100): trial 35 of the study at dc50049,
+# the best of the second stage (at 1798ab1's code) and of the third (at 0c530f9), on the planners'
+# network: results/tuning/tune_nn_cp.md, results/tuning/rescore_tune_nn_cp.md and
+# results/tuning/rescore_rescore_tune_nn_cp.md. The _guard / _margin / _input_budget ablation rows inherit these values.
 optim:
   ilqr:
     costs:

@@ -119,18 +119,18 @@ hydra:
     task:
     - +tuning=rescore
     - planner=aime
-    - planner.optim.ilqr.costs.decision=0.04063546602385142
-    - planner.optim.ilqr.costs.collision=1686.789780449623
-    - planner.optim.reward.lambda_safe=2.731281572388558
-    - planner.optim.reward.lambda_eff=0.7368300984112072
-    - planner.tree.beta=9.465970012901357
-    - planner.tree.delta_rad=0.8696734944334125
-    - planner.tree.max_depth=4
+    - planner.optim.ilqr.costs.decision=0.22137094710249205
+    - planner.optim.ilqr.costs.collision=265.41811597276126
+    - planner.optim.reward.lambda_safe=15.58974187642498
+    - planner.optim.reward.lambda_eff=1.43858058467107
+    - planner.tree.beta=6.978771534097139
+    - planner.tree.delta_rad=0.4609524720719929
+    - planner.tree.max_depth=1
     - task.num_episodes=25
   job:
     name: evaluate
     chdir: false
-    override_dirname: +tuning=rescore,planner.optim.ilqr.costs.collision=1686.789780449623,planner.optim.ilqr.costs.decision=0.04063546602385142,planner.optim.reward.lambda_eff=0.7368300984112072,planner.optim.reward.lambda_safe=2.731281572388558,planner.tree.beta=9.465970012901357,planner.tree.delta_rad=0.8696734944334125,planner.tree.max_depth=4,planner=aime,task.num_episodes=25
+    override_dirname: +tuning=rescore,planner.optim.ilqr.costs.collision=265.41811597276126,planner.optim.ilqr.costs.decision=0.22137094710249205,planner.optim.reward.lambda_eff=1.43858058467107,planner.optim.reward.lambda_safe=15.58974187642498,planner.tree.beta=6.978771534097139,planner.tree.delta_rad=0.4609524720719929,planner.tree.max_depth=1,planner=aime,task.num_episodes=25
     id: ???
     num: ???
     config_name: evaluate
@@ -149,12 +149,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: /tmp/work/wt/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/conf
+    - path: /tmp/work/wt/main/conf
       schema: file
       provider: main
     - path: ''
@@ -258,11 +258,11 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 9.465970012901357
+    beta: 6.978771534097139
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 0.8696734944334125
-    max_depth: 4
+    delta_rad: 0.4609524720719929
+    max_depth: 1
     abandon_at_max_depth: true
     horizon_steps: 50
     prob_floor: 0.001
@@ -302,9 +302,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.04063546602385142
+        decision: 0.22137094710249205
         decision_min_std_m: 0.5
-        collision: 1686.789780449623
+        collision: 265.41811597276126
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -341,8 +341,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 2.731281572388558
-      lambda_eff: 0.7368300984112072
+      lambda_safe: 15.58974187642498
+      lambda_eff: 1.43858058467107
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -351,6 +351,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50

@@ -119,18 +119,18 @@ hydra:
     task:
     - +tuning=rescore
     - planner=aime
-    - planner.optim.ilqr.costs.decision=0.04063546602385142
-    - planner.optim.ilqr.costs.collision=1686.789780449623
-    - planner.optim.reward.lambda_safe=2.731281572388558
-    - planner.optim.reward.lambda_eff=0.7368300984112072
-    - planner.tree.beta=9.465970012901357
-    - planner.tree.delta_rad=0.8696734944334125
-    - planner.tree.max_depth=4
+    - planner.optim.ilqr.costs.decision=0.22137094710249205
+    - planner.optim.ilqr.costs.collision=265.41811597276126
+    - planner.optim.reward.lambda_safe=15.58974187642498
+    - planner.optim.reward.lambda_eff=1.43858058467107
+    - planner.tree.beta=6.978771534097139
+    - planner.tree.delta_rad=0.4609524720719929
+    - planner.tree.max_depth=1
     - task.num_episodes=25
   job:
     name: evaluate
     chdir: false
-    override_dirname: +tuning=rescore,planner.optim.ilqr.costs.collision=1686.789780449623,planner.optim.ilqr.costs.decision=0.04063546602385142,planner.optim.reward.lambda_eff=0.7368300984112072,planner.optim.reward.lambda_safe=2.731281572388558,planner.tree.beta=9.465970012901357,planner.tree.delta_rad=0.8696734944334125,planner.tree.max_depth=4,planner=aime,task.num_episodes=25
+    override_dirname: +tuning=rescore,planner.optim.ilqr.costs.collision=265.41811597276126,planner.optim.ilqr.costs.decision=0.22137094710249205,planner.optim.reward.lambda_eff=1.43858058467107,planner.optim.reward.lambda_safe=15.58974187642498,planner.tree.beta=6.978771534097139,planner.tree.delta_rad=0.4609524720719929,planner.tree.max_depth=1,planner=aime,task.num_episodes=25
     id: '0'
     num: 0
     config_name: evaluate
@@ -149,12 +149,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: /tmp/work/wt/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/conf
+    - path: /tmp/work/wt/main/conf
       schema: file
       provider: main
     - path: ''
@@ -163,7 +163,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/multirun/rescore_tune_aime/19
+    output_dir: /tmp/work/wt/main/multirun/rescore_tune_aime/19
     choices:
       tuning: rescore
       experiment: null

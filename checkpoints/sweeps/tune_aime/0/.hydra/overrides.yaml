@@ -4,5 +4,5 @@
 - planner.optim.reward.lambda_eff=1.135278047694104
 - planner.tree.beta=8.083857592066856
 - planner.tree.delta_rad=0.7702563493226584
-- planner.tree.max_depth=4
+- planner.tree.max_depth=3
 - experiment=tune_aime

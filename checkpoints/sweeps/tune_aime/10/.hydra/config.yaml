@@ -54,11 +54,11 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 4.796576895819878
+    beta: 7.548905628533974
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 0.8721238350215412
-    max_depth: 5
+    delta_rad: 0.291138854034797
+    max_depth: 2
     abandon_at_max_depth: true
     horizon_steps: 50
     prob_floor: 0.001
@@ -98,9 +98,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.16233314135357674
+        decision: 0.3754121658737615
         decision_min_std_m: 0.5
-        collision: 310.0925268396263
+        collision: 239.1751857908611
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -137,8 +137,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 3.31926134179503
-      lambda_eff: 1.5137377941747612
+      lambda_safe: 2.253447014417787
+      lambda_eff: 1.7303713470189674
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -147,6 +147,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -393,3 +394,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.16233314135357674
-- planner.optim.ilqr.costs.collision=310.0925268396263
-- planner.optim.reward.lambda_safe=3.31926134179503
-- planner.optim.reward.lambda_eff=1.5137377941747612
-- planner.tree.beta=4.796576895819878
-- planner.tree.delta_rad=0.8721238350215412
-- planner.tree.max_depth=5
+- planner.optim.ilqr.costs.decision=0.3754121658737615
+- planner.optim.ilqr.costs.collision=239.1751857908611
+- planner.optim.reward.lambda_safe=2.253447014417787
+- planner.optim.reward.lambda_eff=1.7303713470189674
+- planner.tree.beta=7.548905628533974
+- planner.tree.delta_rad=0.291138854034797
+- planner.tree.max_depth=2
 - experiment=tune_aime

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -33,7 +44,7 @@ hydra:
       planner.optim.reward.lambda_eff: interval(0.1, 2.0)
       planner.tree.beta: interval(3.0, 15.0)
       planner.tree.delta_rad: interval(0.26, 1.05)
-      planner.tree.max_depth: int(interval(3, 6))
+      planner.tree.max_depth: int(interval(1, 6))
     custom_search_space: null
   help:
     app_name: ${hydra.job.name}
@@ -138,21 +149,23 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.20358789268981287
-    - planner.optim.ilqr.costs.collision=365.95192178531136
-    - planner.optim.reward.lambda_safe=2.1161155345001674
-    - planner.optim.reward.lambda_eff=1.965845753828948
-    - planner.tree.beta=3.3500162769812314
-    - planner.tree.delta_rad=0.826943233797325
-    - planner.tree.max_depth=4
+    - planner.optim.ilqr.costs.decision=0.41589524298119473
+    - planner.optim.ilqr.costs.collision=253.5010494531908
+    - planner.optim.reward.lambda_safe=20.04220473072957
+    - planner.optim.reward.lambda_eff=0.8529280879109191
+    - planner.tree.beta=8.786640366267925
+    - planner.tree.delta_rad=0.2802194747757945
+    - planner.tree.max_depth=2
     - experiment=tune_aime
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.optim.ilqr.costs.collision=365.95192178531136,planner.optim.ilqr.costs.decision=0.20358789268981287,planner.optim.reward.lambda_eff=1.965845753828948,planner.optim.reward.lambda_safe=2.1161155345001674,planner.tree.beta=3.3500162769812314,planner.tree.delta_rad=0.826943233797325,planner.tree.max_depth=4
-    id: '11'
+    override_dirname: planner.optim.ilqr.costs.collision=253.5010494531908,planner.optim.ilqr.costs.decision=0.41589524298119473,planner.optim.reward.lambda_eff=0.8529280879109191,planner.optim.reward.lambda_safe=20.04220473072957,planner.tree.beta=8.786640366267925,planner.tree.delta_rad=0.2802194747757945,planner.tree.max_depth=2
+    id: evaluate_11
     num: 11
     config_name: evaluate
     env_set: {}
@@ -170,12 +183,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/wt/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/wt/main/conf
       schema: file
       provider: main
     - path: ''
@@ -184,7 +197,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_aime/11
+    output_dir: /tmp/work/wt/main/multirun/tune_aime/11
     choices:
       experiment: tune_aime
       tuning: closed_loop
@@ -221,6 +234,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

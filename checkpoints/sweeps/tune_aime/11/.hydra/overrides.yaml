@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.20358789268981287
-- planner.optim.ilqr.costs.collision=365.95192178531136
-- planner.optim.reward.lambda_safe=2.1161155345001674
-- planner.optim.reward.lambda_eff=1.965845753828948
-- planner.tree.beta=3.3500162769812314
-- planner.tree.delta_rad=0.826943233797325
-- planner.tree.max_depth=4
+- planner.optim.ilqr.costs.decision=0.41589524298119473
+- planner.optim.ilqr.costs.collision=253.5010494531908
+- planner.optim.reward.lambda_safe=20.04220473072957
+- planner.optim.reward.lambda_eff=0.8529280879109191
+- planner.tree.beta=8.786640366267925
+- planner.tree.delta_rad=0.2802194747757945
+- planner.tree.max_depth=2
 - experiment=tune_aime

@@ -54,10 +54,10 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 4.484179873343466
+    beta: 5.362993371014701
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 0.8761713188455496
+    delta_rad: 0.30340638212516274
     max_depth: 4
     abandon_at_max_depth: true
     horizon_steps: 50
@@ -98,9 +98,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.03713047471970113
+        decision: 0.25500638809991566
         decision_min_std_m: 0.5
-        collision: 417.36606663702423
+        collision: 306.5501784276167
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -137,8 +137,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 2.2764576235539935
-      lambda_eff: 0.9373297472336304
+      lambda_safe: 14.423034320885332
+      lambda_eff: 1.7942693451424354
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -147,6 +147,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -393,3 +394,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.03713047471970113
-- planner.optim.ilqr.costs.collision=417.36606663702423
-- planner.optim.reward.lambda_safe=2.2764576235539935
-- planner.optim.reward.lambda_eff=0.9373297472336304
-- planner.tree.beta=4.484179873343466
-- planner.tree.delta_rad=0.8761713188455496
+- planner.optim.ilqr.costs.decision=0.25500638809991566
+- planner.optim.ilqr.costs.collision=306.5501784276167
+- planner.optim.reward.lambda_safe=14.423034320885332
+- planner.optim.reward.lambda_eff=1.7942693451424354
+- planner.tree.beta=5.362993371014701
+- planner.tree.delta_rad=0.30340638212516274
 - planner.tree.max_depth=4
 - experiment=tune_aime

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.11500811388353469
-- planner.optim.ilqr.costs.collision=219.5337200676307
-- planner.optim.reward.lambda_safe=8.53172029234816
-- planner.optim.reward.lambda_eff=0.890856393396853
-- planner.tree.beta=3.5018230261445438
-- planner.tree.delta_rad=0.9039728780028476
-- planner.tree.max_depth=4
+- planner.optim.ilqr.costs.decision=0.26940472407939386
+- planner.optim.ilqr.costs.collision=2769.787765606715
+- planner.optim.reward.lambda_safe=10.84685475699
+- planner.optim.reward.lambda_eff=1.905962464554114
+- planner.tree.beta=7.947564671225039
+- planner.tree.delta_rad=0.36558728138866925
+- planner.tree.max_depth=3
 - experiment=tune_aime

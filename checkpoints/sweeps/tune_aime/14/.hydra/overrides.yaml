@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.008004982306349936
-- planner.optim.ilqr.costs.collision=302.722169457207
-- planner.optim.reward.lambda_safe=2.1696641035052164
-- planner.optim.reward.lambda_eff=0.9900022850600874
-- planner.tree.beta=8.468693663741561
-- planner.tree.delta_rad=0.8925960438636023
-- planner.tree.max_depth=4
+- planner.optim.ilqr.costs.decision=0.38277224612950006
+- planner.optim.ilqr.costs.collision=1249.1076281004634
+- planner.optim.reward.lambda_safe=7.432343866869822
+- planner.optim.reward.lambda_eff=1.4414291285536494
+- planner.tree.beta=13.991668260138905
+- planner.tree.delta_rad=0.42574213999808047
+- planner.tree.max_depth=2
 - experiment=tune_aime

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -33,7 +44,7 @@ hydra:
       planner.optim.reward.lambda_eff: interval(0.1, 2.0)
       planner.tree.beta: interval(3.0, 15.0)
       planner.tree.delta_rad: interval(0.26, 1.05)
-      planner.tree.max_depth: int(interval(3, 6))
+      planner.tree.max_depth: int(interval(1, 6))
     custom_search_space: null
   help:
     app_name: ${hydra.job.name}
@@ -138,21 +149,23 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.12098286234885511
-    - planner.optim.ilqr.costs.collision=751.7381532164434
-    - planner.optim.reward.lambda_safe=2.600528346743851
-    - planner.optim.reward.lambda_eff=0.6922333051002121
-    - planner.tree.beta=3.099158477951331
-    - planner.tree.delta_rad=0.8505209535110569
-    - planner.tree.max_depth=3
+    - planner.optim.ilqr.costs.decision=0.3572233989467017
+    - planner.optim.ilqr.costs.collision=501.4584390957444
+    - planner.optim.reward.lambda_safe=8.384368652990847
+    - planner.optim.reward.lambda_eff=1.0610309943698406
+    - planner.tree.beta=3.143231577097629
+    - planner.tree.delta_rad=0.45867886054963924
+    - planner.tree.max_depth=1
     - experiment=tune_aime
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.optim.ilqr.costs.collision=751.7381532164434,planner.optim.ilqr.costs.decision=0.12098286234885511,planner.optim.reward.lambda_eff=0.6922333051002121,planner.optim.reward.lambda_safe=2.600528346743851,planner.tree.beta=3.099158477951331,planner.tree.delta_rad=0.8505209535110569,planner.tree.max_depth=3
-    id: '15'
+    override_dirname: planner.optim.ilqr.costs.collision=501.4584390957444,planner.optim.ilqr.costs.decision=0.3572233989467017,planner.optim.reward.lambda_eff=1.0610309943698406,planner.optim.reward.lambda_safe=8.384368652990847,planner.tree.beta=3.143231577097629,planner.tree.delta_rad=0.45867886054963924,planner.tree.max_depth=1
+    id: evaluate_15
     num: 15
     config_name: evaluate
     env_set: {}
@@ -170,12 +183,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/wt/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/wt/main/conf
       schema: file
       provider: main
     - path: ''
@@ -184,7 +197,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_aime/15
+    output_dir: /tmp/work/wt/main/multirun/tune_aime/15
     choices:
       experiment: tune_aime
       tuning: closed_loop
@@ -221,6 +234,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

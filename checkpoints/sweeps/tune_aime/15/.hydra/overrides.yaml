@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.12098286234885511
-- planner.optim.ilqr.costs.collision=751.7381532164434
-- planner.optim.reward.lambda_safe=2.600528346743851
-- planner.optim.reward.lambda_eff=0.6922333051002121
-- planner.tree.beta=3.099158477951331
-- planner.tree.delta_rad=0.8505209535110569
-- planner.tree.max_depth=3
+- planner.optim.ilqr.costs.decision=0.3572233989467017
+- planner.optim.ilqr.costs.collision=501.4584390957444
+- planner.optim.reward.lambda_safe=8.384368652990847
+- planner.optim.reward.lambda_eff=1.0610309943698406
+- planner.tree.beta=3.143231577097629
+- planner.tree.delta_rad=0.45867886054963924
+- planner.tree.max_depth=1
 - experiment=tune_aime

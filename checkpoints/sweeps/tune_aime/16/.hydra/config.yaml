@@ -54,10 +54,10 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 4.598259974843618
+    beta: 12.69196030831874
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 0.9769247951512497
+    delta_rad: 0.6378371224174623
     max_depth: 3
     abandon_at_max_depth: true
     horizon_steps: 50
@@ -98,9 +98,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.08788521509147024
+        decision: 0.26703644809773
         decision_min_std_m: 0.5
-        collision: 635.7232192473415
+        collision: 728.3868622977326
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -137,8 +137,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 15.838800874885864
-      lambda_eff: 1.8525392955376425
+      lambda_safe: 22.123527441619203
+      lambda_eff: 1.9797832606583254
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -147,6 +147,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -393,3 +394,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

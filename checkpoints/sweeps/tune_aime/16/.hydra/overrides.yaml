@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.08788521509147024
-- planner.optim.ilqr.costs.collision=635.7232192473415
-- planner.optim.reward.lambda_safe=15.838800874885864
-- planner.optim.reward.lambda_eff=1.8525392955376425
-- planner.tree.beta=4.598259974843618
-- planner.tree.delta_rad=0.9769247951512497
+- planner.optim.ilqr.costs.decision=0.26703644809773
+- planner.optim.ilqr.costs.collision=728.3868622977326
+- planner.optim.reward.lambda_safe=22.123527441619203
+- planner.optim.reward.lambda_eff=1.9797832606583254
+- planner.tree.beta=12.69196030831874
+- planner.tree.delta_rad=0.6378371224174623
 - planner.tree.max_depth=3
 - experiment=tune_aime

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.03573866610846759
-- planner.optim.ilqr.costs.collision=847.8415986672841
-- planner.optim.reward.lambda_safe=1.6827402659383868
-- planner.optim.reward.lambda_eff=1.8991734014133184
-- planner.tree.beta=3.085335381436123
-- planner.tree.delta_rad=1.0425191025476266
-- planner.tree.max_depth=3
+- planner.optim.ilqr.costs.decision=0.31635752069907036
+- planner.optim.ilqr.costs.collision=372.81836884117246
+- planner.optim.reward.lambda_safe=11.57631134294761
+- planner.optim.reward.lambda_eff=1.8710929990137872
+- planner.tree.beta=12.9414603365158
+- planner.tree.delta_rad=0.4152863387385829
+- planner.tree.max_depth=4
 - experiment=tune_aime

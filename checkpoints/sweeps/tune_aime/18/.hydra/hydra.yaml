@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -33,7 +44,7 @@ hydra:
       planner.optim.reward.lambda_eff: interval(0.1, 2.0)
       planner.tree.beta: interval(3.0, 15.0)
       planner.tree.delta_rad: interval(0.26, 1.05)
-      planner.tree.max_depth: int(interval(3, 6))
+      planner.tree.max_depth: int(interval(1, 6))
     custom_search_space: null
   help:
     app_name: ${hydra.job.name}
@@ -138,21 +149,23 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.29369357612132896
-    - planner.optim.ilqr.costs.collision=265.64907705012916
-    - planner.optim.reward.lambda_safe=1.9049986113757775
-    - planner.optim.reward.lambda_eff=1.086449178112662
-    - planner.tree.beta=7.85184026207545
-    - planner.tree.delta_rad=1.035396505165999
-    - planner.tree.max_depth=3
+    - planner.optim.ilqr.costs.decision=0.28085847242001344
+    - planner.optim.ilqr.costs.collision=580.2005375455824
+    - planner.optim.reward.lambda_safe=2.120201880516722
+    - planner.optim.reward.lambda_eff=1.5645611845785248
+    - planner.tree.beta=10.237408210120142
+    - planner.tree.delta_rad=0.569070702796516
+    - planner.tree.max_depth=5
     - experiment=tune_aime
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.optim.ilqr.costs.collision=265.64907705012916,planner.optim.ilqr.costs.decision=0.29369357612132896,planner.optim.reward.lambda_eff=1.086449178112662,planner.optim.reward.lambda_safe=1.9049986113757775,planner.tree.beta=7.85184026207545,planner.tree.delta_rad=1.035396505165999,planner.tree.max_depth=3
-    id: '18'
+    override_dirname: planner.optim.ilqr.costs.collision=580.2005375455824,planner.optim.ilqr.costs.decision=0.28085847242001344,planner.optim.reward.lambda_eff=1.5645611845785248,planner.optim.reward.lambda_safe=2.120201880516722,planner.tree.beta=10.237408210120142,planner.tree.delta_rad=0.569070702796516,planner.tree.max_depth=5
+    id: evaluate_18
     num: 18
     config_name: evaluate
     env_set: {}
@@ -170,12 +183,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/wt/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/wt/main/conf
       schema: file
       provider: main
     - path: ''
@@ -184,7 +197,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_aime/18
+    output_dir: /tmp/work/wt/main/multirun/tune_aime/18
     choices:
       experiment: tune_aime
       tuning: closed_loop
@@ -221,6 +234,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.29369357612132896
-- planner.optim.ilqr.costs.collision=265.64907705012916
-- planner.optim.reward.lambda_safe=1.9049986113757775
-- planner.optim.reward.lambda_eff=1.086449178112662
-- planner.tree.beta=7.85184026207545
-- planner.tree.delta_rad=1.035396505165999
-- planner.tree.max_depth=3
+- planner.optim.ilqr.costs.decision=0.28085847242001344
+- planner.optim.ilqr.costs.collision=580.2005375455824
+- planner.optim.reward.lambda_safe=2.120201880516722
+- planner.optim.reward.lambda_eff=1.5645611845785248
+- planner.tree.beta=10.237408210120142
+- planner.tree.delta_rad=0.569070702796516
+- planner.tree.max_depth=5
 - experiment=tune_aime

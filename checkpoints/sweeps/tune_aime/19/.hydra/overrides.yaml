@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.04063546602385142
-- planner.optim.ilqr.costs.collision=1686.789780449623
-- planner.optim.reward.lambda_safe=2.731281572388558
-- planner.optim.reward.lambda_eff=0.7368300984112072
-- planner.tree.beta=9.465970012901357
-- planner.tree.delta_rad=0.8696734944334125
-- planner.tree.max_depth=4
+- planner.optim.ilqr.costs.decision=0.22137094710249205
+- planner.optim.ilqr.costs.collision=265.41811597276126
+- planner.optim.reward.lambda_safe=15.58974187642498
+- planner.optim.reward.lambda_eff=1.43858058467107
+- planner.tree.beta=6.978771534097139
+- planner.tree.delta_rad=0.4609524720719929
+- planner.tree.max_depth=1
 - experiment=tune_aime

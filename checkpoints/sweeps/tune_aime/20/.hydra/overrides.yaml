@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.11322024646464937
-- planner.optim.ilqr.costs.collision=1672.9112344605544
-- planner.optim.reward.lambda_safe=1.4749095401298495
-- planner.optim.reward.lambda_eff=1.1149651866103056
-- planner.tree.beta=8.63004775260371
-- planner.tree.delta_rad=0.9230708819155213
-- planner.tree.max_depth=4
+- planner.optim.ilqr.costs.decision=0.16157844454180803
+- planner.optim.ilqr.costs.collision=483.15378449033744
+- planner.optim.reward.lambda_safe=1.7310379307579107
+- planner.optim.reward.lambda_eff=1.761374283878557
+- planner.tree.beta=6.644109253819683
+- planner.tree.delta_rad=0.6169122320847832
+- planner.tree.max_depth=6
 - experiment=tune_aime

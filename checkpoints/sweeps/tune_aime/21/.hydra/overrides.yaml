@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.00146778301131633
-- planner.optim.ilqr.costs.collision=1583.4590498701841
-- planner.optim.reward.lambda_safe=2.0426576750902297
-- planner.optim.reward.lambda_eff=0.2640546542101605
-- planner.tree.beta=12.507537393880218
-- planner.tree.delta_rad=0.7285277054033714
+- planner.optim.ilqr.costs.decision=0.19562534256923325
+- planner.optim.ilqr.costs.collision=677.3172427790058
+- planner.optim.reward.lambda_safe=2.7449691920604455
+- planner.optim.reward.lambda_eff=1.5408042915607427
+- planner.tree.beta=8.753372350630597
+- planner.tree.delta_rad=0.7537790639413451
 - planner.tree.max_depth=5
 - experiment=tune_aime

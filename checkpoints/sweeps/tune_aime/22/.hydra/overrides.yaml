@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.00016169406688232302
-- planner.optim.ilqr.costs.collision=2473.4178449778856
-- planner.optim.reward.lambda_safe=2.61785946041233
-- planner.optim.reward.lambda_eff=1.4186841454706633
-- planner.tree.beta=11.062122836340603
-- planner.tree.delta_rad=0.9076230561766443
-- planner.tree.max_depth=4
+- planner.optim.ilqr.costs.decision=0.10182909670391557
+- planner.optim.ilqr.costs.collision=397.37308233935073
+- planner.optim.reward.lambda_safe=3.259965957077993
+- planner.optim.reward.lambda_eff=1.682497848422368
+- planner.tree.beta=6.627721990911254
+- planner.tree.delta_rad=0.5718487214482232
+- planner.tree.max_depth=6
 - experiment=tune_aime

@@ -54,10 +54,10 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 8.881539697570734
+    beta: 6.327274148504119
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 0.8822337019267072
+    delta_rad: 0.5452382490636255
     max_depth: 5
     abandon_at_max_depth: true
     horizon_steps: 50
@@ -98,9 +98,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.17270278040732853
+        decision: 0.08490602473962307
         decision_min_std_m: 0.5
-        collision: 1521.3072206286495
+        collision: 266.9558749002845
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -137,8 +137,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 1.664962657653187
-      lambda_eff: 1.1673788334606408
+      lambda_safe: 1.1915781909709116
+      lambda_eff: 1.878693949873485
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -147,6 +147,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -393,3 +394,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.17270278040732853
-- planner.optim.ilqr.costs.collision=1521.3072206286495
-- planner.optim.reward.lambda_safe=1.664962657653187
-- planner.optim.reward.lambda_eff=1.1673788334606408
-- planner.tree.beta=8.881539697570734
-- planner.tree.delta_rad=0.8822337019267072
+- planner.optim.ilqr.costs.decision=0.08490602473962307
+- planner.optim.ilqr.costs.collision=266.9558749002845
+- planner.optim.reward.lambda_safe=1.1915781909709116
+- planner.optim.reward.lambda_eff=1.878693949873485
+- planner.tree.beta=6.327274148504119
+- planner.tree.delta_rad=0.5452382490636255
 - planner.tree.max_depth=5
 - experiment=tune_aime

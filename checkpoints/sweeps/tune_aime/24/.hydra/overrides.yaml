@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.08298482617095004
-- planner.optim.ilqr.costs.collision=1813.592188353501
-- planner.optim.reward.lambda_safe=2.946947070989996
-- planner.optim.reward.lambda_eff=0.9409588686455145
-- planner.tree.beta=8.43733567343676
-- planner.tree.delta_rad=0.7018680015659553
+- planner.optim.ilqr.costs.decision=0.020966703030144557
+- planner.optim.ilqr.costs.collision=220.58981273865007
+- planner.optim.reward.lambda_safe=1.449743138476309
+- planner.optim.reward.lambda_eff=1.9190105609457844
+- planner.tree.beta=8.260969764262864
+- planner.tree.delta_rad=0.3741622085878994
 - planner.tree.max_depth=3
 - experiment=tune_aime

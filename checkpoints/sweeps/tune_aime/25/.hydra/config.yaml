@@ -54,11 +54,11 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 8.778585981940374
+    beta: 9.221877364844106
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 0.865289223742528
-    max_depth: 4
+    delta_rad: 0.6110414153995486
+    max_depth: 2
     abandon_at_max_depth: true
     horizon_steps: 50
     prob_floor: 0.001
@@ -98,9 +98,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.043403855355466286
+        decision: 0.21630544356288
         decision_min_std_m: 0.5
-        collision: 1853.0717114783083
+        collision: 209.2442633889789
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -137,8 +137,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 1.9823181684328548
-      lambda_eff: 0.5957090153368785
+      lambda_safe: 23.26737509729455
+      lambda_eff: 1.4423287431385963
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -147,6 +147,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -393,3 +394,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.043403855355466286
-- planner.optim.ilqr.costs.collision=1853.0717114783083
-- planner.optim.reward.lambda_safe=1.9823181684328548
-- planner.optim.reward.lambda_eff=0.5957090153368785
-- planner.tree.beta=8.778585981940374
-- planner.tree.delta_rad=0.865289223742528
-- planner.tree.max_depth=4
+- planner.optim.ilqr.costs.decision=0.21630544356288
+- planner.optim.ilqr.costs.collision=209.2442633889789
+- planner.optim.reward.lambda_safe=23.26737509729455
+- planner.optim.reward.lambda_eff=1.4423287431385963
+- planner.tree.beta=9.221877364844106
+- planner.tree.delta_rad=0.6110414153995486
+- planner.tree.max_depth=2
 - experiment=tune_aime

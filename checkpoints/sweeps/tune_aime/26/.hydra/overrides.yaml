@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.008607711290537778
-- planner.optim.ilqr.costs.collision=818.2539626608897
-- planner.optim.reward.lambda_safe=1.4375676463367963
-- planner.optim.reward.lambda_eff=0.22958315011299696
-- planner.tree.beta=6.114435679537509
-- planner.tree.delta_rad=1.0239997491218356
-- planner.tree.max_depth=5
+- planner.optim.ilqr.costs.decision=0.013021640662098169
+- planner.optim.ilqr.costs.collision=217.83910467446273
+- planner.optim.reward.lambda_safe=1.2190255312338416
+- planner.optim.reward.lambda_eff=1.2519562389292336
+- planner.tree.beta=4.301889803799316
+- planner.tree.delta_rad=0.8207542398304779
+- planner.tree.max_depth=6
 - experiment=tune_aime

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.060176533662738424
-- planner.optim.ilqr.costs.collision=2544.382028238741
-- planner.optim.reward.lambda_safe=9.34792730262826
-- planner.optim.reward.lambda_eff=0.22485370283904543
-- planner.tree.beta=5.672370306909201
-- planner.tree.delta_rad=0.7992806652338712
-- planner.tree.max_depth=4
+- planner.optim.ilqr.costs.decision=0.11022656655905583
+- planner.optim.ilqr.costs.collision=371.29477980439407
+- planner.optim.reward.lambda_safe=1.0087066120121497
+- planner.optim.reward.lambda_eff=1.721115008943772
+- planner.tree.beta=8.587813701131719
+- planner.tree.delta_rad=0.6505202096806091
+- planner.tree.max_depth=5
 - experiment=tune_aime

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -33,7 +44,7 @@ hydra:
       planner.optim.reward.lambda_eff: interval(0.1, 2.0)
       planner.tree.beta: interval(3.0, 15.0)
       planner.tree.delta_rad: interval(0.26, 1.05)
-      planner.tree.max_depth: int(interval(3, 6))
+      planner.tree.max_depth: int(interval(1, 6))
     custom_search_space: null
   help:
     app_name: ${hydra.job.name}
@@ -138,21 +149,23 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.056840215621380134
-    - planner.optim.ilqr.costs.collision=2962.1592162415222
-    - planner.optim.reward.lambda_safe=1.0577218261281933
-    - planner.optim.reward.lambda_eff=0.2635679050385692
-    - planner.tree.beta=4.949719679545321
-    - planner.tree.delta_rad=0.9413636083099745
-    - planner.tree.max_depth=3
+    - planner.optim.ilqr.costs.decision=0.06496942484647172
+    - planner.optim.ilqr.costs.collision=313.8660794084201
+    - planner.optim.reward.lambda_safe=10.559196291354848
+    - planner.optim.reward.lambda_eff=1.7151990059207547
+    - planner.tree.beta=6.809175929341649
+    - planner.tree.delta_rad=0.3266229793671883
+    - planner.tree.max_depth=1
     - experiment=tune_aime
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.optim.ilqr.costs.collision=2962.1592162415222,planner.optim.ilqr.costs.decision=0.056840215621380134,planner.optim.reward.lambda_eff=0.2635679050385692,planner.optim.reward.lambda_safe=1.0577218261281933,planner.tree.beta=4.949719679545321,planner.tree.delta_rad=0.9413636083099745,planner.tree.max_depth=3
-    id: '28'
+    override_dirname: planner.optim.ilqr.costs.collision=313.8660794084201,planner.optim.ilqr.costs.decision=0.06496942484647172,planner.optim.reward.lambda_eff=1.7151990059207547,planner.optim.reward.lambda_safe=10.559196291354848,planner.tree.beta=6.809175929341649,planner.tree.delta_rad=0.3266229793671883,planner.tree.max_depth=1
+    id: evaluate_28
     num: 28
     config_name: evaluate
     env_set: {}
@@ -170,12 +183,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/wt/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/wt/main/conf
       schema: file
       provider: main
     - path: ''
@@ -184,7 +197,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_aime/28
+    output_dir: /tmp/work/wt/main/multirun/tune_aime/28
     choices:
       experiment: tune_aime
       tuning: closed_loop
@@ -221,6 +234,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.056840215621380134
-- planner.optim.ilqr.costs.collision=2962.1592162415222
-- planner.optim.reward.lambda_safe=1.0577218261281933
-- planner.optim.reward.lambda_eff=0.2635679050385692
-- planner.tree.beta=4.949719679545321
-- planner.tree.delta_rad=0.9413636083099745
-- planner.tree.max_depth=3
+- planner.optim.ilqr.costs.decision=0.06496942484647172
+- planner.optim.ilqr.costs.collision=313.8660794084201
+- planner.optim.reward.lambda_safe=10.559196291354848
+- planner.optim.reward.lambda_eff=1.7151990059207547
+- planner.tree.beta=6.809175929341649
+- planner.tree.delta_rad=0.3266229793671883
+- planner.tree.max_depth=1
 - experiment=tune_aime

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.05402318702192673
-- planner.optim.ilqr.costs.collision=1096.7299557071472
-- planner.optim.reward.lambda_safe=1.323967977698733
-- planner.optim.reward.lambda_eff=0.5411150587309976
-- planner.tree.beta=6.560395023291289
-- planner.tree.delta_rad=1.029967708646603
-- planner.tree.max_depth=5
+- planner.optim.ilqr.costs.decision=0.09414733728489924
+- planner.optim.ilqr.costs.collision=246.92864236803265
+- planner.optim.reward.lambda_safe=17.442585545379984
+- planner.optim.reward.lambda_eff=1.9502159006204742
+- planner.tree.beta=6.5155811416466864
+- planner.tree.delta_rad=0.48817646834829337
+- planner.tree.max_depth=1
 - experiment=tune_aime

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -33,7 +44,7 @@ hydra:
       planner.optim.reward.lambda_eff: interval(0.1, 2.0)
       planner.tree.beta: interval(3.0, 15.0)
       planner.tree.delta_rad: interval(0.26, 1.05)
-      planner.tree.max_depth: int(interval(3, 6))
+      planner.tree.max_depth: int(interval(1, 6))
     custom_search_space: null
   help:
     app_name: ${hydra.job.name}
@@ -138,6 +149,8 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
     - planner.optim.ilqr.costs.decision=0.3995792821083618
@@ -152,7 +165,7 @@ hydra:
     name: evaluate
     chdir: false
     override_dirname: planner.optim.ilqr.costs.collision=697.8656783163389,planner.optim.ilqr.costs.decision=0.3995792821083618,planner.optim.reward.lambda_eff=0.32472140915097314,planner.optim.reward.lambda_safe=14.221199739697221,planner.tree.beta=10.679052255930285,planner.tree.delta_rad=0.3732490970531467,planner.tree.max_depth=6
-    id: '3'
+    id: evaluate_3
     num: 3
     config_name: evaluate
     env_set: {}
@@ -170,12 +183,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/wt/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/wt/main/conf
       schema: file
       provider: main
     - path: ''
@@ -184,7 +197,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_aime/3
+    output_dir: /tmp/work/wt/main/multirun/tune_aime/3
     choices:
       experiment: tune_aime
       tuning: closed_loop
@@ -221,6 +234,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

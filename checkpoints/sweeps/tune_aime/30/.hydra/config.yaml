@@ -54,11 +54,11 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 4.297179332040598
+    beta: 4.419047182991104
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 0.6769593599356212
-    max_depth: 5
+    delta_rad: 0.4513122803788567
+    max_depth: 6
     abandon_at_max_depth: true
     horizon_steps: 50
     prob_floor: 0.001
@@ -98,9 +98,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.13567171740907646
+        decision: 0.24063033785873988
         decision_min_std_m: 0.5
-        collision: 742.5791491635723
+        collision: 571.1764727137366
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -137,8 +137,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 1.5309855359604547
-      lambda_eff: 0.29975169502687404
+      lambda_safe: 1.6548982994844719
+      lambda_eff: 1.7799359803997004
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -147,6 +147,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -393,3 +394,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

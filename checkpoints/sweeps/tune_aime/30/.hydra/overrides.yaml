@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.13567171740907646
-- planner.optim.ilqr.costs.collision=742.5791491635723
-- planner.optim.reward.lambda_safe=1.5309855359604547
-- planner.optim.reward.lambda_eff=0.29975169502687404
-- planner.tree.beta=4.297179332040598
-- planner.tree.delta_rad=0.6769593599356212
-- planner.tree.max_depth=5
+- planner.optim.ilqr.costs.decision=0.24063033785873988
+- planner.optim.ilqr.costs.collision=571.1764727137366
+- planner.optim.reward.lambda_safe=1.6548982994844719
+- planner.optim.reward.lambda_eff=1.7799359803997004
+- planner.tree.beta=4.419047182991104
+- planner.tree.delta_rad=0.4513122803788567
+- planner.tree.max_depth=6
 - experiment=tune_aime

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.014511416753033995
-- planner.optim.ilqr.costs.collision=299.8988553954072
-- planner.optim.reward.lambda_safe=1.3339570147624444
-- planner.optim.reward.lambda_eff=1.1635976625819733
-- planner.tree.beta=3.4824107936934015
-- planner.tree.delta_rad=0.7224024048628062
-- planner.tree.max_depth=4
+- planner.optim.ilqr.costs.decision=0.11213423056984634
+- planner.optim.ilqr.costs.collision=275.7873990670227
+- planner.optim.reward.lambda_safe=1.2522872696775251
+- planner.optim.reward.lambda_eff=1.8632385221244976
+- planner.tree.beta=4.380828274521215
+- planner.tree.delta_rad=0.6243071529629529
+- planner.tree.max_depth=5
 - experiment=tune_aime

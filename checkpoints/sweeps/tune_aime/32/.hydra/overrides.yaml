@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.0033489448526324295
-- planner.optim.ilqr.costs.collision=871.603750917925
-- planner.optim.reward.lambda_safe=4.73689695127003
-- planner.optim.reward.lambda_eff=0.3498061312688346
-- planner.tree.beta=10.228113434445529
-- planner.tree.delta_rad=0.9715596592223712
-- planner.tree.max_depth=4
+- planner.optim.ilqr.costs.decision=0.23469162348942452
+- planner.optim.ilqr.costs.collision=665.2453307544772
+- planner.optim.reward.lambda_safe=1.3371479603679106
+- planner.optim.reward.lambda_eff=1.1299127977032974
+- planner.tree.beta=6.908399261369789
+- planner.tree.delta_rad=0.9506449033445936
+- planner.tree.max_depth=5
 - experiment=tune_aime

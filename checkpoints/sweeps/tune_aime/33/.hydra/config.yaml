@@ -54,11 +54,11 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 9.822681424229645
+    beta: 9.171474525427369
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 0.8371135453711676
-    max_depth: 4
+    delta_rad: 0.9714851865486845
+    max_depth: 5
     abandon_at_max_depth: true
     horizon_steps: 50
     prob_floor: 0.001
@@ -98,9 +98,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.0735505556723962
+        decision: 0.21605282006207072
         decision_min_std_m: 0.5
-        collision: 1389.6322029625155
+        collision: 955.4162877962774
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -137,8 +137,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 2.2427869533196554
-      lambda_eff: 0.5914118126680417
+      lambda_safe: 3.2882486841222303
+      lambda_eff: 1.8425797945811127
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -147,6 +147,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -393,3 +394,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.0735505556723962
-- planner.optim.ilqr.costs.collision=1389.6322029625155
-- planner.optim.reward.lambda_safe=2.2427869533196554
-- planner.optim.reward.lambda_eff=0.5914118126680417
-- planner.tree.beta=9.822681424229645
-- planner.tree.delta_rad=0.8371135453711676
-- planner.tree.max_depth=4
+- planner.optim.ilqr.costs.decision=0.21605282006207072
+- planner.optim.ilqr.costs.collision=955.4162877962774
+- planner.optim.reward.lambda_safe=3.2882486841222303
+- planner.optim.reward.lambda_eff=1.8425797945811127
+- planner.tree.beta=9.171474525427369
+- planner.tree.delta_rad=0.9714851865486845
+- planner.tree.max_depth=5
 - experiment=tune_aime

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -33,7 +44,7 @@ hydra:
       planner.optim.reward.lambda_eff: interval(0.1, 2.0)
       planner.tree.beta: interval(3.0, 15.0)
       planner.tree.delta_rad: interval(0.26, 1.05)
-      planner.tree.max_depth: int(interval(3, 6))
+      planner.tree.max_depth: int(interval(1, 6))
     custom_search_space: null
   help:
     app_name: ${hydra.job.name}
@@ -138,21 +149,23 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.03310809748117545
-    - planner.optim.ilqr.costs.collision=502.1205395113565
-    - planner.optim.reward.lambda_safe=1.7049823732549287
-    - planner.optim.reward.lambda_eff=0.2806096522041947
-    - planner.tree.beta=7.217286094911282
-    - planner.tree.delta_rad=0.9429725361040493
-    - planner.tree.max_depth=4
+    - planner.optim.ilqr.costs.decision=0.2523315802594892
+    - planner.optim.ilqr.costs.collision=208.73117467521075
+    - planner.optim.reward.lambda_safe=17.543287579191606
+    - planner.optim.reward.lambda_eff=1.626357533508353
+    - planner.tree.beta=5.402625129469696
+    - planner.tree.delta_rad=0.6132701784421554
+    - planner.tree.max_depth=1
     - experiment=tune_aime
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.optim.ilqr.costs.collision=502.1205395113565,planner.optim.ilqr.costs.decision=0.03310809748117545,planner.optim.reward.lambda_eff=0.2806096522041947,planner.optim.reward.lambda_safe=1.7049823732549287,planner.tree.beta=7.217286094911282,planner.tree.delta_rad=0.9429725361040493,planner.tree.max_depth=4
-    id: '34'
+    override_dirname: planner.optim.ilqr.costs.collision=208.73117467521075,planner.optim.ilqr.costs.decision=0.2523315802594892,planner.optim.reward.lambda_eff=1.626357533508353,planner.optim.reward.lambda_safe=17.543287579191606,planner.tree.beta=5.402625129469696,planner.tree.delta_rad=0.6132701784421554,planner.tree.max_depth=1
+    id: evaluate_34
     num: 34
     config_name: evaluate
     env_set: {}
@@ -170,12 +183,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/wt/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/wt/main/conf
       schema: file
       provider: main
     - path: ''
@@ -184,7 +197,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_aime/34
+    output_dir: /tmp/work/wt/main/multirun/tune_aime/34
     choices:
       experiment: tune_aime
       tuning: closed_loop
@@ -221,6 +234,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.03310809748117545
-- planner.optim.ilqr.costs.collision=502.1205395113565
-- planner.optim.reward.lambda_safe=1.7049823732549287
-- planner.optim.reward.lambda_eff=0.2806096522041947
-- planner.tree.beta=7.217286094911282
-- planner.tree.delta_rad=0.9429725361040493
-- planner.tree.max_depth=4
+- planner.optim.ilqr.costs.decision=0.2523315802594892
+- planner.optim.ilqr.costs.collision=208.73117467521075
+- planner.optim.reward.lambda_safe=17.543287579191606
+- planner.optim.reward.lambda_eff=1.626357533508353
+- planner.tree.beta=5.402625129469696
+- planner.tree.delta_rad=0.6132701784421554
+- planner.tree.max_depth=1
 - experiment=tune_aime

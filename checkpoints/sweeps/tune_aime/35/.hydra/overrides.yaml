@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.050848409800422364
-- planner.optim.ilqr.costs.collision=509.70447839246407
-- planner.optim.reward.lambda_safe=4.868737338096997
-- planner.optim.reward.lambda_eff=0.9344536066602218
-- planner.tree.beta=6.179048409758661
-- planner.tree.delta_rad=0.7289091797892961
-- planner.tree.max_depth=5
+- planner.optim.ilqr.costs.decision=0.22057370183740108
+- planner.optim.ilqr.costs.collision=333.92146259478113
+- planner.optim.reward.lambda_safe=11.67905469144854
+- planner.optim.reward.lambda_eff=0.9764709784322143
+- planner.tree.beta=8.947841856048996
+- planner.tree.delta_rad=0.37735299297518565
+- planner.tree.max_depth=1
 - experiment=tune_aime

@@ -54,10 +54,10 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 8.161183374751811
+    beta: 7.399489865845057
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 1.028627324654435
+    delta_rad: 0.5366871489697405
     max_depth: 6
     abandon_at_max_depth: true
     horizon_steps: 50
@@ -98,9 +98,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.06416279341262106
+        decision: 0.07134040265668994
         decision_min_std_m: 0.5
-        collision: 508.68080459395804
+        collision: 990.5746352975566
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -137,8 +137,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 1.1934888493722826
-      lambda_eff: 0.5234573279252581
+      lambda_safe: 1.3441795839184456
+      lambda_eff: 1.6915133237283582
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -147,6 +147,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -393,3 +394,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.06416279341262106
-- planner.optim.ilqr.costs.collision=508.68080459395804
-- planner.optim.reward.lambda_safe=1.1934888493722826
-- planner.optim.reward.lambda_eff=0.5234573279252581
-- planner.tree.beta=8.161183374751811
-- planner.tree.delta_rad=1.028627324654435
+- planner.optim.ilqr.costs.decision=0.07134040265668994
+- planner.optim.ilqr.costs.collision=990.5746352975566
+- planner.optim.reward.lambda_safe=1.3441795839184456
+- planner.optim.reward.lambda_eff=1.6915133237283582
+- planner.tree.beta=7.399489865845057
+- planner.tree.delta_rad=0.5366871489697405
 - planner.tree.max_depth=6
 - experiment=tune_aime

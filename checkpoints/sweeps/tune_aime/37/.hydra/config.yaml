@@ -54,10 +54,10 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 4.393229244727927
+    beta: 10.289032829051532
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 1.0187374477644249
+    delta_rad: 0.6740069890878047
     max_depth: 6
     abandon_at_max_depth: true
     horizon_steps: 50
@@ -98,9 +98,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.052881805673598944
+        decision: 0.15149385349193345
         decision_min_std_m: 0.5
-        collision: 788.2979721444506
+        collision: 927.5035549632313
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -137,8 +137,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 1.4475052750684
-      lambda_eff: 0.4301318478111885
+      lambda_safe: 1.5134341791819637
+      lambda_eff: 1.2955252496218317
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -147,6 +147,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -393,3 +394,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

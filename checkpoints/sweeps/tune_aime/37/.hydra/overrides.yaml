@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.052881805673598944
-- planner.optim.ilqr.costs.collision=788.2979721444506
-- planner.optim.reward.lambda_safe=1.4475052750684
-- planner.optim.reward.lambda_eff=0.4301318478111885
-- planner.tree.beta=4.393229244727927
-- planner.tree.delta_rad=1.0187374477644249
+- planner.optim.ilqr.costs.decision=0.15149385349193345
+- planner.optim.ilqr.costs.collision=927.5035549632313
+- planner.optim.reward.lambda_safe=1.5134341791819637
+- planner.optim.reward.lambda_eff=1.2955252496218317
+- planner.tree.beta=10.289032829051532
+- planner.tree.delta_rad=0.6740069890878047
 - planner.tree.max_depth=6
 - experiment=tune_aime

@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.06768973722968728
-- planner.optim.ilqr.costs.collision=452.24042344361067
-- planner.optim.reward.lambda_safe=1.83306111132715
-- planner.optim.reward.lambda_eff=0.9435306333296655
-- planner.tree.beta=4.204454344199355
-- planner.tree.delta_rad=1.0036342778861607
+- planner.optim.ilqr.costs.decision=0.12021711518206007
+- planner.optim.ilqr.costs.collision=1271.4017422047368
+- planner.optim.reward.lambda_safe=1.5293911874613295
+- planner.optim.reward.lambda_eff=1.6755449378871317
+- planner.tree.beta=6.2269886776442895
+- planner.tree.delta_rad=0.5795190791025906
 - planner.tree.max_depth=5
 - experiment=tune_aime

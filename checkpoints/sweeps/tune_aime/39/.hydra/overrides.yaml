@@ -1,8 +1,8 @@
-- planner.optim.ilqr.costs.decision=0.3702948998789508
-- planner.optim.ilqr.costs.collision=779.2192599213953
-- planner.optim.reward.lambda_safe=19.941304211781006
-- planner.optim.reward.lambda_eff=0.550411959351752
-- planner.tree.beta=3.218141313982331
-- planner.tree.delta_rad=0.8337083056140071
-- planner.tree.max_depth=5
+- planner.optim.ilqr.costs.decision=0.10895538779737918
+- planner.optim.ilqr.costs.collision=925.7445379097355
+- planner.optim.reward.lambda_safe=1.1128050286856372
+- planner.optim.reward.lambda_eff=1.6134228060709195
+- planner.tree.beta=6.923012140237554
+- planner.tree.delta_rad=0.513649495871767
+- planner.tree.max_depth=6
 - experiment=tune_aime

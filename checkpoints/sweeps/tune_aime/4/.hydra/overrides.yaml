@@ -4,5 +4,5 @@
 - planner.optim.reward.lambda_eff=1.5710440099250116
 - planner.tree.beta=8.473803986598583
 - planner.tree.delta_rad=0.7090628196062323
-- planner.tree.max_depth=3
+- planner.tree.max_depth=1
 - experiment=tune_aime

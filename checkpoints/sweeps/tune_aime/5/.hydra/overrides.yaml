@@ -4,5 +4,5 @@
 - planner.optim.reward.lambda_eff=1.8931213491777859
 - planner.tree.beta=11.1818435892418
 - planner.tree.delta_rad=0.5440112414532909
-- planner.tree.max_depth=4
+- planner.tree.max_depth=3
 - experiment=tune_aime

@@ -4,5 +4,5 @@
 - planner.optim.reward.lambda_eff=1.3742119522745029
 - planner.tree.beta=5.524590732886091
 - planner.tree.delta_rad=0.36185177514733413
-- planner.tree.max_depth=4
+- planner.tree.max_depth=2
 - experiment=tune_aime

@@ -58,7 +58,7 @@ planner:
     check_stride_steps: 2
     branch_interval_steps: 10
     delta_rad: 0.42501263731491945
-    max_depth: 3
+    max_depth: 1
     abandon_at_max_depth: true
     horizon_steps: 50
     prob_floor: 0.001
@@ -147,6 +147,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -393,3 +394,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

@@ -4,5 +4,5 @@
 - planner.optim.reward.lambda_eff=1.9779102923125298
 - planner.tree.beta=4.224537728976337
 - planner.tree.delta_rad=0.42501263731491945
-- planner.tree.max_depth=3
+- planner.tree.max_depth=1
 - experiment=tune_aime

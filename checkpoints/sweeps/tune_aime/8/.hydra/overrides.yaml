@@ -4,5 +4,5 @@
 - planner.optim.reward.lambda_eff=0.5644086248030452
 - planner.tree.beta=4.907635003746236
 - planner.tree.delta_rad=0.34719636151980104
-- planner.tree.max_depth=5
+- planner.tree.max_depth=4
 - experiment=tune_aime

@@ -4,5 +4,5 @@
 - planner.optim.reward.lambda_eff=1.6598871367110768
 - planner.tree.beta=4.165215309516736
 - planner.tree.delta_rad=0.9219764769240552
-- planner.tree.max_depth=3
+- planner.tree.max_depth=1
 - experiment=tune_aime

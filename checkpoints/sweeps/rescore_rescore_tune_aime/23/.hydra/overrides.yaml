@@ -1,0 +1,10 @@
+- +tuning=rescore
+- planner=aime
+- planner.optim.ilqr.costs.decision=0.08490602473962307
+- planner.optim.ilqr.costs.collision=266.9558749002845
+- planner.optim.reward.lambda_safe=1.1915781909709116
+- planner.optim.reward.lambda_eff=1.878693949873485
+- planner.tree.beta=6.327274148504119
+- planner.tree.delta_rad=0.5452382490636255
+- planner.tree.max_depth=5
+- task.num_episodes=100

@@ -1,0 +1,13 @@
+- +tuning=rescore
+- planner=mb_cp
+- planner.optim.ilqr.costs.decision=0.25015861450507276
+- planner.optim.ilqr.costs.collision=613.5947420412133
+- planner.optim.reward.lambda_safe=13.42799639419289
+- planner.optim.reward.lambda_eff=0.7271657643475696
+- planner.model.num_key_agents=5
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=8.526427923538769
+- planner.model.max_scenarios=4
+- planner.model.branch_divergence_m=2.059825665415849
+- planner.optim.reward.cvar_alpha=0.5933414858732475
+- task.num_episodes=100

@@ -1,0 +1,13 @@
+- +tuning=rescore
+- planner=mb_cp
+- planner.optim.ilqr.costs.decision=0.179753950286893
+- planner.optim.ilqr.costs.collision=653.1598136458533
+- planner.optim.reward.lambda_safe=10.72718739522941
+- planner.optim.reward.lambda_eff=0.21442839609561268
+- planner.model.num_key_agents=5
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=7.366120977181454
+- planner.model.max_scenarios=5
+- planner.model.branch_divergence_m=1.2885708773104596
+- planner.optim.reward.cvar_alpha=0.4909686167540981
+- task.num_episodes=100

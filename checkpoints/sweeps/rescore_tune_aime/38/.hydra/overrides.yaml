@@ -1,0 +1,10 @@
+- +tuning=rescore
+- planner=aime
+- planner.optim.ilqr.costs.decision=0.12021711518206007
+- planner.optim.ilqr.costs.collision=1271.4017422047368
+- planner.optim.reward.lambda_safe=1.5293911874613295
+- planner.optim.reward.lambda_eff=1.6755449378871317
+- planner.tree.beta=6.2269886776442895
+- planner.tree.delta_rad=0.5795190791025906
+- planner.tree.max_depth=5
+- task.num_episodes=25

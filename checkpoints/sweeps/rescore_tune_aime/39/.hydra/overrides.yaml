@@ -1,0 +1,10 @@
+- +tuning=rescore
+- planner=aime
+- planner.optim.ilqr.costs.decision=0.10895538779737918
+- planner.optim.ilqr.costs.collision=925.7445379097355
+- planner.optim.reward.lambda_safe=1.1128050286856372
+- planner.optim.reward.lambda_eff=1.6134228060709195
+- planner.tree.beta=6.923012140237554
+- planner.tree.delta_rad=0.513649495871767
+- planner.tree.max_depth=6
+- task.num_episodes=25
