@@ -42,11 +42,11 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 4.484179873343466
+    beta: 6.327274148504119
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 0.8761713188455496
-    max_depth: 4
+    delta_rad: 0.5452382490636255
+    max_depth: 5
     abandon_at_max_depth: true
     horizon_steps: 50
     prob_floor: 0.001
@@ -86,9 +86,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.03713047471970113
+        decision: 0.08490602473962307
         decision_min_std_m: 0.5
-        collision: 417.36606663702423
+        collision: 266.9558749002845
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -125,8 +125,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 2.2764576235539935
-      lambda_eff: 0.9373297472336304
+      lambda_safe: 1.1915781909709116
+      lambda_eff: 1.878693949873485
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -135,6 +135,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
