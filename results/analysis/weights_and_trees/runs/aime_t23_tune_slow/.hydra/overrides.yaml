@@ -1,0 +1,6 @@
+- task=closed_loop
+- data=synthetic
+- planner=aime
+- scenario=tune_slow
+- task.num_episodes=80
+- task.num_threads=1
