@@ -50,8 +50,12 @@ def describe_alias(aliases: Mapping, name: str) -> str:
     return text
 
 
+#: the columns of :func:`read_study` that describe a trial's run, not its sampled values
+RECORD_COLUMNS = ("trial", "status", "git_revision", "git_dirty", "code")
+
+
 def read_study(sweep: Path | str) -> pd.DataFrame:
-    """One row per trial dir: ``trial``, ``status``, ``git_revision``, ``git_dirty``, the tuned parameters
+    """One row per trial dir: the :data:`RECORD_COLUMNS` (``code``: the record's code fingerprint), the tuned parameters
     (their override keys) and the :data:`METRICS` (NaN for a trial without metrics); the study's
     ``experiment=`` override (of its first trial; the sweep dir's name when none) in
     ``frame.attrs["experiment"]`` and the episodes' ``scenario`` (of the first trial's record; ``None``
@@ -130,7 +134,7 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
     best = OmegaConf.to_container(OmegaConf.load(results)) if results.is_file() else None
     # the tuned parameters are the sampler's (other overrides of the command are settings, not choices)
     # (a grid study's: the overrides that vary across its trials; one set on every trial is a setting)
-    overrides = [c for c in frame.columns if c not in ("trial", "status", "git_revision", "git_dirty", "code", *METRICS)]
+    overrides = [c for c in frame.columns if c not in (*RECORD_COLUMNS, *METRICS)]
     params = list(best["best_params"]) if best else (
         [c for c in overrides if frame[c].astype(str).nunique() > 1] or overrides)
     missing = [p for p in params if p not in frame.columns]
@@ -156,7 +160,7 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
             "tree state not recorded for some trials" if flags.isna().any() else "clean tree")
     # the code the trials ran (records.code_fingerprint: mind, conf and the entry points as run), which a
     # dirty tree whose edits lie elsewhere (a report written beside the trials) leaves as it is
-    codes = sorted({str(c)[:12] for c in done["code"] if isinstance(c, str) and c}) if "code" in done else []
+    codes = sorted({str(c)[:12] for c in done["code"] if isinstance(c, str) and c})
     if codes:
         tree += f"; code fingerprint {', '.join(f'`{c}`' for c in codes)}"
     n_ep = int(done["sim/num_episodes"].max()) if done["sim/num_episodes"].notna().any() else 0
