@@ -32,6 +32,13 @@ task:
     _partial_: true
   # episodes of an alias with suite: true (Table III's synthetic suite)
   num_episodes: 100
+  # sim/score = avgSpd (m/s) - this x collision share - rmsAcc (m/s^2), what every tuning study maximises:
+  # one collision in 100 episodes costs as much as 1 m/s of average speed, so a planner is ranked on its
+  # collisions first and on speed among equals, as Table III ranks them. Declared at this revision for
+  # every planner before the studies ran again (README "Tuning procedure"); the studies up to e8036fb
+  # maximised it with 10, which priced a collision in 100 episodes at 0.1 m/s and chose speed-seeking
+  # weights (results/analysis/weights_and_trees/README.md)
+  score_collision_penalty: 100.0
   num_threads: null
   progress: false
   # Table III scenarios: the AV2 sample when data=av2 and the root holds it, else the synthetic seed.

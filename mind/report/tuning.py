@@ -32,6 +32,8 @@ NOT_PARAMS = ("experiment", "task_name", "hydra.")
 #: what the dir of a study's second stage says of its first stage (conf/tuning/rescore.yaml, written by
 #: mind.tasks.rescore)
 PROVENANCE = "rescore.json"
+#: ``task.score_collision_penalty`` of a study whose records predate the key (conf/task/closed_loop.yaml)
+LEGACY_COLLISION_PENALTY = 10.0
 def describe_alias(aliases: Mapping, name: str) -> str:
     """In words, the episodes of the ``task.aliases`` entry ``name`` (a trial's resolved config): its
     seeds, kind and hand-over speed, or its parts; ``see the trials config`` when the entry is missing."""
@@ -59,13 +61,16 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
     (their override keys) and the :data:`METRICS` (NaN for a trial without metrics); the study's
     ``experiment=`` override (of its first trial; the sweep dir's name when none) in
     ``frame.attrs["experiment"]`` and the episodes' ``scenario`` (of the first trial's record; ``None``
-    when no record holds one) in ``frame.attrs["scenario"]``.
+    when no record holds one) in ``frame.attrs["scenario"]``, its ``task.aliases`` in ``frame.attrs["aliases"]``
+    and its ``task.score_collision_penalty`` in ``frame.attrs["score_collision_penalty"]``
+    (:data:`LEGACY_COLLISION_PENALTY` for records that predate the key).
 
     Raises ``ValueError`` naming ``sweep`` when it holds no trial."""
     sweep = Path(sweep)
     rows = []
     experiment = scenario = None
     aliases: dict = {}
+    penalty = LEGACY_COLLISION_PENALTY
     for job in sorted((p for p in sweep.iterdir() if p.is_dir() and p.name.isdigit()), key=lambda p: int(p.name)):
         overrides = job / ".hydra" / "overrides.yaml"
         if not overrides.is_file():
@@ -80,7 +85,9 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
         record = json.loads((job / "record.json").read_text()) if (job / "record.json").is_file() else {}
         if scenario is None and isinstance(record.get("config"), dict):
             scenario = record["config"].get("scenario")
-            aliases = (record["config"].get("task") or {}).get("aliases") or {}
+            task = record["config"].get("task") or {}
+            aliases = task.get("aliases") or {}
+            penalty = task.get("score_collision_penalty", LEGACY_COLLISION_PENALTY)
         row.update(status=record.get("status", "not started"), git_revision=record.get("git_revision"),
                    git_dirty=record.get("git_dirty"), code=(record.get("inputs") or {}).get("code"))
         metrics = json.loads((job / "metrics.json").read_text()) if (job / "metrics.json").is_file() else {}
@@ -92,6 +99,7 @@ def read_study(sweep: Path | str) -> pd.DataFrame:
     frame.attrs["experiment"] = experiment or sweep.name
     frame.attrs["scenario"] = None if scenario is None else str(scenario)
     frame.attrs["aliases"] = aliases
+    frame.attrs["score_collision_penalty"] = float(penalty)
     return frame
 
 
@@ -197,7 +205,7 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
         f"- trials: {len(done)} complete of {len(frame)}; {n_ep} episodes each of `scenario={frame.attrs['scenario']}` "
         f"({describe_alias(frame.attrs['aliases'], str(frame.attrs['scenario']))}; apart from Table III's suites and "
         "every training / validation / test seed)",
-        "- objective: `sim/score` = avgSpd - 10 × collision share - rmsAcc, maximised "
+        f"- objective: `sim/score` = avgSpd - {frame.attrs['score_collision_penalty']:g} × collision share - rmsAcc, maximised "
         + ("by Optuna's seeded TPE sampler" if best else
            "over the first stage's best trials, each scored again here" if rescored else
            "over the grid of the study's sweep (every value run)"),

@@ -21,7 +21,7 @@ Writes ``metrics.json`` (via :func:`mind.tasks.runner.run_task`): every
 :class:`~mind.metrics.driving.DrivingMetrics` value as ``sim/<name>`` (means over the episodes of a
 suite), ``sim/collisions`` (share of episodes with a collision), median planning-stage times
 (``sim/<stage>_ms``), ``sim/score`` (one scalar to tune a planner on, higher is better:
-``sim/avg_speed_mps - 10 * sim/collisions - sim/rms_acc_mps2``, see :data:`SCORE_COLLISION_PENALTY`),
+``sim/avg_speed_mps - task.score_collision_penalty * sim/collisions - sim/rms_acc_mps2``),
 plus ``scenario``, ``planner``, ``source`` and ``scenario_ids``; ``episodes.csv`` holds one row per
 episode (``scenario_id``, ``seed``, ``source``, ``kind`` and every driving metric). With
 ``render=true`` also ``episode.gif`` (map, agents, 2-sigma ellipses, scenario and trajectory trees)
@@ -73,9 +73,6 @@ log = logging.getLogger(__name__)
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 CONF_DIR = REPO_ROOT / "conf"
-# sim/score = avgSpd (m/s) - SCORE_COLLISION_PENALTY * collision share - rmsAcc (m/s^2): a collision in
-# every episode costs as much as 10 m/s of average speed (the objective of experiment=tune_aime)
-SCORE_COLLISION_PENALTY = 10.0
 
 
 # ------------------------------------------------------------------------------------------------
@@ -469,11 +466,12 @@ EPISODE_LOG: Final[str] = "episodes.partial.jsonl"
 INTERVAL_MEANS: Final[tuple[str, ...]] = ("avg_speed_mps", "rms_acc_mps2", "max_abs_acc_mps2")
 
 
-def summarise(outcomes: Sequence[EpisodeRecord]) -> dict[str, float]:
+def summarise(outcomes: Sequence[EpisodeRecord], collision_penalty: float) -> dict[str, float]:
     """Mean of every driving metric over the episodes as ``sim/<name>``, plus ``sim/collisions``
     (share of episodes with a collision), 95 % intervals ``sim/<name>_ci95_lo`` / ``_hi`` of the
     collision shares (Wilson) and of :data:`INTERVAL_MEANS` (bootstrap), median stage times
-    ``sim/<stage>_ms`` and ``sim/score`` (module docstring)."""
+    ``sim/<stage>_ms`` and ``sim/score`` = avgSpd - ``collision_penalty`` × collision share - rmsAcc
+    (``task.score_collision_penalty``, the objective every tuning study maximises)."""
     keys = outcomes[0].metrics.keys()
     out: dict[str, float] = {}
     for k in keys:
@@ -495,7 +493,7 @@ def summarise(outcomes: Sequence[EpisodeRecord]) -> dict[str, float]:
     out["sim/latency_median_s"] = float(np.median(lat)) if len(lat) else math.nan
     out["sim/latency_p95_s"] = float(np.percentile(lat, 95)) if len(lat) else math.nan
     out["sim/num_episodes"] = float(len(outcomes))
-    out["sim/score"] = (out["sim/avg_speed_mps"] - SCORE_COLLISION_PENALTY * out["sim/collisions"]
+    out["sim/score"] = (out["sim/avg_speed_mps"] - collision_penalty * out["sim/collisions"]
                         - out["sim/rms_acc_mps2"])
     return out
 
@@ -560,7 +558,7 @@ def run_study(cfg: DictConfig, out_dir: Path, predictor: Any | None = None) -> d
         if keep:
             render_outcome(outcome, out_dir, suite)
     atomic_write_text(out_dir / "episodes.csv", episode_table(records).to_csv(index=False))
-    metrics: dict[str, Any] = summarise(records)
+    metrics: dict[str, Any] = summarise(records, float(cfg.task.score_collision_penalty))
     metrics["scenario"] = study.label
     metrics["planner"] = str(cfg.planner.get("name"))
     metrics["source"] = study.episodes[0].source

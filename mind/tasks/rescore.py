@@ -1,6 +1,6 @@
 """Second stage of the tuning procedure: a study's best trials scored again on more episodes.
 
-    python -m mind.tasks.rescore multirun/tune_aime [--top 5] [--episodes 25] [--jobs 2] [--dry-run]
+    python -m mind.tasks.rescore multirun/tune_aime [--top 10] [--episodes 25] [--jobs 2] [--dry-run]
 
 A study of 5 + 5 episodes per trial ranks speed and comfort; it cannot see collision shares of a few
 per cent, and its best trial is the luckiest of many. This command takes the study's ``--top``
@@ -94,7 +94,7 @@ def rescore_command(candidate: Candidate, out_dir: Path, episodes: int, extra: t
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("study", type=Path, help="the first-stage study's sweep dir (multirun/tune_<planner>)")
-    parser.add_argument("--top", type=int, default=5, help="best trials to score again")
+    parser.add_argument("--top", type=int, default=10, help="best trials to score again")
     parser.add_argument("--episodes", type=int, default=25, help="episodes of each part of rescore_both per trial")
     parser.add_argument("--jobs", type=int, default=2, help="trials run at a time (one torch thread each)")
     parser.add_argument("--out", type=Path, default=None, help="sweep dir (default: multirun/rescore_<study>)")

@@ -24,7 +24,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 
 from mind.report.dashboard import collect_artifacts, flatten_metrics, log_evaluation, markdown_table
 from mind.report.records import REPO_ROOT
-from mind.tasks.closed_loop import SCORE_COLLISION_PENALTY, compose_closed_loop, resolve_study
+from mind.tasks.closed_loop import compose_closed_loop, resolve_study
 
 CONF_DIR = REPO_ROOT / "conf"
 WANDB_CLI = Path(sys.executable).with_name("wandb")
@@ -195,8 +195,9 @@ def test_tune_aime_two_trials_write_the_best_values_and_grouped_wandb_runs(tmp_p
     for job in ("0", "1"):
         m = json.loads((sweep / job / "metrics.json").read_text())
         assert m["sim/num_steps"] == 6.0  # 4.9 s -> 5.4 s: the hand-over state and 5 planned steps
+        penalty = OmegaConf.load(sweep / job / ".hydra" / "config.yaml").task.score_collision_penalty
         assert m["sim/score"] == pytest.approx(
-            m["sim/avg_speed_mps"] - SCORE_COLLISION_PENALTY * m["sim/collisions"] - m["sim/rms_acc_mps2"])
+            m["sim/avg_speed_mps"] - penalty * m["sim/collisions"] - m["sim/rms_acc_mps2"])
         episodes = pd.read_csv(sweep / job / "episodes.csv")
         assert episodes["seed"].tolist()[0] == 3_500_000 and len(episodes) == 2  # one `tune`, one `tune_slow`
         assert episodes["avg_speed_mps"].mean() == pytest.approx(m["sim/avg_speed_mps"])

@@ -16,7 +16,7 @@ ALIASES = {"tune": {"suite": True, "first_seed": 3500000, "kind": "intersection"
 
 
 def _trial(sweep: Path, n: int, params: dict, metrics: dict | None, status: str = "complete",
-           dirty: bool = False, code: str | None = None) -> None:
+           dirty: bool = False, code: str | None = None, penalty: float | None = None) -> None:
     job = sweep / str(n)
     (job / ".hydra").mkdir(parents=True)
     lines = [f"- {k}={v}" for k, v in params.items()] + ["- experiment=tune_toy"]
@@ -25,6 +25,8 @@ def _trial(sweep: Path, n: int, params: dict, metrics: dict | None, status: str 
               "config": {"scenario": "tune_both", "task": {"aliases": ALIASES}}}
     if code is not None:
         record["inputs"] = {"code": code}
+    if penalty is not None:
+        record["config"]["task"]["score_collision_penalty"] = penalty
     (job / "record.json").write_text(json.dumps(record))
     if metrics is not None:
         (job / "metrics.json").write_text(json.dumps(metrics))
@@ -116,3 +118,19 @@ def test_the_header_names_the_code_the_trials_ran_beside_a_dirty_tree(tmp_path: 
     main([str(sweep), "--out", str(tmp_path / "out")])
     header = (tmp_path / "out" / "tune_toy.md").read_text().split("## Chosen values")[0]
     assert "code fingerprint `7ba4e7405230`, `ffff00000000`" in header
+
+
+def test_the_objective_line_names_the_collision_penalty_the_trials_ran_with(tmp_path: Path) -> None:
+    """The penalty comes from the records' ``task.score_collision_penalty``; records that predate the key
+    maximised avgSpd - 10 x collision share - rmsAcc."""
+    lines = {}
+    for penalty, name in ((100.0, "new"), (None, "old")):
+        sweep = tmp_path / name / "tune_toy"
+        _trial(sweep, 0, {"planner.a": 1.5}, _metrics(2.0, 0.0), penalty=penalty)
+        (sweep / "optimization_results.yaml").write_text("name: optuna\nbest_params:\n  planner.a: 1.5\nbest_value: 2.0\n")
+        assert read_study(sweep).attrs["score_collision_penalty"] == (penalty or 10.0)
+        main([str(sweep), "--out", str(tmp_path / name / "out")])
+        md = (tmp_path / name / "out" / "tune_toy.md").read_text()
+        lines[name] = next(line for line in md.splitlines() if line.startswith("- objective:"))
+    assert "avgSpd - 100 × collision share - rmsAcc" in lines["new"]
+    assert "avgSpd - 10 × collision share - rmsAcc" in lines["old"]
