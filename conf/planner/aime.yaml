@@ -11,19 +11,20 @@ defaults:
   - _self_
 
 name: aime
-# Chosen by experiment=tune_aime (the procedure every planner is tuned with: 40 trials x
-# (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml; its 5 best trials
-# scored again on 25 `rescore` + 25 `rescore_slow` unseen episodes, then the 2 best of those on 100 + 100,
-# python -m mind.tasks.rescore, conf/tuning/rescore.yaml): trial 23 of the study at 0c530f9 (d_max
-# searched in [1, 6]), the best of the third stage, on the planners' network: results/tuning/tune_aime.md
-# (MIND's own knobs beta, delta and d_max searched beside the shared weights),
-# results/tuning/rescore_tune_aime.md and results/tuning/rescore_rescore_tune_aime.md.
+# Chosen by experiment=tune_aime with the procedure every planner is tuned with, as revised at 1463967
+# (README "Tuning procedure"): 40 trials x (5 `tune` + 5 `tune_slow`) episodes on tune_both
+# (conf/tuning/closed_loop.yaml), objective avgSpd - 100 x collision share - rmsAcc; its 10 best trials
+# scored again on 25 `rescore` + 25 `rescore_slow` unseen episodes, then the 2 best of those on
+# 100 + 100 (python -m mind.tasks.rescore, conf/tuning/rescore.yaml): trial 21 of the study at 1463967,
+# the best of the third stage (2.5 % collisions of 200), on the planners' network:
+# results/tuning/tune_aime.md (MIND's own knobs beta, delta and d_max searched beside the shared
+# weights), results/tuning/rescore_tune_aime.md and results/tuning/rescore_rescore_tune_aime.md.
 # Every aime_<extra> ablation row inherits them; the tree knobs are in planner/tree_closed_loop/aime.yaml.
 optim:
   ilqr:
     costs:
-      decision: 0.08490602473962307
-      collision: 266.9558749002845
+      decision: 0.19562534256923325
+      collision: 677.3172427790058
   reward:
-    lambda_safe: 1.1915781909709116
-    lambda_eff: 1.878693949873485
+    lambda_safe: 2.7449691920604455
+    lambda_eff: 1.5408042915607427

@@ -18,27 +18,27 @@ defaults:
 _target_: mind.planning.model_based.ModelBasedPlanner
 _partial_: true
 name: mb_cp
-# Chosen by experiment=tune_mb_cp (the procedure every planner is tuned with: 40 trials x
-# (5 `tune` + 5 `tune_slow`) episodes on tune_both, conf/tuning/closed_loop.yaml; then its 5 best trials
-# scored again on 25 `rescore` + 25 `rescore_slow` unseen episodes, python -m mind.tasks.rescore,
-# conf/tuning/rescore.yaml; then the 2 best of those on 100 + 100): trial 4 of the study at dc50049,
-# the best of the second stage (at 1798ab1's code) and of the third (at 0c530f9):
-# results/tuning/tune_mb_cp.md, results/tuning/rescore_tune_mb_cp.md and
-# results/tuning/rescore_rescore_tune_mb_cp.md
-# (3 hypotheses per key agent, ModelBasedConfig's default). The _guard / _margin ablation rows inherit these values; mb_cp_simple
-# keeps its own structure. The model values depart from ModelBasedConfig's defaults, which stay MARC's
-# starting point:
+# Chosen by experiment=tune_mb_cp with the procedure every planner is tuned with, as revised at 1463967
+# (README "Tuning procedure"): 40 trials x (5 `tune` + 5 `tune_slow`) episodes on tune_both
+# (conf/tuning/closed_loop.yaml), objective avgSpd - 100 x collision share - rmsAcc; its 10 best trials
+# scored again on 25 `rescore` + 25 `rescore_slow` unseen episodes, then the 2 best of those on
+# 100 + 100 (python -m mind.tasks.rescore, conf/tuning/rescore.yaml): trial 25 of the study at 1463967,
+# the best of the third stage (2.0 % collisions of 200): results/tuning/tune_mb_cp.md,
+# results/tuning/rescore_tune_mb_cp.md and results/tuning/rescore_rescore_tune_mb_cp.md.
+# The _guard / _margin ablation rows inherit these values; mb_cp_simple keeps its own structure. The
+# model values depart from ModelBasedConfig's defaults, which stay MARC's starting point:
 model:
   num_key_agents: 5                           # default 4
-  interaction_radius_m: 7.366120977181454     # default 10.0
+  hypotheses_per_key_agent: 2                 # default 3
+  interaction_radius_m: 14.6183222868621      # default 10.0
   max_scenarios: 5                            # default 8
-  branch_divergence_m: 1.2885708773104596     # default 1.0
+  branch_divergence_m: 1.8882395160170238     # default 1.0
 optim:
   ilqr:
     costs:
-      decision: 0.179753950286893
-      collision: 653.1598136458533
+      decision: 0.1966384026210377
+      collision: 1505.8433790058978
   reward:
-    lambda_safe: 10.72718739522941
-    lambda_eff: 0.21442839609561268
-    cvar_alpha: 0.4909686167540981
+    lambda_safe: 12.765473326376975
+    lambda_eff: 1.9542838137254774
+    cvar_alpha: 0.7811916037689394
