@@ -119,21 +119,21 @@ hydra:
     task:
     - +tuning=rescore
     - planner=mb_cp
-    - planner.optim.ilqr.costs.decision=0.25015861450507276
-    - planner.optim.ilqr.costs.collision=613.5947420412133
-    - planner.optim.reward.lambda_safe=13.42799639419289
-    - planner.optim.reward.lambda_eff=0.7271657643475696
-    - planner.model.num_key_agents=5
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=8.526427923538769
-    - planner.model.max_scenarios=4
-    - planner.model.branch_divergence_m=2.059825665415849
-    - planner.optim.reward.cvar_alpha=0.5933414858732475
+    - planner.optim.ilqr.costs.decision=0.32818465250508383
+    - planner.optim.ilqr.costs.collision=914.7159699567519
+    - planner.optim.reward.lambda_safe=2.2923759982912277
+    - planner.optim.reward.lambda_eff=1.6894457504511053
+    - planner.model.num_key_agents=3
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=16.99317600175835
+    - planner.model.max_scenarios=9
+    - planner.model.branch_divergence_m=1.6064237637418883
+    - planner.optim.reward.cvar_alpha=0.9072557484839409
     - task.num_episodes=25
   job:
     name: evaluate
     chdir: false
-    override_dirname: +tuning=rescore,planner.model.branch_divergence_m=2.059825665415849,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=8.526427923538769,planner.model.max_scenarios=4,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=613.5947420412133,planner.optim.ilqr.costs.decision=0.25015861450507276,planner.optim.reward.cvar_alpha=0.5933414858732475,planner.optim.reward.lambda_eff=0.7271657643475696,planner.optim.reward.lambda_safe=13.42799639419289,planner=mb_cp,task.num_episodes=25
+    override_dirname: +tuning=rescore,planner.model.branch_divergence_m=1.6064237637418883,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=16.99317600175835,planner.model.max_scenarios=9,planner.model.num_key_agents=3,planner.optim.ilqr.costs.collision=914.7159699567519,planner.optim.ilqr.costs.decision=0.32818465250508383,planner.optim.reward.cvar_alpha=0.9072557484839409,planner.optim.reward.lambda_eff=1.6894457504511053,planner.optim.reward.lambda_safe=2.2923759982912277,planner=mb_cp,task.num_episodes=25
     id: '0'
     num: 0
     config_name: evaluate
@@ -152,12 +152,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -166,7 +166,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/multirun/rescore_tune_mb_cp/12
+    output_dir: /tmp/work/tp/main/multirun/rescore_tune_mb_cp/12
     choices:
       tuning: rescore
       experiment: null

@@ -76,9 +76,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.11713982919961984
+        decision: 0.05850267850133553
         decision_min_std_m: 0.5
-        collision: 1601.2292300367687
+        collision: 1290.6224005823794
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -115,8 +115,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 1.3722916543935744
-      lambda_eff: 1.7459699890138758
+      lambda_safe: 20.47072372371344
+      lambda_eff: 1.6465697166283981
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -124,7 +124,8 @@ planner:
       comfort_jerk: 0.1
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
-      cvar_alpha: 0.7361281196700417
+      cvar_alpha: 0.6462827839338442
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -172,12 +173,12 @@ planner:
     sigma0_m: 0.3
     sigma_lon_growth_mps: 0.8
     sigma_lat_growth_mps: 0.25
-    num_key_agents: 4
+    num_key_agents: 6
     hypotheses_per_key_agent: 2
-    interaction_radius_m: 15.849565995117128
-    max_scenarios: 6
+    interaction_radius_m: 16.319414534288423
+    max_scenarios: 5
     branch_step: 10
-    branch_divergence_m: 1.3110867943798978
+    branch_divergence_m: 1.8174598417644765
     ego_go_accel_mps2: 1.0
     ego_yield_decel_mps2: 2.0
     ego_lane_change_s: 3.0
@@ -361,6 +362,7 @@ task:
     _target_: mind.tasks.closed_loop.run
     _partial_: true
   num_episodes: 25
+  score_collision_penalty: 100.0
   num_threads: 1
   progress: false
   aliases:

@@ -119,21 +119,21 @@ hydra:
     task:
     - +tuning=rescore
     - planner=mb_cp
-    - planner.optim.ilqr.costs.decision=0.11713982919961984
-    - planner.optim.ilqr.costs.collision=1601.2292300367687
-    - planner.optim.reward.lambda_safe=1.3722916543935744
-    - planner.optim.reward.lambda_eff=1.7459699890138758
-    - planner.model.num_key_agents=4
+    - planner.optim.ilqr.costs.decision=0.05850267850133553
+    - planner.optim.ilqr.costs.collision=1290.6224005823794
+    - planner.optim.reward.lambda_safe=20.47072372371344
+    - planner.optim.reward.lambda_eff=1.6465697166283981
+    - planner.model.num_key_agents=6
     - planner.model.hypotheses_per_key_agent=2
-    - planner.model.interaction_radius_m=15.849565995117128
-    - planner.model.max_scenarios=6
-    - planner.model.branch_divergence_m=1.3110867943798978
-    - planner.optim.reward.cvar_alpha=0.7361281196700417
+    - planner.model.interaction_radius_m=16.319414534288423
+    - planner.model.max_scenarios=5
+    - planner.model.branch_divergence_m=1.8174598417644765
+    - planner.optim.reward.cvar_alpha=0.6462827839338442
     - task.num_episodes=25
   job:
     name: evaluate
     chdir: false
-    override_dirname: +tuning=rescore,planner.model.branch_divergence_m=1.3110867943798978,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=15.849565995117128,planner.model.max_scenarios=6,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=1601.2292300367687,planner.optim.ilqr.costs.decision=0.11713982919961984,planner.optim.reward.cvar_alpha=0.7361281196700417,planner.optim.reward.lambda_eff=1.7459699890138758,planner.optim.reward.lambda_safe=1.3722916543935744,planner=mb_cp,task.num_episodes=25
+    override_dirname: +tuning=rescore,planner.model.branch_divergence_m=1.8174598417644765,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=16.319414534288423,planner.model.max_scenarios=5,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=1290.6224005823794,planner.optim.ilqr.costs.decision=0.05850267850133553,planner.optim.reward.cvar_alpha=0.6462827839338442,planner.optim.reward.lambda_eff=1.6465697166283981,planner.optim.reward.lambda_safe=20.47072372371344,planner=mb_cp,task.num_episodes=25
     id: '0'
     num: 0
     config_name: evaluate
@@ -152,12 +152,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -166,7 +166,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/multirun/rescore_tune_mb_cp/28
+    output_dir: /tmp/work/tp/main/multirun/rescore_tune_mb_cp/28
     choices:
       tuning: rescore
       experiment: null

@@ -125,6 +125,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 0.9434369580609714
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -361,6 +362,7 @@ task:
     _target_: mind.tasks.closed_loop.run
     _partial_: true
   num_episodes: 25
+  score_collision_penalty: 100.0
   num_threads: 1
   progress: false
   aliases:

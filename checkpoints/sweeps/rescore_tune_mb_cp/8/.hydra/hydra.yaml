@@ -152,12 +152,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -166,7 +166,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/multirun/rescore_tune_mb_cp/8
+    output_dir: /tmp/work/tp/main/multirun/rescore_tune_mb_cp/8
     choices:
       tuning: rescore
       experiment: null

@@ -98,9 +98,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.13404984640875658
+        decision: 0.12372411470755411
         decision_min_std_m: 0.5
-        collision: 1483.3420540548518
+        collision: 347.12364420486165
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -137,8 +137,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 9.397785732840362
-      lambda_eff: 0.197199650476106
+      lambda_safe: 20.836220772463925
+      lambda_eff: 1.7623517528182835
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -147,6 +147,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -356,6 +357,7 @@ task:
     _target_: mind.tasks.closed_loop.run
     _partial_: true
   num_episodes: 25
+  score_collision_penalty: 100.0
   num_threads: 1
   progress: false
   aliases:

@@ -119,15 +119,15 @@ hydra:
     task:
     - +tuning=rescore
     - planner=nn_cp
-    - planner.optim.ilqr.costs.decision=0.13404984640875658
-    - planner.optim.ilqr.costs.collision=1483.3420540548518
-    - planner.optim.reward.lambda_safe=9.397785732840362
-    - planner.optim.reward.lambda_eff=0.197199650476106
+    - planner.optim.ilqr.costs.decision=0.12372411470755411
+    - planner.optim.ilqr.costs.collision=347.12364420486165
+    - planner.optim.reward.lambda_safe=20.836220772463925
+    - planner.optim.reward.lambda_eff=1.7623517528182835
     - task.num_episodes=25
   job:
     name: evaluate
     chdir: false
-    override_dirname: +tuning=rescore,planner.optim.ilqr.costs.collision=1483.3420540548518,planner.optim.ilqr.costs.decision=0.13404984640875658,planner.optim.reward.lambda_eff=0.197199650476106,planner.optim.reward.lambda_safe=9.397785732840362,planner=nn_cp,task.num_episodes=25
+    override_dirname: +tuning=rescore,planner.optim.ilqr.costs.collision=347.12364420486165,planner.optim.ilqr.costs.decision=0.12372411470755411,planner.optim.reward.lambda_eff=1.7623517528182835,planner.optim.reward.lambda_safe=20.836220772463925,planner=nn_cp,task.num_episodes=25
     id: '0'
     num: 0
     config_name: evaluate
@@ -146,12 +146,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /work/main
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /work/main/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -160,7 +160,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /work/main/multirun/rescore_tune_nn_cp/35
+    output_dir: /tmp/work/tp/main/multirun/rescore_tune_nn_cp/35
     choices:
       tuning: rescore
       experiment: null

@@ -1,7 +1,7 @@
 - +tuning=rescore
 - planner=nn_cp
-- planner.optim.ilqr.costs.decision=0.13404984640875658
-- planner.optim.ilqr.costs.collision=1483.3420540548518
-- planner.optim.reward.lambda_safe=9.397785732840362
-- planner.optim.reward.lambda_eff=0.197199650476106
+- planner.optim.ilqr.costs.decision=0.12372411470755411
+- planner.optim.ilqr.costs.collision=347.12364420486165
+- planner.optim.reward.lambda_safe=20.836220772463925
+- planner.optim.reward.lambda_eff=1.7623517528182835
 - task.num_episodes=25

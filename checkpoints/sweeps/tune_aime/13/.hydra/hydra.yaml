@@ -183,12 +183,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt/main
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt/main/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -197,7 +197,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt/main/multirun/tune_aime/13
+    output_dir: /tmp/work/tp/main/multirun/tune_aime/13
     choices:
       experiment: tune_aime
       tuning: closed_loop

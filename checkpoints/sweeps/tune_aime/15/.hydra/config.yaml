@@ -357,6 +357,7 @@ task:
     _target_: mind.tasks.closed_loop.run
     _partial_: true
   num_episodes: 5
+  score_collision_penalty: 100.0
   num_threads: 1
   progress: false
   aliases:

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,6 +152,8 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
     - planner.optim.ilqr.costs.decision=0.2744067519636624
@@ -158,7 +171,7 @@ hydra:
     name: evaluate
     chdir: false
     override_dirname: planner.model.branch_divergence_m=2.9091569012525733,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=11.00139538020308,planner.model.max_scenarios=15,planner.model.num_key_agents=3,planner.optim.ilqr.costs.collision=1387.2603000546076,planner.optim.ilqr.costs.decision=0.2744067519636624,planner.optim.reward.cvar_alpha=0.5067532150606222,planner.optim.reward.lambda_eff=1.135278047694104,planner.optim.reward.lambda_safe=7.768811685516967
-    id: '0'
+    id: evaluate_0
     num: 0
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/0
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/0
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

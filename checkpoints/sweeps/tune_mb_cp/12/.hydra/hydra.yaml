@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.25015861450507276
-    - planner.optim.ilqr.costs.collision=613.5947420412133
-    - planner.optim.reward.lambda_safe=13.42799639419289
-    - planner.optim.reward.lambda_eff=0.7271657643475696
-    - planner.model.num_key_agents=5
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=8.526427923538769
-    - planner.model.max_scenarios=4
-    - planner.model.branch_divergence_m=2.059825665415849
-    - planner.optim.reward.cvar_alpha=0.5933414858732475
+    - planner.optim.ilqr.costs.decision=0.32818465250508383
+    - planner.optim.ilqr.costs.collision=914.7159699567519
+    - planner.optim.reward.lambda_safe=2.2923759982912277
+    - planner.optim.reward.lambda_eff=1.6894457504511053
+    - planner.model.num_key_agents=3
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=16.99317600175835
+    - planner.model.max_scenarios=9
+    - planner.model.branch_divergence_m=1.6064237637418883
+    - planner.optim.reward.cvar_alpha=0.9072557484839409
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=2.059825665415849,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=8.526427923538769,planner.model.max_scenarios=4,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=613.5947420412133,planner.optim.ilqr.costs.decision=0.25015861450507276,planner.optim.reward.cvar_alpha=0.5933414858732475,planner.optim.reward.lambda_eff=0.7271657643475696,planner.optim.reward.lambda_safe=13.42799639419289
-    id: '12'
+    override_dirname: planner.model.branch_divergence_m=1.6064237637418883,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=16.99317600175835,planner.model.max_scenarios=9,planner.model.num_key_agents=3,planner.optim.ilqr.costs.collision=914.7159699567519,planner.optim.ilqr.costs.decision=0.32818465250508383,planner.optim.reward.cvar_alpha=0.9072557484839409,planner.optim.reward.lambda_eff=1.6894457504511053,planner.optim.reward.lambda_safe=2.2923759982912277
+    id: evaluate_12
     num: 12
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/12
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/12
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

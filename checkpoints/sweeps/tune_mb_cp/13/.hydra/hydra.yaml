@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.2574028384866758
-    - planner.optim.ilqr.costs.collision=514.3299454858483
-    - planner.optim.reward.lambda_safe=14.997846297875512
-    - planner.optim.reward.lambda_eff=0.14110768941832955
-    - planner.model.num_key_agents=6
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=8.874052445627788
-    - planner.model.max_scenarios=4
-    - planner.model.branch_divergence_m=0.6781347442023313
-    - planner.optim.reward.cvar_alpha=0.378768626795394
+    - planner.optim.ilqr.costs.decision=0.33599805265113697
+    - planner.optim.ilqr.costs.collision=432.0612068723508
+    - planner.optim.reward.lambda_safe=2.218441704269578
+    - planner.optim.reward.lambda_eff=1.5709556624340952
+    - planner.model.num_key_agents=4
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=19.151307811686195
+    - planner.model.max_scenarios=8
+    - planner.model.branch_divergence_m=1.4744565839719979
+    - planner.optim.reward.cvar_alpha=0.6918273913854014
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=0.6781347442023313,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=8.874052445627788,planner.model.max_scenarios=4,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=514.3299454858483,planner.optim.ilqr.costs.decision=0.2574028384866758,planner.optim.reward.cvar_alpha=0.378768626795394,planner.optim.reward.lambda_eff=0.14110768941832955,planner.optim.reward.lambda_safe=14.997846297875512
-    id: '13'
+    override_dirname: planner.model.branch_divergence_m=1.4744565839719979,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=19.151307811686195,planner.model.max_scenarios=8,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=432.0612068723508,planner.optim.ilqr.costs.decision=0.33599805265113697,planner.optim.reward.cvar_alpha=0.6918273913854014,planner.optim.reward.lambda_eff=1.5709556624340952,planner.optim.reward.lambda_safe=2.218441704269578
+    id: evaluate_13
     num: 13
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/13
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/13
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.05919381049390217
-    - planner.optim.ilqr.costs.collision=1549.2434870934626
-    - planner.optim.reward.lambda_safe=5.215942227920449
-    - planner.optim.reward.lambda_eff=0.5442504218679479
+    - planner.optim.ilqr.costs.decision=0.35502882715454753
+    - planner.optim.ilqr.costs.collision=438.728856681186
+    - planner.optim.reward.lambda_safe=1.9800488710526642
+    - planner.optim.reward.lambda_eff=1.7871620986648697
     - planner.model.num_key_agents=6
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=4.897800424638053
-    - planner.model.max_scenarios=6
-    - planner.model.branch_divergence_m=0.8234358496943803
-    - planner.optim.reward.cvar_alpha=0.6129116139349448
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=17.400121219451286
+    - planner.model.max_scenarios=14
+    - planner.model.branch_divergence_m=1.2167486327730943
+    - planner.optim.reward.cvar_alpha=0.5758715200551319
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=0.8234358496943803,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=4.897800424638053,planner.model.max_scenarios=6,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=1549.2434870934626,planner.optim.ilqr.costs.decision=0.05919381049390217,planner.optim.reward.cvar_alpha=0.6129116139349448,planner.optim.reward.lambda_eff=0.5442504218679479,planner.optim.reward.lambda_safe=5.215942227920449
-    id: '14'
+    override_dirname: planner.model.branch_divergence_m=1.2167486327730943,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=17.400121219451286,planner.model.max_scenarios=14,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=438.728856681186,planner.optim.ilqr.costs.decision=0.35502882715454753,planner.optim.reward.cvar_alpha=0.5758715200551319,planner.optim.reward.lambda_eff=1.7871620986648697,planner.optim.reward.lambda_safe=1.9800488710526642
+    id: evaluate_14
     num: 14
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/14
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/14
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

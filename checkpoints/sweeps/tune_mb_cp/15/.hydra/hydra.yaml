@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.24879599346471482
-    - planner.optim.ilqr.costs.collision=471.85486179980984
-    - planner.optim.reward.lambda_safe=1.1720464832929702
-    - planner.optim.reward.lambda_eff=1.874785302296138
+    - planner.optim.ilqr.costs.decision=0.11376083572977329
+    - planner.optim.ilqr.costs.collision=806.9223382755813
+    - planner.optim.reward.lambda_safe=1.2954922785197633
+    - planner.optim.reward.lambda_eff=1.3450514276785674
     - planner.model.num_key_agents=6
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=13.174454784756664
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=15.449883189132809
     - planner.model.max_scenarios=4
-    - planner.model.branch_divergence_m=1.6845216485856376
-    - planner.optim.reward.cvar_alpha=0.9553098289914482
+    - planner.model.branch_divergence_m=1.2389210324502318
+    - planner.optim.reward.cvar_alpha=0.8845177737571357
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.6845216485856376,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=13.174454784756664,planner.model.max_scenarios=4,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=471.85486179980984,planner.optim.ilqr.costs.decision=0.24879599346471482,planner.optim.reward.cvar_alpha=0.9553098289914482,planner.optim.reward.lambda_eff=1.874785302296138,planner.optim.reward.lambda_safe=1.1720464832929702
-    id: '15'
+    override_dirname: planner.model.branch_divergence_m=1.2389210324502318,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=15.449883189132809,planner.model.max_scenarios=4,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=806.9223382755813,planner.optim.ilqr.costs.decision=0.11376083572977329,planner.optim.reward.cvar_alpha=0.8845177737571357,planner.optim.reward.lambda_eff=1.3450514276785674,planner.optim.reward.lambda_safe=1.2954922785197633
+    id: evaluate_15
     num: 15
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/15
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/15
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

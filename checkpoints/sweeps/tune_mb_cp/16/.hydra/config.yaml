@@ -76,9 +76,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.22977877749603556
+        decision: 0.42012834504653696
         decision_min_std_m: 0.5
-        collision: 436.05848722742763
+        collision: 200.20719091841696
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -115,8 +115,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 3.087459609791956
-      lambda_eff: 1.751006693402168
+      lambda_safe: 1.6824142842116225
+      lambda_eff: 1.7889685170397984
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -124,7 +124,8 @@ planner:
       comfort_jerk: 0.1
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
-      cvar_alpha: 0.9609251003671468
+      cvar_alpha: 0.9570919430256559
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -174,10 +175,10 @@ planner:
     sigma_lat_growth_mps: 0.25
     num_key_agents: 4
     hypotheses_per_key_agent: 2
-    interaction_radius_m: 8.48243083824542
-    max_scenarios: 4
+    interaction_radius_m: 15.873297570596336
+    max_scenarios: 7
     branch_step: 10
-    branch_divergence_m: 2.8397838058007023
+    branch_divergence_m: 1.205509952419153
     ego_go_accel_mps2: 1.0
     ego_yield_decel_mps2: 2.0
     ego_lane_change_s: 3.0
@@ -361,6 +362,7 @@ task:
     _target_: mind.tasks.closed_loop.run
     _partial_: true
   num_episodes: 5
+  score_collision_penalty: 100.0
   num_threads: 1
   progress: false
   aliases:
@@ -398,3 +400,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.22977877749603556
-    - planner.optim.ilqr.costs.collision=436.05848722742763
-    - planner.optim.reward.lambda_safe=3.087459609791956
-    - planner.optim.reward.lambda_eff=1.751006693402168
+    - planner.optim.ilqr.costs.decision=0.42012834504653696
+    - planner.optim.ilqr.costs.collision=200.20719091841696
+    - planner.optim.reward.lambda_safe=1.6824142842116225
+    - planner.optim.reward.lambda_eff=1.7889685170397984
     - planner.model.num_key_agents=4
     - planner.model.hypotheses_per_key_agent=2
-    - planner.model.interaction_radius_m=8.48243083824542
-    - planner.model.max_scenarios=4
-    - planner.model.branch_divergence_m=2.8397838058007023
-    - planner.optim.reward.cvar_alpha=0.9609251003671468
+    - planner.model.interaction_radius_m=15.873297570596336
+    - planner.model.max_scenarios=7
+    - planner.model.branch_divergence_m=1.205509952419153
+    - planner.optim.reward.cvar_alpha=0.9570919430256559
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=2.8397838058007023,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=8.48243083824542,planner.model.max_scenarios=4,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=436.05848722742763,planner.optim.ilqr.costs.decision=0.22977877749603556,planner.optim.reward.cvar_alpha=0.9609251003671468,planner.optim.reward.lambda_eff=1.751006693402168,planner.optim.reward.lambda_safe=3.087459609791956
-    id: '16'
+    override_dirname: planner.model.branch_divergence_m=1.205509952419153,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=15.873297570596336,planner.model.max_scenarios=7,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=200.20719091841696,planner.optim.ilqr.costs.decision=0.42012834504653696,planner.optim.reward.cvar_alpha=0.9570919430256559,planner.optim.reward.lambda_eff=1.7889685170397984,planner.optim.reward.lambda_safe=1.6824142842116225
+    id: evaluate_16
     num: 16
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/16
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/16
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.301529765604055
-    - planner.optim.ilqr.costs.collision=477.32923252765636
-    - planner.optim.reward.lambda_safe=1.2459848921668977
-    - planner.optim.reward.lambda_eff=0.43067634666088617
-    - planner.model.num_key_agents=3
+    - planner.optim.ilqr.costs.decision=0.43312094560586506
+    - planner.optim.ilqr.costs.collision=481.4250206457749
+    - planner.optim.reward.lambda_safe=5.430167633999977
+    - planner.optim.reward.lambda_eff=1.1472356069704353
+    - planner.model.num_key_agents=5
     - planner.model.hypotheses_per_key_agent=2
-    - planner.model.interaction_radius_m=16.75510902245175
-    - planner.model.max_scenarios=5
-    - planner.model.branch_divergence_m=1.9301044157786227
-    - planner.optim.reward.cvar_alpha=0.9714969161442115
+    - planner.model.interaction_radius_m=19.90177393962526
+    - planner.model.max_scenarios=4
+    - planner.model.branch_divergence_m=2.0571462073636515
+    - planner.optim.reward.cvar_alpha=0.699419923716818
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.9301044157786227,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=16.75510902245175,planner.model.max_scenarios=5,planner.model.num_key_agents=3,planner.optim.ilqr.costs.collision=477.32923252765636,planner.optim.ilqr.costs.decision=0.301529765604055,planner.optim.reward.cvar_alpha=0.9714969161442115,planner.optim.reward.lambda_eff=0.43067634666088617,planner.optim.reward.lambda_safe=1.2459848921668977
-    id: '17'
+    override_dirname: planner.model.branch_divergence_m=2.0571462073636515,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=19.90177393962526,planner.model.max_scenarios=4,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=481.4250206457749,planner.optim.ilqr.costs.decision=0.43312094560586506,planner.optim.reward.cvar_alpha=0.699419923716818,planner.optim.reward.lambda_eff=1.1472356069704353,planner.optim.reward.lambda_safe=5.430167633999977
+    id: evaluate_17
     num: 17
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/17
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/17
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

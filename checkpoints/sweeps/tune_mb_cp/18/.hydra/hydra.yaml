@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.21194944364791563
-    - planner.optim.ilqr.costs.collision=291.27781792061876
-    - planner.optim.reward.lambda_safe=12.666985230914264
-    - planner.optim.reward.lambda_eff=0.29058909722883786
-    - planner.model.num_key_agents=3
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=8.66320619500276
-    - planner.model.max_scenarios=12
-    - planner.model.branch_divergence_m=1.1793079502810822
-    - planner.optim.reward.cvar_alpha=0.4001038698289324
+    - planner.optim.ilqr.costs.decision=0.23946239171214867
+    - planner.optim.ilqr.costs.collision=216.29347810548492
+    - planner.optim.reward.lambda_safe=1.0379206558287222
+    - planner.optim.reward.lambda_eff=0.3466182343563924
+    - planner.model.num_key_agents=5
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=12.210776731645451
+    - planner.model.max_scenarios=6
+    - planner.model.branch_divergence_m=2.100310906566521
+    - planner.optim.reward.cvar_alpha=0.9987573842103955
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.1793079502810822,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=8.66320619500276,planner.model.max_scenarios=12,planner.model.num_key_agents=3,planner.optim.ilqr.costs.collision=291.27781792061876,planner.optim.ilqr.costs.decision=0.21194944364791563,planner.optim.reward.cvar_alpha=0.4001038698289324,planner.optim.reward.lambda_eff=0.29058909722883786,planner.optim.reward.lambda_safe=12.666985230914264
-    id: '18'
+    override_dirname: planner.model.branch_divergence_m=2.100310906566521,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=12.210776731645451,planner.model.max_scenarios=6,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=216.29347810548492,planner.optim.ilqr.costs.decision=0.23946239171214867,planner.optim.reward.cvar_alpha=0.9987573842103955,planner.optim.reward.lambda_eff=0.3466182343563924,planner.optim.reward.lambda_safe=1.0379206558287222
+    id: evaluate_18
     num: 18
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/18
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/18
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.382396840413369
-    - planner.optim.ilqr.costs.collision=988.1864967602042
-    - planner.optim.reward.lambda_safe=2.6102784549019007
-    - planner.optim.reward.lambda_eff=1.2170672547847845
-    - planner.model.num_key_agents=4
-    - planner.model.hypotheses_per_key_agent=2
-    - planner.model.interaction_radius_m=6.931794381988562
-    - planner.model.max_scenarios=6
-    - planner.model.branch_divergence_m=1.652564433144442
-    - planner.optim.reward.cvar_alpha=0.6836595498700977
+    - planner.optim.ilqr.costs.decision=0.44565375873617064
+    - planner.optim.ilqr.costs.collision=526.2634727676843
+    - planner.optim.reward.lambda_safe=2.490680141605076
+    - planner.optim.reward.lambda_eff=1.4330388851490947
+    - planner.model.num_key_agents=3
+    - planner.model.hypotheses_per_key_agent=3
+    - planner.model.interaction_radius_m=16.402510435068397
+    - planner.model.max_scenarios=8
+    - planner.model.branch_divergence_m=1.4501549858038563
+    - planner.optim.reward.cvar_alpha=0.4088626698079621
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.652564433144442,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=6.931794381988562,planner.model.max_scenarios=6,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=988.1864967602042,planner.optim.ilqr.costs.decision=0.382396840413369,planner.optim.reward.cvar_alpha=0.6836595498700977,planner.optim.reward.lambda_eff=1.2170672547847845,planner.optim.reward.lambda_safe=2.6102784549019007
-    id: '19'
+    override_dirname: planner.model.branch_divergence_m=1.4501549858038563,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=16.402510435068397,planner.model.max_scenarios=8,planner.model.num_key_agents=3,planner.optim.ilqr.costs.collision=526.2634727676843,planner.optim.ilqr.costs.decision=0.44565375873617064,planner.optim.reward.cvar_alpha=0.4088626698079621,planner.optim.reward.lambda_eff=1.4330388851490947,planner.optim.reward.lambda_safe=2.490680141605076
+    id: evaluate_19
     num: 19
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/19
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/19
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.22497493823130085
-    - planner.optim.ilqr.costs.collision=506.96357795903884
-    - planner.optim.reward.lambda_safe=5.165666778382567
-    - planner.optim.reward.lambda_eff=0.5072144302455271
-    - planner.model.num_key_agents=2
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=5.780456925496339
-    - planner.model.max_scenarios=9
-    - planner.model.branch_divergence_m=1.4262844253745943
-    - planner.optim.reward.cvar_alpha=0.7823912229660193
+    - planner.optim.ilqr.costs.decision=0.08751569457716321
+    - planner.optim.ilqr.costs.collision=683.4365833580648
+    - planner.optim.reward.lambda_safe=5.986468552469382
+    - planner.optim.reward.lambda_eff=1.8252090705115163
+    - planner.model.num_key_agents=5
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=10.916502043384645
+    - planner.model.max_scenarios=6
+    - planner.model.branch_divergence_m=2.029378567779078
+    - planner.optim.reward.cvar_alpha=0.935006367952605
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.4262844253745943,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=5.780456925496339,planner.model.max_scenarios=9,planner.model.num_key_agents=2,planner.optim.ilqr.costs.collision=506.96357795903884,planner.optim.ilqr.costs.decision=0.22497493823130085,planner.optim.reward.cvar_alpha=0.7823912229660193,planner.optim.reward.lambda_eff=0.5072144302455271,planner.optim.reward.lambda_safe=5.165666778382567
-    id: '20'
+    override_dirname: planner.model.branch_divergence_m=2.029378567779078,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=10.916502043384645,planner.model.max_scenarios=6,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=683.4365833580648,planner.optim.ilqr.costs.decision=0.08751569457716321,planner.optim.reward.cvar_alpha=0.935006367952605,planner.optim.reward.lambda_eff=1.8252090705115163,planner.optim.reward.lambda_safe=5.986468552469382
+    id: evaluate_20
     num: 20
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/20
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/20
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.21057245922326034
-    - planner.optim.ilqr.costs.collision=266.88868546406604
-    - planner.optim.reward.lambda_safe=3.1649552024776697
-    - planner.optim.reward.lambda_eff=0.32540031105004874
-    - planner.model.num_key_agents=4
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=4.595528691071637
-    - planner.model.max_scenarios=5
-    - planner.model.branch_divergence_m=0.8650715759244638
-    - planner.optim.reward.cvar_alpha=0.5656704300333576
+    - planner.optim.ilqr.costs.decision=0.1588574932603113
+    - planner.optim.ilqr.costs.collision=296.6650356507448
+    - planner.optim.reward.lambda_safe=3.532517579884913
+    - planner.optim.reward.lambda_eff=1.4896024810710091
+    - planner.model.num_key_agents=6
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=9.79010219162856
+    - planner.model.max_scenarios=8
+    - planner.model.branch_divergence_m=2.3158422963287144
+    - planner.optim.reward.cvar_alpha=0.9807675628504149
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=0.8650715759244638,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=4.595528691071637,planner.model.max_scenarios=5,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=266.88868546406604,planner.optim.ilqr.costs.decision=0.21057245922326034,planner.optim.reward.cvar_alpha=0.5656704300333576,planner.optim.reward.lambda_eff=0.32540031105004874,planner.optim.reward.lambda_safe=3.1649552024776697
-    id: '21'
+    override_dirname: planner.model.branch_divergence_m=2.3158422963287144,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=9.79010219162856,planner.model.max_scenarios=8,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=296.6650356507448,planner.optim.ilqr.costs.decision=0.1588574932603113,planner.optim.reward.cvar_alpha=0.9807675628504149,planner.optim.reward.lambda_eff=1.4896024810710091,planner.optim.reward.lambda_safe=3.532517579884913
+    id: evaluate_21
     num: 21
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/21
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/21
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

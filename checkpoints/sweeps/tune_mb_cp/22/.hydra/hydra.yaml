@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.3018744568046021
-    - planner.optim.ilqr.costs.collision=541.3766493243255
-    - planner.optim.reward.lambda_safe=9.846084354969964
-    - planner.optim.reward.lambda_eff=0.9841160326532734
-    - planner.model.num_key_agents=6
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=6.262863533954768
-    - planner.model.max_scenarios=4
-    - planner.model.branch_divergence_m=2.4203534506171955
-    - planner.optim.reward.cvar_alpha=0.7612018326115304
+    - planner.optim.ilqr.costs.decision=0.17612150545227323
+    - planner.optim.ilqr.costs.collision=999.4341244235857
+    - planner.optim.reward.lambda_safe=6.386806179129329
+    - planner.optim.reward.lambda_eff=1.4462013245055496
+    - planner.model.num_key_agents=3
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=10.748341634696084
+    - planner.model.max_scenarios=7
+    - planner.model.branch_divergence_m=1.8297296259672993
+    - planner.optim.reward.cvar_alpha=0.8726943137684353
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=2.4203534506171955,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=6.262863533954768,planner.model.max_scenarios=4,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=541.3766493243255,planner.optim.ilqr.costs.decision=0.3018744568046021,planner.optim.reward.cvar_alpha=0.7612018326115304,planner.optim.reward.lambda_eff=0.9841160326532734,planner.optim.reward.lambda_safe=9.846084354969964
-    id: '22'
+    override_dirname: planner.model.branch_divergence_m=1.8297296259672993,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=10.748341634696084,planner.model.max_scenarios=7,planner.model.num_key_agents=3,planner.optim.ilqr.costs.collision=999.4341244235857,planner.optim.ilqr.costs.decision=0.17612150545227323,planner.optim.reward.cvar_alpha=0.8726943137684353,planner.optim.reward.lambda_eff=1.4462013245055496,planner.optim.reward.lambda_safe=6.386806179129329
+    id: evaluate_22
     num: 22
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/22
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/22
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.014683682176913182
-    - planner.optim.ilqr.costs.collision=281.24223809317
-    - planner.optim.reward.lambda_safe=9.498321040099311
-    - planner.optim.reward.lambda_eff=0.3031037891611602
-    - planner.model.num_key_agents=6
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=5.080665652631142
-    - planner.model.max_scenarios=5
-    - planner.model.branch_divergence_m=2.28525811680361
-    - planner.optim.reward.cvar_alpha=0.4825186893100393
+    - planner.optim.ilqr.costs.decision=0.001409878858394678
+    - planner.optim.ilqr.costs.collision=1939.5185724622881
+    - planner.optim.reward.lambda_safe=7.835014447643476
+    - planner.optim.reward.lambda_eff=1.6108118241637601
+    - planner.model.num_key_agents=5
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=8.938707630415646
+    - planner.model.max_scenarios=9
+    - planner.model.branch_divergence_m=2.4677185722207295
+    - planner.optim.reward.cvar_alpha=0.8279511320387314
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=2.28525811680361,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=5.080665652631142,planner.model.max_scenarios=5,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=281.24223809317,planner.optim.ilqr.costs.decision=0.014683682176913182,planner.optim.reward.cvar_alpha=0.4825186893100393,planner.optim.reward.lambda_eff=0.3031037891611602,planner.optim.reward.lambda_safe=9.498321040099311
-    id: '23'
+    override_dirname: planner.model.branch_divergence_m=2.4677185722207295,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=8.938707630415646,planner.model.max_scenarios=9,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=1939.5185724622881,planner.optim.ilqr.costs.decision=0.001409878858394678,planner.optim.reward.cvar_alpha=0.8279511320387314,planner.optim.reward.lambda_eff=1.6108118241637601,planner.optim.reward.lambda_safe=7.835014447643476
+    id: evaluate_23
     num: 23
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/23
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/23
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.17424953354292033
-    - planner.optim.ilqr.costs.collision=790.0839199652779
-    - planner.optim.reward.lambda_safe=12.654899148095595
-    - planner.optim.reward.lambda_eff=1.2487898591958384
-    - planner.model.num_key_agents=4
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=9.666182494713093
-    - planner.model.max_scenarios=5
-    - planner.model.branch_divergence_m=1.4640628631040382
-    - planner.optim.reward.cvar_alpha=0.5642272828148861
+    - planner.optim.ilqr.costs.decision=0.041551419066658685
+    - planner.optim.ilqr.costs.collision=548.0409975902732
+    - planner.optim.reward.lambda_safe=13.90711795634032
+    - planner.optim.reward.lambda_eff=1.868869370151172
+    - planner.model.num_key_agents=5
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=8.848052677684489
+    - planner.model.max_scenarios=7
+    - planner.model.branch_divergence_m=0.9577863614590096
+    - planner.optim.reward.cvar_alpha=0.7069537010996902
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.4640628631040382,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=9.666182494713093,planner.model.max_scenarios=5,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=790.0839199652779,planner.optim.ilqr.costs.decision=0.17424953354292033,planner.optim.reward.cvar_alpha=0.5642272828148861,planner.optim.reward.lambda_eff=1.2487898591958384,planner.optim.reward.lambda_safe=12.654899148095595
-    id: '24'
+    override_dirname: planner.model.branch_divergence_m=0.9577863614590096,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=8.848052677684489,planner.model.max_scenarios=7,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=548.0409975902732,planner.optim.ilqr.costs.decision=0.041551419066658685,planner.optim.reward.cvar_alpha=0.7069537010996902,planner.optim.reward.lambda_eff=1.868869370151172,planner.optim.reward.lambda_safe=13.90711795634032
+    id: evaluate_24
     num: 24
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/24
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/24
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

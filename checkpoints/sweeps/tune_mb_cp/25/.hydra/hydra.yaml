@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.19632993033085885
-    - planner.optim.ilqr.costs.collision=672.5787720034937
-    - planner.optim.reward.lambda_safe=6.535658833867235
-    - planner.optim.reward.lambda_eff=0.8489824562600871
-    - planner.model.num_key_agents=4
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=9.38404677016207
-    - planner.model.max_scenarios=4
-    - planner.model.branch_divergence_m=1.529143442323746
-    - planner.optim.reward.cvar_alpha=0.5218470035737425
+    - planner.optim.ilqr.costs.decision=0.1966384026210377
+    - planner.optim.ilqr.costs.collision=1505.8433790058978
+    - planner.optim.reward.lambda_safe=12.765473326376975
+    - planner.optim.reward.lambda_eff=1.9542838137254774
+    - planner.model.num_key_agents=5
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=14.6183222868621
+    - planner.model.max_scenarios=5
+    - planner.model.branch_divergence_m=1.8882395160170238
+    - planner.optim.reward.cvar_alpha=0.7811916037689394
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.529143442323746,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=9.38404677016207,planner.model.max_scenarios=4,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=672.5787720034937,planner.optim.ilqr.costs.decision=0.19632993033085885,planner.optim.reward.cvar_alpha=0.5218470035737425,planner.optim.reward.lambda_eff=0.8489824562600871,planner.optim.reward.lambda_safe=6.535658833867235
-    id: '25'
+    override_dirname: planner.model.branch_divergence_m=1.8882395160170238,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=14.6183222868621,planner.model.max_scenarios=5,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=1505.8433790058978,planner.optim.ilqr.costs.decision=0.1966384026210377,planner.optim.reward.cvar_alpha=0.7811916037689394,planner.optim.reward.lambda_eff=1.9542838137254774,planner.optim.reward.lambda_safe=12.765473326376975
+    id: evaluate_25
     num: 25
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/25
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/25
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.26679287229306725
-    - planner.optim.ilqr.costs.collision=290.6073072871853
-    - planner.optim.reward.lambda_safe=18.563947094273345
-    - planner.optim.reward.lambda_eff=0.29375624325932786
-    - planner.model.num_key_agents=6
+    - planner.optim.ilqr.costs.decision=0.15649335559000016
+    - planner.optim.ilqr.costs.collision=1707.7347262910494
+    - planner.optim.reward.lambda_safe=22.18456254534652
+    - planner.optim.reward.lambda_eff=1.665246100943581
+    - planner.model.num_key_agents=5
     - planner.model.hypotheses_per_key_agent=2
-    - planner.model.interaction_radius_m=8.861391084071375
-    - planner.model.max_scenarios=6
-    - planner.model.branch_divergence_m=1.7620695147863943
-    - planner.optim.reward.cvar_alpha=0.6617015225321329
+    - planner.model.interaction_radius_m=17.285747064246657
+    - planner.model.max_scenarios=5
+    - planner.model.branch_divergence_m=2.204494395824236
+    - planner.optim.reward.cvar_alpha=0.7907177261376156
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.7620695147863943,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=8.861391084071375,planner.model.max_scenarios=6,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=290.6073072871853,planner.optim.ilqr.costs.decision=0.26679287229306725,planner.optim.reward.cvar_alpha=0.6617015225321329,planner.optim.reward.lambda_eff=0.29375624325932786,planner.optim.reward.lambda_safe=18.563947094273345
-    id: '26'
+    override_dirname: planner.model.branch_divergence_m=2.204494395824236,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=17.285747064246657,planner.model.max_scenarios=5,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=1707.7347262910494,planner.optim.ilqr.costs.decision=0.15649335559000016,planner.optim.reward.cvar_alpha=0.7907177261376156,planner.optim.reward.lambda_eff=1.665246100943581,planner.optim.reward.lambda_safe=22.18456254534652
+    id: evaluate_26
     num: 26
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/26
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/26
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

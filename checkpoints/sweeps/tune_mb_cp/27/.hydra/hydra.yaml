@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.1623414341827968
-    - planner.optim.ilqr.costs.collision=996.5186312840982
-    - planner.optim.reward.lambda_safe=17.508097086484955
-    - planner.optim.reward.lambda_eff=0.2584574713433141
-    - planner.model.num_key_agents=3
+    - planner.optim.ilqr.costs.decision=0.32132413868983645
+    - planner.optim.ilqr.costs.collision=1545.6215879984077
+    - planner.optim.reward.lambda_safe=26.372062877268785
+    - planner.optim.reward.lambda_eff=1.7137324181347684
+    - planner.model.num_key_agents=5
     - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=4.469351103672889
+    - planner.model.interaction_radius_m=14.982209966904279
     - planner.model.max_scenarios=7
-    - planner.model.branch_divergence_m=1.6445138887362585
-    - planner.optim.reward.cvar_alpha=0.3735826720888988
+    - planner.model.branch_divergence_m=1.9523238733178825
+    - planner.optim.reward.cvar_alpha=0.9011464184045757
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.6445138887362585,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=4.469351103672889,planner.model.max_scenarios=7,planner.model.num_key_agents=3,planner.optim.ilqr.costs.collision=996.5186312840982,planner.optim.ilqr.costs.decision=0.1623414341827968,planner.optim.reward.cvar_alpha=0.3735826720888988,planner.optim.reward.lambda_eff=0.2584574713433141,planner.optim.reward.lambda_safe=17.508097086484955
-    id: '27'
+    override_dirname: planner.model.branch_divergence_m=1.9523238733178825,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=14.982209966904279,planner.model.max_scenarios=7,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=1545.6215879984077,planner.optim.ilqr.costs.decision=0.32132413868983645,planner.optim.reward.cvar_alpha=0.9011464184045757,planner.optim.reward.lambda_eff=1.7137324181347684,planner.optim.reward.lambda_safe=26.372062877268785
+    id: evaluate_27
     num: 27
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/27
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/27
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

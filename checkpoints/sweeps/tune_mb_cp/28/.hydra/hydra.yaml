@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.11713982919961984
-    - planner.optim.ilqr.costs.collision=1601.2292300367687
-    - planner.optim.reward.lambda_safe=1.3722916543935744
-    - planner.optim.reward.lambda_eff=1.7459699890138758
-    - planner.model.num_key_agents=4
+    - planner.optim.ilqr.costs.decision=0.05850267850133553
+    - planner.optim.ilqr.costs.collision=1290.6224005823794
+    - planner.optim.reward.lambda_safe=20.47072372371344
+    - planner.optim.reward.lambda_eff=1.6465697166283981
+    - planner.model.num_key_agents=6
     - planner.model.hypotheses_per_key_agent=2
-    - planner.model.interaction_radius_m=15.849565995117128
-    - planner.model.max_scenarios=6
-    - planner.model.branch_divergence_m=1.3110867943798978
-    - planner.optim.reward.cvar_alpha=0.7361281196700417
+    - planner.model.interaction_radius_m=16.319414534288423
+    - planner.model.max_scenarios=5
+    - planner.model.branch_divergence_m=1.8174598417644765
+    - planner.optim.reward.cvar_alpha=0.6462827839338442
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.3110867943798978,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=15.849565995117128,planner.model.max_scenarios=6,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=1601.2292300367687,planner.optim.ilqr.costs.decision=0.11713982919961984,planner.optim.reward.cvar_alpha=0.7361281196700417,planner.optim.reward.lambda_eff=1.7459699890138758,planner.optim.reward.lambda_safe=1.3722916543935744
-    id: '28'
+    override_dirname: planner.model.branch_divergence_m=1.8174598417644765,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=16.319414534288423,planner.model.max_scenarios=5,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=1290.6224005823794,planner.optim.ilqr.costs.decision=0.05850267850133553,planner.optim.reward.cvar_alpha=0.6462827839338442,planner.optim.reward.lambda_eff=1.6465697166283981,planner.optim.reward.lambda_safe=20.47072372371344
+    id: evaluate_28
     num: 28
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/28
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/28
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.25439580941181944
-    - planner.optim.ilqr.costs.collision=956.9821715841067
-    - planner.optim.reward.lambda_safe=8.2015109049131
-    - planner.optim.reward.lambda_eff=0.5428607671933545
+    - planner.optim.ilqr.costs.decision=0.16789262843720285
+    - planner.optim.ilqr.costs.collision=2178.277483584176
+    - planner.optim.reward.lambda_safe=11.853997048591815
+    - planner.optim.reward.lambda_eff=1.37900381725703
     - planner.model.num_key_agents=4
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=13.44288286542917
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=19.422291267537695
     - planner.model.max_scenarios=7
-    - planner.model.branch_divergence_m=2.4998856714246567
-    - planner.optim.reward.cvar_alpha=0.7678736102137902
+    - planner.model.branch_divergence_m=2.605925593302471
+    - planner.optim.reward.cvar_alpha=0.9161810222831623
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=2.4998856714246567,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=13.44288286542917,planner.model.max_scenarios=7,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=956.9821715841067,planner.optim.ilqr.costs.decision=0.25439580941181944,planner.optim.reward.cvar_alpha=0.7678736102137902,planner.optim.reward.lambda_eff=0.5428607671933545,planner.optim.reward.lambda_safe=8.2015109049131
-    id: '29'
+    override_dirname: planner.model.branch_divergence_m=2.605925593302471,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=19.422291267537695,planner.model.max_scenarios=7,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=2178.277483584176,planner.optim.ilqr.costs.decision=0.16789262843720285,planner.optim.reward.cvar_alpha=0.9161810222831623,planner.optim.reward.lambda_eff=1.37900381725703,planner.optim.reward.lambda_safe=11.853997048591815
+    id: evaluate_29
     num: 29
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/29
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/29
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

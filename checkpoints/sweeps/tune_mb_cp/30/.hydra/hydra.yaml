@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.1396087095068444
-    - planner.optim.ilqr.costs.collision=2171.414928592475
-    - planner.optim.reward.lambda_safe=2.0902719508736496
-    - planner.optim.reward.lambda_eff=1.755521394483916
+    - planner.optim.ilqr.costs.decision=0.2743054293249823
+    - planner.optim.ilqr.costs.collision=2086.14195970159
+    - planner.optim.reward.lambda_safe=5.3750671872973586
+    - planner.optim.reward.lambda_eff=1.8609106121887509
     - planner.model.num_key_agents=5
     - planner.model.hypotheses_per_key_agent=2
-    - planner.model.interaction_radius_m=12.553884206183493
-    - planner.model.max_scenarios=8
-    - planner.model.branch_divergence_m=0.9588497935824772
-    - planner.optim.reward.cvar_alpha=0.8453558449738882
+    - planner.model.interaction_radius_m=13.639895070193479
+    - planner.model.max_scenarios=6
+    - planner.model.branch_divergence_m=1.588685615863251
+    - planner.optim.reward.cvar_alpha=0.8050748384847305
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=0.9588497935824772,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=12.553884206183493,planner.model.max_scenarios=8,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=2171.414928592475,planner.optim.ilqr.costs.decision=0.1396087095068444,planner.optim.reward.cvar_alpha=0.8453558449738882,planner.optim.reward.lambda_eff=1.755521394483916,planner.optim.reward.lambda_safe=2.0902719508736496
-    id: '30'
+    override_dirname: planner.model.branch_divergence_m=1.588685615863251,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=13.639895070193479,planner.model.max_scenarios=6,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=2086.14195970159,planner.optim.ilqr.costs.decision=0.2743054293249823,planner.optim.reward.cvar_alpha=0.8050748384847305,planner.optim.reward.lambda_eff=1.8609106121887509,planner.optim.reward.lambda_safe=5.3750671872973586
+    id: evaluate_30
     num: 30
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/30
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/30
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

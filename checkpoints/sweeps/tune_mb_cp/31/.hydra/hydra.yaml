@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.23698339616428377
-    - planner.optim.ilqr.costs.collision=1660.9161467915424
-    - planner.optim.reward.lambda_safe=1.7034423274643695
-    - planner.optim.reward.lambda_eff=1.8683263871695075
-    - planner.model.num_key_agents=4
-    - planner.model.hypotheses_per_key_agent=2
-    - planner.model.interaction_radius_m=11.390494854005386
-    - planner.model.max_scenarios=9
-    - planner.model.branch_divergence_m=1.5246255776856705
-    - planner.optim.reward.cvar_alpha=0.9332100821190908
+    - planner.optim.ilqr.costs.decision=0.09733725313787728
+    - planner.optim.ilqr.costs.collision=1197.7096809243274
+    - planner.optim.reward.lambda_safe=23.236126990421898
+    - planner.optim.reward.lambda_eff=1.9556294324008494
+    - planner.model.num_key_agents=3
+    - planner.model.hypotheses_per_key_agent=3
+    - planner.model.interaction_radius_m=19.740868763501027
+    - planner.model.max_scenarios=4
+    - planner.model.branch_divergence_m=2.220022442697019
+    - planner.optim.reward.cvar_alpha=0.7954829309241999
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.5246255776856705,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=11.390494854005386,planner.model.max_scenarios=9,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=1660.9161467915424,planner.optim.ilqr.costs.decision=0.23698339616428377,planner.optim.reward.cvar_alpha=0.9332100821190908,planner.optim.reward.lambda_eff=1.8683263871695075,planner.optim.reward.lambda_safe=1.7034423274643695
-    id: '31'
+    override_dirname: planner.model.branch_divergence_m=2.220022442697019,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=19.740868763501027,planner.model.max_scenarios=4,planner.model.num_key_agents=3,planner.optim.ilqr.costs.collision=1197.7096809243274,planner.optim.ilqr.costs.decision=0.09733725313787728,planner.optim.reward.cvar_alpha=0.7954829309241999,planner.optim.reward.lambda_eff=1.9556294324008494,planner.optim.reward.lambda_safe=23.236126990421898
+    id: evaluate_31
     num: 31
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/31
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/31
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.09739082941428907
-    - planner.optim.ilqr.costs.collision=1942.358293116918
-    - planner.optim.reward.lambda_safe=2.034831942480021
-    - planner.optim.reward.lambda_eff=1.4538385152410793
-    - planner.model.num_key_agents=4
+    - planner.optim.ilqr.costs.decision=0.28027444722898515
+    - planner.optim.ilqr.costs.collision=452.62198370587015
+    - planner.optim.reward.lambda_safe=3.0974192027856096
+    - planner.optim.reward.lambda_eff=1.8346362334917998
+    - planner.model.num_key_agents=5
     - planner.model.hypotheses_per_key_agent=2
-    - planner.model.interaction_radius_m=18.93255791775936
+    - planner.model.interaction_radius_m=18.68224012031469
     - planner.model.max_scenarios=6
-    - planner.model.branch_divergence_m=1.1953793398372354
-    - planner.optim.reward.cvar_alpha=0.5644012448398277
+    - planner.model.branch_divergence_m=1.5550139508320222
+    - planner.optim.reward.cvar_alpha=0.5791837515753757
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.1953793398372354,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=18.93255791775936,planner.model.max_scenarios=6,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=1942.358293116918,planner.optim.ilqr.costs.decision=0.09739082941428907,planner.optim.reward.cvar_alpha=0.5644012448398277,planner.optim.reward.lambda_eff=1.4538385152410793,planner.optim.reward.lambda_safe=2.034831942480021
-    id: '32'
+    override_dirname: planner.model.branch_divergence_m=1.5550139508320222,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=18.68224012031469,planner.model.max_scenarios=6,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=452.62198370587015,planner.optim.ilqr.costs.decision=0.28027444722898515,planner.optim.reward.cvar_alpha=0.5791837515753757,planner.optim.reward.lambda_eff=1.8346362334917998,planner.optim.reward.lambda_safe=3.0974192027856096
+    id: evaluate_32
     num: 32
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/32
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/32
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -76,9 +76,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.18925381180554407
+        decision: 0.22967836538516584
         decision_min_std_m: 0.5
-        collision: 1641.4579607505648
+        collision: 753.9264000909484
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -115,8 +115,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 11.765794472020279
-      lambda_eff: 0.2500395824937348
+      lambda_safe: 1.0674060244033645
+      lambda_eff: 1.0991706623685367
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -124,7 +124,8 @@ planner:
       comfort_jerk: 0.1
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
-      cvar_alpha: 0.6710084499488007
+      cvar_alpha: 0.9128596267763206
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -172,12 +173,12 @@ planner:
     sigma0_m: 0.3
     sigma_lon_growth_mps: 0.8
     sigma_lat_growth_mps: 0.25
-    num_key_agents: 3
-    hypotheses_per_key_agent: 3
-    interaction_radius_m: 15.569852365419136
-    max_scenarios: 7
+    num_key_agents: 4
+    hypotheses_per_key_agent: 2
+    interaction_radius_m: 12.643449390368012
+    max_scenarios: 6
     branch_step: 10
-    branch_divergence_m: 2.691732515698757
+    branch_divergence_m: 2.01655538676473
     ego_go_accel_mps2: 1.0
     ego_yield_decel_mps2: 2.0
     ego_lane_change_s: 3.0
@@ -361,6 +362,7 @@ task:
     _target_: mind.tasks.closed_loop.run
     _partial_: true
   num_episodes: 5
+  score_collision_penalty: 100.0
   num_threads: 1
   progress: false
   aliases:
@@ -398,3 +400,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

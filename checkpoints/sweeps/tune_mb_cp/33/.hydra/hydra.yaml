@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.18925381180554407
-    - planner.optim.ilqr.costs.collision=1641.4579607505648
-    - planner.optim.reward.lambda_safe=11.765794472020279
-    - planner.optim.reward.lambda_eff=0.2500395824937348
-    - planner.model.num_key_agents=3
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=15.569852365419136
-    - planner.model.max_scenarios=7
-    - planner.model.branch_divergence_m=2.691732515698757
-    - planner.optim.reward.cvar_alpha=0.6710084499488007
+    - planner.optim.ilqr.costs.decision=0.22967836538516584
+    - planner.optim.ilqr.costs.collision=753.9264000909484
+    - planner.optim.reward.lambda_safe=1.0674060244033645
+    - planner.optim.reward.lambda_eff=1.0991706623685367
+    - planner.model.num_key_agents=4
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=12.643449390368012
+    - planner.model.max_scenarios=6
+    - planner.model.branch_divergence_m=2.01655538676473
+    - planner.optim.reward.cvar_alpha=0.9128596267763206
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=2.691732515698757,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=15.569852365419136,planner.model.max_scenarios=7,planner.model.num_key_agents=3,planner.optim.ilqr.costs.collision=1641.4579607505648,planner.optim.ilqr.costs.decision=0.18925381180554407,planner.optim.reward.cvar_alpha=0.6710084499488007,planner.optim.reward.lambda_eff=0.2500395824937348,planner.optim.reward.lambda_safe=11.765794472020279
-    id: '33'
+    override_dirname: planner.model.branch_divergence_m=2.01655538676473,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=12.643449390368012,planner.model.max_scenarios=6,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=753.9264000909484,planner.optim.ilqr.costs.decision=0.22967836538516584,planner.optim.reward.cvar_alpha=0.9128596267763206,planner.optim.reward.lambda_eff=1.0991706623685367,planner.optim.reward.lambda_safe=1.0674060244033645
+    id: evaluate_33
     num: 33
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/33
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/33
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.10858115111750655
-    - planner.optim.ilqr.costs.collision=717.3884943543993
-    - planner.optim.reward.lambda_safe=1.331491909614601
-    - planner.optim.reward.lambda_eff=1.15279590876812
-    - planner.model.num_key_agents=6
+    - planner.optim.ilqr.costs.decision=0.2324644013338365
+    - planner.optim.ilqr.costs.collision=935.2140431748315
+    - planner.optim.reward.lambda_safe=29.917773335087336
+    - planner.optim.reward.lambda_eff=1.9122730468976334
+    - planner.model.num_key_agents=4
     - planner.model.hypotheses_per_key_agent=2
-    - planner.model.interaction_radius_m=11.203622505054156
-    - planner.model.max_scenarios=5
-    - planner.model.branch_divergence_m=2.1932773027959382
-    - planner.optim.reward.cvar_alpha=0.8442182979894303
+    - planner.model.interaction_radius_m=11.966588406850097
+    - planner.model.max_scenarios=4
+    - planner.model.branch_divergence_m=2.155716451731584
+    - planner.optim.reward.cvar_alpha=0.5892454212655517
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=2.1932773027959382,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=11.203622505054156,planner.model.max_scenarios=5,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=717.3884943543993,planner.optim.ilqr.costs.decision=0.10858115111750655,planner.optim.reward.cvar_alpha=0.8442182979894303,planner.optim.reward.lambda_eff=1.15279590876812,planner.optim.reward.lambda_safe=1.331491909614601
-    id: '34'
+    override_dirname: planner.model.branch_divergence_m=2.155716451731584,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=11.966588406850097,planner.model.max_scenarios=4,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=935.2140431748315,planner.optim.ilqr.costs.decision=0.2324644013338365,planner.optim.reward.cvar_alpha=0.5892454212655517,planner.optim.reward.lambda_eff=1.9122730468976334,planner.optim.reward.lambda_safe=29.917773335087336
+    id: evaluate_34
     num: 34
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/34
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/34
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.3383187726728788
-    - planner.optim.ilqr.costs.collision=957.3019821491678
-    - planner.optim.reward.lambda_safe=2.952891724296316
-    - planner.optim.reward.lambda_eff=0.2960005540801136
-    - planner.model.num_key_agents=5
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=9.193522430717703
-    - planner.model.max_scenarios=7
-    - planner.model.branch_divergence_m=2.35992251140997
-    - planner.optim.reward.cvar_alpha=0.848855740234088
+    - planner.optim.ilqr.costs.decision=0.15509060540197284
+    - planner.optim.ilqr.costs.collision=1863.8568295956984
+    - planner.optim.reward.lambda_safe=17.284998621529375
+    - planner.optim.reward.lambda_eff=1.978138932746677
+    - planner.model.num_key_agents=4
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=12.501579012256217
+    - planner.model.max_scenarios=4
+    - planner.model.branch_divergence_m=2.3761058564060265
+    - planner.optim.reward.cvar_alpha=0.5932113173252411
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=2.35992251140997,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=9.193522430717703,planner.model.max_scenarios=7,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=957.3019821491678,planner.optim.ilqr.costs.decision=0.3383187726728788,planner.optim.reward.cvar_alpha=0.848855740234088,planner.optim.reward.lambda_eff=0.2960005540801136,planner.optim.reward.lambda_safe=2.952891724296316
-    id: '35'
+    override_dirname: planner.model.branch_divergence_m=2.3761058564060265,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=12.501579012256217,planner.model.max_scenarios=4,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=1863.8568295956984,planner.optim.ilqr.costs.decision=0.15509060540197284,planner.optim.reward.cvar_alpha=0.5932113173252411,planner.optim.reward.lambda_eff=1.978138932746677,planner.optim.reward.lambda_safe=17.284998621529375
+    id: evaluate_35
     num: 35
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/35
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/35
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.22750314853237566
-    - planner.optim.ilqr.costs.collision=1187.8194586190214
-    - planner.optim.reward.lambda_safe=4.321138520335303
-    - planner.optim.reward.lambda_eff=0.9946014294524272
-    - planner.model.num_key_agents=4
+    - planner.optim.ilqr.costs.decision=0.3830577978038119
+    - planner.optim.ilqr.costs.collision=218.79008825880615
+    - planner.optim.reward.lambda_safe=3.1826206180263057
+    - planner.optim.reward.lambda_eff=1.1793580255489833
+    - planner.model.num_key_agents=5
     - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=14.610849384709068
-    - planner.model.max_scenarios=7
-    - planner.model.branch_divergence_m=2.2845053635546035
-    - planner.optim.reward.cvar_alpha=0.676030727307681
+    - planner.model.interaction_radius_m=17.301376246252815
+    - planner.model.max_scenarios=9
+    - planner.model.branch_divergence_m=1.7621546201326157
+    - planner.optim.reward.cvar_alpha=0.713656528696832
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=2.2845053635546035,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=14.610849384709068,planner.model.max_scenarios=7,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=1187.8194586190214,planner.optim.ilqr.costs.decision=0.22750314853237566,planner.optim.reward.cvar_alpha=0.676030727307681,planner.optim.reward.lambda_eff=0.9946014294524272,planner.optim.reward.lambda_safe=4.321138520335303
-    id: '36'
+    override_dirname: planner.model.branch_divergence_m=1.7621546201326157,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=17.301376246252815,planner.model.max_scenarios=9,planner.model.num_key_agents=5,planner.optim.ilqr.costs.collision=218.79008825880615,planner.optim.ilqr.costs.decision=0.3830577978038119,planner.optim.reward.cvar_alpha=0.713656528696832,planner.optim.reward.lambda_eff=1.1793580255489833,planner.optim.reward.lambda_safe=3.1826206180263057
+    id: evaluate_36
     num: 36
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/36
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/36
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.21024469302718507
-    - planner.optim.ilqr.costs.collision=477.0555887321994
-    - planner.optim.reward.lambda_safe=5.756528949942081
-    - planner.optim.reward.lambda_eff=0.6607076412888868
-    - planner.model.num_key_agents=4
-    - planner.model.hypotheses_per_key_agent=3
-    - planner.model.interaction_radius_m=14.45070826391975
-    - planner.model.max_scenarios=8
-    - planner.model.branch_divergence_m=1.9584704310593448
-    - planner.optim.reward.cvar_alpha=0.8727622681663403
+    - planner.optim.ilqr.costs.decision=0.2837748860028468
+    - planner.optim.ilqr.costs.collision=321.69198837308704
+    - planner.optim.reward.lambda_safe=1.1011925796811042
+    - planner.optim.reward.lambda_eff=0.9368879527274725
+    - planner.model.num_key_agents=3
+    - planner.model.hypotheses_per_key_agent=2
+    - planner.model.interaction_radius_m=19.935436014572442
+    - planner.model.max_scenarios=11
+    - planner.model.branch_divergence_m=1.443713772132074
+    - planner.optim.reward.cvar_alpha=0.6514834776273727
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.9584704310593448,planner.model.hypotheses_per_key_agent=3,planner.model.interaction_radius_m=14.45070826391975,planner.model.max_scenarios=8,planner.model.num_key_agents=4,planner.optim.ilqr.costs.collision=477.0555887321994,planner.optim.ilqr.costs.decision=0.21024469302718507,planner.optim.reward.cvar_alpha=0.8727622681663403,planner.optim.reward.lambda_eff=0.6607076412888868,planner.optim.reward.lambda_safe=5.756528949942081
-    id: '37'
+    override_dirname: planner.model.branch_divergence_m=1.443713772132074,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=19.935436014572442,planner.model.max_scenarios=11,planner.model.num_key_agents=3,planner.optim.ilqr.costs.collision=321.69198837308704,planner.optim.ilqr.costs.decision=0.2837748860028468,planner.optim.reward.cvar_alpha=0.6514834776273727,planner.optim.reward.lambda_eff=0.9368879527274725,planner.optim.reward.lambda_safe=1.1011925796811042
+    id: evaluate_37
     num: 37
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/37
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/37
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

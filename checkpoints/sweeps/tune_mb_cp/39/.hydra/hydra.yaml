@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,24 +152,26 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.10261708016376046
-    - planner.optim.ilqr.costs.collision=1438.357989541596
-    - planner.optim.reward.lambda_safe=1.5954590956109074
-    - planner.optim.reward.lambda_eff=1.912786943735751
-    - planner.model.num_key_agents=2
+    - planner.optim.ilqr.costs.decision=0.19919996999545278
+    - planner.optim.ilqr.costs.collision=1738.9750036501687
+    - planner.optim.reward.lambda_safe=20.18758072432767
+    - planner.optim.reward.lambda_eff=1.9053145720204392
+    - planner.model.num_key_agents=6
     - planner.model.hypotheses_per_key_agent=2
-    - planner.model.interaction_radius_m=16.163427824805414
-    - planner.model.max_scenarios=5
-    - planner.model.branch_divergence_m=1.6107700076887073
-    - planner.optim.reward.cvar_alpha=0.6902649474153055
+    - planner.model.interaction_radius_m=13.964701308144578
+    - planner.model.max_scenarios=6
+    - planner.model.branch_divergence_m=2.3419413138147105
+    - planner.optim.reward.cvar_alpha=0.9033509972264059
     - experiment=tune_mb_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.model.branch_divergence_m=1.6107700076887073,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=16.163427824805414,planner.model.max_scenarios=5,planner.model.num_key_agents=2,planner.optim.ilqr.costs.collision=1438.357989541596,planner.optim.ilqr.costs.decision=0.10261708016376046,planner.optim.reward.cvar_alpha=0.6902649474153055,planner.optim.reward.lambda_eff=1.912786943735751,planner.optim.reward.lambda_safe=1.5954590956109074
-    id: '39'
+    override_dirname: planner.model.branch_divergence_m=2.3419413138147105,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=13.964701308144578,planner.model.max_scenarios=6,planner.model.num_key_agents=6,planner.optim.ilqr.costs.collision=1738.9750036501687,planner.optim.ilqr.costs.decision=0.19919996999545278,planner.optim.reward.cvar_alpha=0.9033509972264059,planner.optim.reward.lambda_eff=1.9053145720204392,planner.optim.reward.lambda_safe=20.18758072432767
+    id: evaluate_39
     num: 39
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/39
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/39
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -125,6 +125,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 0.20375638095403767
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -361,6 +362,7 @@ task:
     _target_: mind.tasks.closed_loop.run
     _partial_: true
   num_episodes: 5
+  score_collision_penalty: 100.0
   num_threads: 1
   progress: false
   aliases:
@@ -398,3 +400,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

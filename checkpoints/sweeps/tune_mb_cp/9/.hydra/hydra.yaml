@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -141,6 +152,8 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
     - planner.optim.ilqr.costs.decision=0.15928447622566183
@@ -158,7 +171,7 @@ hydra:
     name: evaluate
     chdir: false
     override_dirname: planner.model.branch_divergence_m=2.572350073043408,planner.model.hypotheses_per_key_agent=2,planner.model.interaction_radius_m=13.38420695696133,planner.model.max_scenarios=4,planner.model.num_key_agents=2,planner.optim.ilqr.costs.collision=1218.8927945726837,planner.optim.ilqr.costs.decision=0.15928447622566183,planner.optim.reward.cvar_alpha=0.20375638095403767,planner.optim.reward.lambda_eff=1.4610216878252746,planner.optim.reward.lambda_safe=1.5656022034563586
-    id: '9'
+    id: evaluate_9
     num: 9
     config_name: evaluate
     env_set: {}
@@ -176,12 +189,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -190,7 +203,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_mb_cp/9
+    output_dir: /tmp/work/tp/main/multirun/tune_mb_cp/9
     choices:
       experiment: tune_mb_cp
       tuning: closed_loop
@@ -222,6 +235,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

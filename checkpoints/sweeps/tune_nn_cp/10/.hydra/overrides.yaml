@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.2322202069013689
-- planner.optim.ilqr.costs.collision=2889.467402798647
-- planner.optim.reward.lambda_safe=2.755677986186773
-- planner.optim.reward.lambda_eff=1.676838406712501
+- planner.optim.ilqr.costs.decision=0.24311644637825808
+- planner.optim.ilqr.costs.collision=2852.656030832641
+- planner.optim.reward.lambda_safe=1.5290343502545665
+- planner.optim.reward.lambda_eff=1.4387641748151947
 - experiment=tune_nn_cp

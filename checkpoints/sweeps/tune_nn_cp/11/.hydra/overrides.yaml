@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.26666418352264104
-- planner.optim.ilqr.costs.collision=2429.0329384567262
-- planner.optim.reward.lambda_safe=7.852194046900873
-- planner.optim.reward.lambda_eff=1.9513026132466977
+- planner.optim.ilqr.costs.decision=0.010328853878303679
+- planner.optim.ilqr.costs.collision=717.4491974322588
+- planner.optim.reward.lambda_safe=1.031069269970866
+- planner.optim.reward.lambda_eff=0.8773486637530619
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.2396186190294895
-- planner.optim.ilqr.costs.collision=303.78952257858407
-- planner.optim.reward.lambda_safe=13.697457722165272
-- planner.optim.reward.lambda_eff=1.9109295479489519
+- planner.optim.ilqr.costs.decision=0.15761140795271675
+- planner.optim.ilqr.costs.collision=2927.7482459773787
+- planner.optim.reward.lambda_safe=1.0943218411251994
+- planner.optim.reward.lambda_eff=1.3891602754323986
 - experiment=tune_nn_cp

@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -135,18 +146,20 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.2415468355686543
-    - planner.optim.ilqr.costs.collision=1230.884682958706
-    - planner.optim.reward.lambda_safe=6.268139371989314
-    - planner.optim.reward.lambda_eff=1.8370734444794732
+    - planner.optim.ilqr.costs.decision=0.20039167858612408
+    - planner.optim.ilqr.costs.collision=2974.020441381924
+    - planner.optim.reward.lambda_safe=1.6999362887460925
+    - planner.optim.reward.lambda_eff=1.0579560398612737
     - experiment=tune_nn_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.optim.ilqr.costs.collision=1230.884682958706,planner.optim.ilqr.costs.decision=0.2415468355686543,planner.optim.reward.lambda_eff=1.8370734444794732,planner.optim.reward.lambda_safe=6.268139371989314
-    id: '13'
+    override_dirname: planner.optim.ilqr.costs.collision=2974.020441381924,planner.optim.ilqr.costs.decision=0.20039167858612408,planner.optim.reward.lambda_eff=1.0579560398612737,planner.optim.reward.lambda_safe=1.6999362887460925
+    id: evaluate_13
     num: 13
     config_name: evaluate
     env_set: {}
@@ -164,12 +177,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -178,7 +191,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_nn_cp/13
+    output_dir: /tmp/work/tp/main/multirun/tune_nn_cp/13
     choices:
       experiment: tune_nn_cp
       tuning: closed_loop
@@ -215,6 +228,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.2415468355686543
-- planner.optim.ilqr.costs.collision=1230.884682958706
-- planner.optim.reward.lambda_safe=6.268139371989314
-- planner.optim.reward.lambda_eff=1.8370734444794732
+- planner.optim.ilqr.costs.decision=0.20039167858612408
+- planner.optim.ilqr.costs.collision=2974.020441381924
+- planner.optim.reward.lambda_safe=1.6999362887460925
+- planner.optim.reward.lambda_eff=1.0579560398612737
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.22489768888755687
-- planner.optim.ilqr.costs.collision=289.9356040116368
-- planner.optim.reward.lambda_safe=9.5957854666508
-- planner.optim.reward.lambda_eff=1.7655153407776212
+- planner.optim.ilqr.costs.decision=0.30999151402545927
+- planner.optim.ilqr.costs.collision=2535.8239293957995
+- planner.optim.reward.lambda_safe=1.0609130420035948
+- planner.optim.reward.lambda_eff=1.9957369304081518
 - experiment=tune_nn_cp

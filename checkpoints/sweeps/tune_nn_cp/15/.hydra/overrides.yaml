@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.19064433024034533
-- planner.optim.ilqr.costs.collision=276.67837173785796
-- planner.optim.reward.lambda_safe=16.883934856339614
-- planner.optim.reward.lambda_eff=1.5351003620091146
+- planner.optim.ilqr.costs.decision=0.4177774868986671
+- planner.optim.ilqr.costs.collision=1659.4374525498954
+- planner.optim.reward.lambda_safe=1.1796039152269286
+- planner.optim.reward.lambda_eff=1.3227824993853408
 - experiment=tune_nn_cp

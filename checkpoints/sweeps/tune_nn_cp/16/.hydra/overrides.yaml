@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.002545908463567198
-- planner.optim.ilqr.costs.collision=348.6529571861253
-- planner.optim.reward.lambda_safe=16.367408245797456
-- planner.optim.reward.lambda_eff=1.2783362954403936
+- planner.optim.ilqr.costs.decision=0.42528868856573054
+- planner.optim.ilqr.costs.collision=2557.013115292706
+- planner.optim.reward.lambda_safe=1.54735291883835
+- planner.optim.reward.lambda_eff=1.9146747877505945
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.22936923967374034
-- planner.optim.ilqr.costs.collision=238.26090073164994
-- planner.optim.reward.lambda_safe=28.863486024262258
-- planner.optim.reward.lambda_eff=1.2150332310749679
+- planner.optim.ilqr.costs.decision=0.3319830048325852
+- planner.optim.ilqr.costs.collision=2741.6179342723935
+- planner.optim.reward.lambda_safe=2.061657846264448
+- planner.optim.reward.lambda_eff=1.763108285975124
 - experiment=tune_nn_cp

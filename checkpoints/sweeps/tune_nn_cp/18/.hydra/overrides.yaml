@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.09323248266418063
-- planner.optim.ilqr.costs.collision=563.4240243202094
-- planner.optim.reward.lambda_safe=16.92054986000207
-- planner.optim.reward.lambda_eff=1.9761051878655558
+- planner.optim.ilqr.costs.decision=0.3163784247867277
+- planner.optim.ilqr.costs.collision=2871.7494900405254
+- planner.optim.reward.lambda_safe=10.341681411530715
+- planner.optim.reward.lambda_eff=1.8189537308651178
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.39423557226876643
-- planner.optim.ilqr.costs.collision=269.69853098233403
-- planner.optim.reward.lambda_safe=13.287142859628364
-- planner.optim.reward.lambda_eff=1.8737278307603598
+- planner.optim.ilqr.costs.decision=0.16901290339998945
+- planner.optim.ilqr.costs.collision=2485.480206411344
+- planner.optim.reward.lambda_safe=5.219727626764361
+- planner.optim.reward.lambda_eff=1.5265175924999448
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.1898132792899134
-- planner.optim.ilqr.costs.collision=395.355172993253
-- planner.optim.reward.lambda_safe=8.002483182446532
-- planner.optim.reward.lambda_eff=0.9978051362155245
+- planner.optim.ilqr.costs.decision=0.12615784638963717
+- planner.optim.ilqr.costs.collision=543.1673834200102
+- planner.optim.reward.lambda_safe=5.515005556568886
+- planner.optim.reward.lambda_eff=0.4037650180932407
 - experiment=tune_nn_cp

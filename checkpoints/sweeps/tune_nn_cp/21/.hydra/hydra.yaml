@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -135,18 +146,20 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.4235941312504401
-    - planner.optim.ilqr.costs.collision=290.0724593856143
-    - planner.optim.reward.lambda_safe=4.5220783276242855
-    - planner.optim.reward.lambda_eff=1.9521986063657015
+    - planner.optim.ilqr.costs.decision=0.40119472323402716
+    - planner.optim.ilqr.costs.collision=807.7518130259413
+    - planner.optim.reward.lambda_safe=3.5268534777329337
+    - planner.optim.reward.lambda_eff=0.5991093666679679
     - experiment=tune_nn_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.optim.ilqr.costs.collision=290.0724593856143,planner.optim.ilqr.costs.decision=0.4235941312504401,planner.optim.reward.lambda_eff=1.9521986063657015,planner.optim.reward.lambda_safe=4.5220783276242855
-    id: '21'
+    override_dirname: planner.optim.ilqr.costs.collision=807.7518130259413,planner.optim.ilqr.costs.decision=0.40119472323402716,planner.optim.reward.lambda_eff=0.5991093666679679,planner.optim.reward.lambda_safe=3.5268534777329337
+    id: evaluate_21
     num: 21
     config_name: evaluate
     env_set: {}
@@ -164,12 +177,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -178,7 +191,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_nn_cp/21
+    output_dir: /tmp/work/tp/main/multirun/tune_nn_cp/21
     choices:
       experiment: tune_nn_cp
       tuning: closed_loop
@@ -215,6 +228,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.4235941312504401
-- planner.optim.ilqr.costs.collision=290.0724593856143
-- planner.optim.reward.lambda_safe=4.5220783276242855
-- planner.optim.reward.lambda_eff=1.9521986063657015
+- planner.optim.ilqr.costs.decision=0.40119472323402716
+- planner.optim.ilqr.costs.collision=807.7518130259413
+- planner.optim.reward.lambda_safe=3.5268534777329337
+- planner.optim.reward.lambda_eff=0.5991093666679679
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.4609858230466533
-- planner.optim.ilqr.costs.collision=341.55039740509346
-- planner.optim.reward.lambda_safe=5.033988789489921
-- planner.optim.reward.lambda_eff=1.9991313408883733
+- planner.optim.ilqr.costs.decision=0.28901012562816286
+- planner.optim.ilqr.costs.collision=1773.2343977637877
+- planner.optim.reward.lambda_safe=2.2165845150846364
+- planner.optim.reward.lambda_eff=1.8216870412709882
 - experiment=tune_nn_cp

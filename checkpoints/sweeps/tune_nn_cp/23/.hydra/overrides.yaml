@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.4443227480864019
-- planner.optim.ilqr.costs.collision=228.84753485248478
-- planner.optim.reward.lambda_safe=4.207976221774235
-- planner.optim.reward.lambda_eff=1.8385855523266168
+- planner.optim.ilqr.costs.decision=0.2770520553355702
+- planner.optim.ilqr.costs.collision=2974.634605758856
+- planner.optim.reward.lambda_safe=1.5740541851139356
+- planner.optim.reward.lambda_eff=1.9400166839272237
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.48137948874566877
-- planner.optim.ilqr.costs.collision=205.50859456892738
-- planner.optim.reward.lambda_safe=26.714372033404715
-- planner.optim.reward.lambda_eff=1.719851834386465
+- planner.optim.ilqr.costs.decision=0.10196866701694637
+- planner.optim.ilqr.costs.collision=424.46480695224966
+- planner.optim.reward.lambda_safe=12.891404838698321
+- planner.optim.reward.lambda_eff=1.1615312216696496
 - experiment=tune_nn_cp

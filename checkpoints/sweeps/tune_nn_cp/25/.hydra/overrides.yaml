@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.43715270445467697
-- planner.optim.ilqr.costs.collision=336.5396269704777
-- planner.optim.reward.lambda_safe=16.560983641726416
-- planner.optim.reward.lambda_eff=1.8074634732246662
+- planner.optim.ilqr.costs.decision=0.4339639237539585
+- planner.optim.ilqr.costs.collision=275.7481417729635
+- planner.optim.reward.lambda_safe=4.123430861420286
+- planner.optim.reward.lambda_eff=0.15401573253802403
 - experiment=tune_nn_cp

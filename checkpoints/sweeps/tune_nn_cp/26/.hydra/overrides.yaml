@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.43287686336951575
-- planner.optim.ilqr.costs.collision=690.3390262836515
-- planner.optim.reward.lambda_safe=14.108288702328322
-- planner.optim.reward.lambda_eff=1.8904580017921782
+- planner.optim.ilqr.costs.decision=0.24705587545435706
+- planner.optim.ilqr.costs.collision=277.155851536318
+- planner.optim.reward.lambda_safe=15.382684561827187
+- planner.optim.reward.lambda_eff=1.7060997712837194
 - experiment=tune_nn_cp

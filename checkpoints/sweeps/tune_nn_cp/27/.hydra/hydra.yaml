@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -135,18 +146,20 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.3848403182218318
-    - planner.optim.ilqr.costs.collision=298.19655348316167
-    - planner.optim.reward.lambda_safe=9.038155303772008
-    - planner.optim.reward.lambda_eff=1.1026518118550783
+    - planner.optim.ilqr.costs.decision=0.3109976173766131
+    - planner.optim.ilqr.costs.collision=1456.4968103367958
+    - planner.optim.reward.lambda_safe=1.352924867538379
+    - planner.optim.reward.lambda_eff=1.7199861772788096
     - experiment=tune_nn_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.optim.ilqr.costs.collision=298.19655348316167,planner.optim.ilqr.costs.decision=0.3848403182218318,planner.optim.reward.lambda_eff=1.1026518118550783,planner.optim.reward.lambda_safe=9.038155303772008
-    id: '27'
+    override_dirname: planner.optim.ilqr.costs.collision=1456.4968103367958,planner.optim.ilqr.costs.decision=0.3109976173766131,planner.optim.reward.lambda_eff=1.7199861772788096,planner.optim.reward.lambda_safe=1.352924867538379
+    id: evaluate_27
     num: 27
     config_name: evaluate
     env_set: {}
@@ -164,12 +177,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -178,7 +191,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_nn_cp/27
+    output_dir: /tmp/work/tp/main/multirun/tune_nn_cp/27
     choices:
       experiment: tune_nn_cp
       tuning: closed_loop
@@ -215,6 +228,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.3848403182218318
-- planner.optim.ilqr.costs.collision=298.19655348316167
-- planner.optim.reward.lambda_safe=9.038155303772008
-- planner.optim.reward.lambda_eff=1.1026518118550783
+- planner.optim.ilqr.costs.decision=0.3109976173766131
+- planner.optim.ilqr.costs.collision=1456.4968103367958
+- planner.optim.reward.lambda_safe=1.352924867538379
+- planner.optim.reward.lambda_eff=1.7199861772788096
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.4419661407010429
-- planner.optim.ilqr.costs.collision=662.2437182545028
-- planner.optim.reward.lambda_safe=3.4939566628581122
-- planner.optim.reward.lambda_eff=0.6141299383031672
+- planner.optim.ilqr.costs.decision=0.28069475528538684
+- planner.optim.ilqr.costs.collision=363.4762826161007
+- planner.optim.reward.lambda_safe=24.416773971265112
+- planner.optim.reward.lambda_eff=1.8610837376375018
 - experiment=tune_nn_cp

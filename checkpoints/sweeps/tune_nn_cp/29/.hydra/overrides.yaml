@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.44915265204119365
-- planner.optim.ilqr.costs.collision=271.03639516545036
-- planner.optim.reward.lambda_safe=3.7420405323074615
-- planner.optim.reward.lambda_eff=0.7661067907484553
+- planner.optim.ilqr.costs.decision=0.2269737716820191
+- planner.optim.ilqr.costs.collision=256.7538207026199
+- planner.optim.reward.lambda_safe=10.16846048076798
+- planner.optim.reward.lambda_eff=1.8087745112383784
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.3608149394441692
-- planner.optim.ilqr.costs.collision=308.08791246238684
-- planner.optim.reward.lambda_safe=10.6608745771388
-- planner.optim.reward.lambda_eff=1.2568540216536028
+- planner.optim.ilqr.costs.decision=0.3779620127364006
+- planner.optim.ilqr.costs.collision=260.10772206289386
+- planner.optim.reward.lambda_safe=6.134504942356895
+- planner.optim.reward.lambda_eff=1.4623297211720772
 - experiment=tune_nn_cp

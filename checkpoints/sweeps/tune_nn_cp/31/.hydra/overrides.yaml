@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.3692996992280136
-- planner.optim.ilqr.costs.collision=314.2806865186053
-- planner.optim.reward.lambda_safe=9.632038884835792
-- planner.optim.reward.lambda_eff=1.1374754523419346
+- planner.optim.ilqr.costs.decision=0.33680999343713414
+- planner.optim.ilqr.costs.collision=233.21632075024343
+- planner.optim.reward.lambda_safe=7.141120502310141
+- planner.optim.reward.lambda_eff=1.6843566489045607
 - experiment=tune_nn_cp

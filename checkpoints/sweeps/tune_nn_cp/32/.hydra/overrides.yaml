@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.4274615500310989
-- planner.optim.ilqr.costs.collision=221.5341132344352
-- planner.optim.reward.lambda_safe=9.99447436114065
-- planner.optim.reward.lambda_eff=1.0746318525975358
+- planner.optim.ilqr.costs.decision=0.14771419232772237
+- planner.optim.ilqr.costs.collision=294.97204139118446
+- planner.optim.reward.lambda_safe=7.825257089125485
+- planner.optim.reward.lambda_eff=1.8515179087101032
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.28849974627021757
-- planner.optim.ilqr.costs.collision=239.13716071052258
-- planner.optim.reward.lambda_safe=4.611743989502396
-- planner.optim.reward.lambda_eff=1.3893242857119945
+- planner.optim.ilqr.costs.decision=0.15582131997774082
+- planner.optim.ilqr.costs.collision=233.54523491838077
+- planner.optim.reward.lambda_safe=7.558526439635438
+- planner.optim.reward.lambda_eff=1.8474881376864918
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.37932559494057017
-- planner.optim.ilqr.costs.collision=486.93450260465136
-- planner.optim.reward.lambda_safe=5.503840090499767
-- planner.optim.reward.lambda_eff=1.30090591673554
+- planner.optim.ilqr.costs.decision=0.04961817430173682
+- planner.optim.ilqr.costs.collision=265.0270712110563
+- planner.optim.reward.lambda_safe=20.879034663245243
+- planner.optim.reward.lambda_eff=1.9456429951287295
 - experiment=tune_nn_cp

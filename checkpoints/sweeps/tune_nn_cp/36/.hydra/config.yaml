@@ -98,9 +98,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.1701285530834604
+        decision: 0.3173827980297376
         decision_min_std_m: 0.5
-        collision: 1819.819718220396
+        collision: 331.9417961402983
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -137,8 +137,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 10.356252869198359
-      lambda_eff: 0.5545277352990505
+      lambda_safe: 22.98647365712708
+      lambda_eff: 1.1866614747938662
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -147,6 +147,7 @@ planner:
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
       cvar_alpha: 1.0
+      policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
     horizon_steps: 50
@@ -356,6 +357,7 @@ task:
     _target_: mind.tasks.closed_loop.run
     _partial_: true
   num_episodes: 5
+  score_collision_penalty: 100.0
   num_threads: 1
   progress: false
   aliases:
@@ -393,3 +395,16 @@ task:
       parts:
       - tune
       - tune_slow
+    rescore:
+      suite: true
+      first_seed: 3550000
+      kind: intersection
+    rescore_slow:
+      suite: true
+      first_seed: 3650000
+      kind: intersection
+      max_handover_speed_mps: 5.0
+    rescore_both:
+      parts:
+      - rescore
+      - rescore_slow

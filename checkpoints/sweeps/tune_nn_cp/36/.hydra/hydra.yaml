@@ -5,7 +5,18 @@ hydra:
     dir: multirun/${task_name}
     subdir: ${hydra.job.num}
   launcher:
-    _target_: hydra._internal.core_plugins.basic_launcher.BasicLauncher
+    _target_: hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher
+    n_jobs: 2
+    backend: null
+    prefer: processes
+    require: null
+    verbose: 0
+    timeout: null
+    pre_dispatch: 2*n_jobs
+    batch_size: '1'
+    temp_folder: null
+    max_nbytes: null
+    mmap_mode: r
   sweeper:
     sampler:
       _target_: optuna.samplers.TPESampler
@@ -135,18 +146,20 @@ hydra:
   output_subdir: .hydra
   overrides:
     hydra:
+    - hydra/launcher=joblib
+    - hydra.launcher.n_jobs=2
     - hydra.mode=MULTIRUN
     task:
-    - planner.optim.ilqr.costs.decision=0.1701285530834604
-    - planner.optim.ilqr.costs.collision=1819.819718220396
-    - planner.optim.reward.lambda_safe=10.356252869198359
-    - planner.optim.reward.lambda_eff=0.5545277352990505
+    - planner.optim.ilqr.costs.decision=0.3173827980297376
+    - planner.optim.ilqr.costs.collision=331.9417961402983
+    - planner.optim.reward.lambda_safe=22.98647365712708
+    - planner.optim.reward.lambda_eff=1.1866614747938662
     - experiment=tune_nn_cp
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner.optim.ilqr.costs.collision=1819.819718220396,planner.optim.ilqr.costs.decision=0.1701285530834604,planner.optim.reward.lambda_eff=0.5545277352990505,planner.optim.reward.lambda_safe=10.356252869198359
-    id: '36'
+    override_dirname: planner.optim.ilqr.costs.collision=331.9417961402983,planner.optim.ilqr.costs.decision=0.3173827980297376,planner.optim.reward.lambda_eff=1.1866614747938662,planner.optim.reward.lambda_safe=22.98647365712708
+    id: evaluate_36
     num: 36
     config_name: evaluate
     env_set: {}
@@ -164,12 +177,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/wt_tune
+    cwd: /tmp/work/tp/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/wt_tune/conf
+    - path: /tmp/work/tp/main/conf
       schema: file
       provider: main
     - path: ''
@@ -178,7 +191,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/wt_tune/multirun/tune_nn_cp/36
+    output_dir: /tmp/work/tp/main/multirun/tune_nn_cp/36
     choices:
       experiment: tune_nn_cp
       tuning: closed_loop
@@ -215,6 +228,6 @@ hydra:
       hydra/help: default
       hydra/sweeper: optuna_planner
       hydra/sweeper/sampler: tpe
-      hydra/launcher: basic
+      hydra/launcher: joblib
       hydra/output: default
   verbose: false

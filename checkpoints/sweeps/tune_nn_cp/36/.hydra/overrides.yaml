@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.1701285530834604
-- planner.optim.ilqr.costs.collision=1819.819718220396
-- planner.optim.reward.lambda_safe=10.356252869198359
-- planner.optim.reward.lambda_eff=0.5545277352990505
+- planner.optim.ilqr.costs.decision=0.3173827980297376
+- planner.optim.ilqr.costs.collision=331.9417961402983
+- planner.optim.reward.lambda_safe=22.98647365712708
+- planner.optim.reward.lambda_eff=1.1866614747938662
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.11251631542604908
-- planner.optim.ilqr.costs.collision=1748.107405369674
-- planner.optim.reward.lambda_safe=17.54605335128739
-- planner.optim.reward.lambda_eff=0.1514273746390284
+- planner.optim.ilqr.costs.decision=0.20380598430055974
+- planner.optim.ilqr.costs.collision=320.88544709095606
+- planner.optim.reward.lambda_safe=10.861484476184735
+- planner.optim.reward.lambda_eff=1.5340890700925196
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
-- planner.optim.ilqr.costs.decision=0.12369880926422565
-- planner.optim.ilqr.costs.collision=1457.1375638611364
-- planner.optim.reward.lambda_safe=5.609531363217671
-- planner.optim.reward.lambda_eff=0.10713876961862527
+- planner.optim.ilqr.costs.decision=0.17816048608828802
+- planner.optim.ilqr.costs.collision=572.867425428139
+- planner.optim.reward.lambda_safe=9.9373300369142
+- planner.optim.reward.lambda_eff=1.8653599472033662
 - experiment=tune_nn_cp

@@ -1,5 +1,5 @@
 - planner.optim.ilqr.costs.decision=0.3389747071209154
-- planner.optim.ilqr.costs.collision=1405.723796926433
+- planner.optim.ilqr.costs.collision=1405.7237969264327
 - planner.optim.reward.lambda_safe=13.915928775785794
 - planner.optim.reward.lambda_eff=0.1356736304391909
 - experiment=tune_nn_cp

@@ -1,0 +1,13 @@
+- +tuning=rescore
+- planner=mb_cp
+- planner.optim.ilqr.costs.decision=0.1966384026210377
+- planner.optim.ilqr.costs.collision=1505.8433790058978
+- planner.optim.reward.lambda_safe=12.765473326376975
+- planner.optim.reward.lambda_eff=1.9542838137254774
+- planner.model.num_key_agents=5
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=14.6183222868621
+- planner.model.max_scenarios=5
+- planner.model.branch_divergence_m=1.8882395160170238
+- planner.optim.reward.cvar_alpha=0.7811916037689394
+- task.num_episodes=100

@@ -1,0 +1,7 @@
+- +tuning=rescore
+- planner=nn_cp
+- planner.optim.ilqr.costs.decision=0.3319830048325852
+- planner.optim.ilqr.costs.collision=2741.6179342723935
+- planner.optim.reward.lambda_safe=2.061657846264448
+- planner.optim.reward.lambda_eff=1.763108285975124
+- task.num_episodes=100

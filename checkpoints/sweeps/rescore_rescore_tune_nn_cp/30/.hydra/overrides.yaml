@@ -1,7 +1,0 @@
-- +tuning=rescore
-- planner=nn_cp
-- planner.optim.ilqr.costs.decision=0.3608149394441692
-- planner.optim.ilqr.costs.collision=308.08791246238684
-- planner.optim.reward.lambda_safe=10.6608745771388
-- planner.optim.reward.lambda_eff=1.2568540216536028
-- task.num_episodes=100

@@ -1,7 +1,0 @@
-- +tuning=rescore
-- planner=nn_cp
-- planner.optim.ilqr.costs.decision=0.13404984640875658
-- planner.optim.ilqr.costs.collision=1483.3420540548518
-- planner.optim.reward.lambda_safe=9.397785732840362
-- planner.optim.reward.lambda_eff=0.197199650476106
-- task.num_episodes=100

@@ -1,0 +1,10 @@
+- +tuning=rescore
+- planner=aime
+- planner.optim.ilqr.costs.decision=0.16157844454180803
+- planner.optim.ilqr.costs.collision=483.15378449033744
+- planner.optim.reward.lambda_safe=1.7310379307579107
+- planner.optim.reward.lambda_eff=1.761374283878557
+- planner.tree.beta=6.644109253819683
+- planner.tree.delta_rad=0.6169122320847832
+- planner.tree.max_depth=6
+- task.num_episodes=25

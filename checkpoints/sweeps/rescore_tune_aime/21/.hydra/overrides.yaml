@@ -1,0 +1,10 @@
+- +tuning=rescore
+- planner=aime
+- planner.optim.ilqr.costs.decision=0.19562534256923325
+- planner.optim.ilqr.costs.collision=677.3172427790058
+- planner.optim.reward.lambda_safe=2.7449691920604455
+- planner.optim.reward.lambda_eff=1.5408042915607427
+- planner.tree.beta=8.753372350630597
+- planner.tree.delta_rad=0.7537790639413451
+- planner.tree.max_depth=5
+- task.num_episodes=25

@@ -1,0 +1,10 @@
+- +tuning=rescore
+- planner=aime
+- planner.optim.ilqr.costs.decision=0.11213423056984634
+- planner.optim.ilqr.costs.collision=275.7873990670227
+- planner.optim.reward.lambda_safe=1.2522872696775251
+- planner.optim.reward.lambda_eff=1.8632385221244976
+- planner.tree.beta=4.380828274521215
+- planner.tree.delta_rad=0.6243071529629529
+- planner.tree.max_depth=5
+- task.num_episodes=25

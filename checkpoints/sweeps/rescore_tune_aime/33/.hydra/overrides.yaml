@@ -1,0 +1,10 @@
+- +tuning=rescore
+- planner=aime
+- planner.optim.ilqr.costs.decision=0.21605282006207072
+- planner.optim.ilqr.costs.collision=955.4162877962774
+- planner.optim.reward.lambda_safe=3.2882486841222303
+- planner.optim.reward.lambda_eff=1.8425797945811127
+- planner.tree.beta=9.171474525427369
+- planner.tree.delta_rad=0.9714851865486845
+- planner.tree.max_depth=5
+- task.num_episodes=25

@@ -1,0 +1,10 @@
+- +tuning=rescore
+- planner=aime
+- planner.optim.ilqr.costs.decision=0.22057370183740108
+- planner.optim.ilqr.costs.collision=333.92146259478113
+- planner.optim.reward.lambda_safe=11.67905469144854
+- planner.optim.reward.lambda_eff=0.9764709784322143
+- planner.tree.beta=8.947841856048996
+- planner.tree.delta_rad=0.37735299297518565
+- planner.tree.max_depth=1
+- task.num_episodes=25

@@ -1,0 +1,13 @@
+- +tuning=rescore
+- planner=mb_cp
+- planner.optim.ilqr.costs.decision=0.14271498941094282
+- planner.optim.ilqr.costs.collision=357.7947359733534
+- planner.optim.reward.lambda_safe=2.7124368449390976
+- planner.optim.reward.lambda_eff=1.5444830707766037
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=18.29800793435393
+- planner.model.max_scenarios=7
+- planner.model.branch_divergence_m=1.9101169136029201
+- planner.optim.reward.cvar_alpha=0.8214420552747902
+- task.num_episodes=25

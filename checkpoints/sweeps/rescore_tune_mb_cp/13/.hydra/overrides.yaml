@@ -1,0 +1,13 @@
+- +tuning=rescore
+- planner=mb_cp
+- planner.optim.ilqr.costs.decision=0.33599805265113697
+- planner.optim.ilqr.costs.collision=432.0612068723508
+- planner.optim.reward.lambda_safe=2.218441704269578
+- planner.optim.reward.lambda_eff=1.5709556624340952
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=19.151307811686195
+- planner.model.max_scenarios=8
+- planner.model.branch_divergence_m=1.4744565839719979
+- planner.optim.reward.cvar_alpha=0.6918273913854014
+- task.num_episodes=25

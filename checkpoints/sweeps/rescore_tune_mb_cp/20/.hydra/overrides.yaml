@@ -1,0 +1,13 @@
+- +tuning=rescore
+- planner=mb_cp
+- planner.optim.ilqr.costs.decision=0.08751569457716321
+- planner.optim.ilqr.costs.collision=683.4365833580648
+- planner.optim.reward.lambda_safe=5.986468552469382
+- planner.optim.reward.lambda_eff=1.8252090705115163
+- planner.model.num_key_agents=5
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=10.916502043384645
+- planner.model.max_scenarios=6
+- planner.model.branch_divergence_m=2.029378567779078
+- planner.optim.reward.cvar_alpha=0.935006367952605
+- task.num_episodes=25

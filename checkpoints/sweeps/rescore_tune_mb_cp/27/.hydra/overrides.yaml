@@ -1,0 +1,13 @@
+- +tuning=rescore
+- planner=mb_cp
+- planner.optim.ilqr.costs.decision=0.32132413868983645
+- planner.optim.ilqr.costs.collision=1545.6215879984077
+- planner.optim.reward.lambda_safe=26.372062877268785
+- planner.optim.reward.lambda_eff=1.7137324181347684
+- planner.model.num_key_agents=5
+- planner.model.hypotheses_per_key_agent=3
+- planner.model.interaction_radius_m=14.982209966904279
+- planner.model.max_scenarios=7
+- planner.model.branch_divergence_m=1.9523238733178825
+- planner.optim.reward.cvar_alpha=0.9011464184045757
+- task.num_episodes=25

@@ -1,0 +1,13 @@
+- +tuning=rescore
+- planner=mb_cp
+- planner.optim.ilqr.costs.decision=0.22967836538516584
+- planner.optim.ilqr.costs.collision=753.9264000909484
+- planner.optim.reward.lambda_safe=1.0674060244033645
+- planner.optim.reward.lambda_eff=1.0991706623685367
+- planner.model.num_key_agents=4
+- planner.model.hypotheses_per_key_agent=2
+- planner.model.interaction_radius_m=12.643449390368012
+- planner.model.max_scenarios=6
+- planner.model.branch_divergence_m=2.01655538676473
+- planner.optim.reward.cvar_alpha=0.9128596267763206
+- task.num_episodes=25

@@ -1,0 +1,7 @@
+- +tuning=rescore
+- planner=nn_cp
+- planner.optim.ilqr.costs.decision=0.24311644637825808
+- planner.optim.ilqr.costs.collision=2852.656030832641
+- planner.optim.reward.lambda_safe=1.5290343502545665
+- planner.optim.reward.lambda_eff=1.4387641748151947
+- task.num_episodes=25

@@ -1,0 +1,7 @@
+- +tuning=rescore
+- planner=nn_cp
+- planner.optim.ilqr.costs.decision=0.30999151402545927
+- planner.optim.ilqr.costs.collision=2535.8239293957995
+- planner.optim.reward.lambda_safe=1.0609130420035948
+- planner.optim.reward.lambda_eff=1.9957369304081518
+- task.num_episodes=25

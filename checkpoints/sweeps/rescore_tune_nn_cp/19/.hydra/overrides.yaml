@@ -1,7 +1,0 @@
-- +tuning=rescore
-- planner=nn_cp
-- planner.optim.ilqr.costs.decision=0.39423557226876643
-- planner.optim.ilqr.costs.collision=269.69853098233403
-- planner.optim.reward.lambda_safe=13.287142859628364
-- planner.optim.reward.lambda_eff=1.8737278307603598
-- task.num_episodes=25

@@ -1,0 +1,7 @@
+- +tuning=rescore
+- planner=nn_cp
+- planner.optim.ilqr.costs.decision=0.24705587545435706
+- planner.optim.ilqr.costs.collision=277.155851536318
+- planner.optim.reward.lambda_safe=15.382684561827187
+- planner.optim.reward.lambda_eff=1.7060997712837194
+- task.num_episodes=25

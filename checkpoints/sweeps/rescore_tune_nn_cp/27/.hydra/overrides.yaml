@@ -1,7 +1,0 @@
-- +tuning=rescore
-- planner=nn_cp
-- planner.optim.ilqr.costs.decision=0.3848403182218318
-- planner.optim.ilqr.costs.collision=298.19655348316167
-- planner.optim.reward.lambda_safe=9.038155303772008
-- planner.optim.reward.lambda_eff=1.1026518118550783
-- task.num_episodes=25

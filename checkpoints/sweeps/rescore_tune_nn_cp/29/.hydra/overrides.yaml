@@ -1,0 +1,7 @@
+- +tuning=rescore
+- planner=nn_cp
+- planner.optim.ilqr.costs.decision=0.2269737716820191
+- planner.optim.ilqr.costs.collision=256.7538207026199
+- planner.optim.reward.lambda_safe=10.16846048076798
+- planner.optim.reward.lambda_eff=1.8087745112383784
+- task.num_episodes=25

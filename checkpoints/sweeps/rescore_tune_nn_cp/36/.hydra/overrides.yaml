@@ -1,0 +1,7 @@
+- +tuning=rescore
+- planner=nn_cp
+- planner.optim.ilqr.costs.decision=0.3173827980297376
+- planner.optim.ilqr.costs.collision=331.9417961402983
+- planner.optim.reward.lambda_safe=22.98647365712708
+- planner.optim.reward.lambda_eff=1.1866614747938662
+- task.num_episodes=25

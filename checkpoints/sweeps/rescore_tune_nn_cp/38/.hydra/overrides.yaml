@@ -1,0 +1,7 @@
+- +tuning=rescore
+- planner=nn_cp
+- planner.optim.ilqr.costs.decision=0.17816048608828802
+- planner.optim.ilqr.costs.collision=572.867425428139
+- planner.optim.reward.lambda_safe=9.9373300369142
+- planner.optim.reward.lambda_eff=1.8653599472033662
+- task.num_episodes=25

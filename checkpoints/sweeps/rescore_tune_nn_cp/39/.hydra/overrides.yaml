@@ -1,0 +1,7 @@
+- +tuning=rescore
+- planner=nn_cp
+- planner.optim.ilqr.costs.decision=0.3389747071209154
+- planner.optim.ilqr.costs.collision=1405.7237969264327
+- planner.optim.reward.lambda_safe=13.915928775785794
+- planner.optim.reward.lambda_eff=0.1356736304391909
+- task.num_episodes=25
