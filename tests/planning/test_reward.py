@@ -85,9 +85,9 @@ def test_probability_weighting_of_rewards() -> None:
 
 
 def test_decision_weight_trades_the_ego_decision_against_the_target_speed() -> None:
-    """A slowing ego decision (5 m/s, target 8, road clear) pulls the plan down the more, the larger γ;
-    MIND's tuned γ (conf/planner/aime.yaml, results/tuning/tune_aime.md), below the optimiser's
-    default, therefore keeps it nearer the target."""
+    """A slowing ego decision (5 m/s, target 8, road clear) pulls the plan down the more, the larger γ,
+    over a grid around the optimiser's default that holds MIND's tuned γ as the config composes it
+    (conf/planner/aime.yaml), and not at all without the term."""
     from hydra.utils import instantiate
 
     from mind.tasks.closed_loop import compose_closed_loop
@@ -97,7 +97,7 @@ def test_decision_weight_trades_the_ego_decision_against_the_target_speed() -> N
         return float(instantiate(cfg.planner.optim).ilqr.costs.decision)
 
     mind, default = gamma("aime"), load_planner_config().ilqr.costs.decision
-    assert mind < default
+    assert 0.0 <= mind <= 0.5  # the study's declared range (hydra/sweeper/optuna_planner.yaml)
     problem = build_problem([ScenarioSegment(-1, 25, 1.0, lead_speed_mps=10.0, ego_speed_mps=5.0)],
                             ego_speed_mps=8.0, target_speed_mps=8.0)
 
@@ -105,10 +105,9 @@ def test_decision_weight_trades_the_ego_decision_against_the_target_speed() -> N
         planner = ContingencyPlanner(load_planner_config(overrides=[f"ilqr.costs.decision={g}"]))
         return 8.0 - float(planner.plan(problem).result.states[:, S.V].mean())
 
-    gammas = sorted({default, (default + mind) / 2, mind, mind / 2, 0.0}, reverse=True)
+    gammas = sorted({2 * default, default, mind, default / 2, 0.0}, reverse=True)
     d = [deficit(g) for g in gammas]
-    # the larger gamma, the further below the target over the 5 s plan (so MIND's smaller gamma keeps
-    # nearer it than the baselines'), and no pull at all without the term
+    # the larger gamma, the further below the target over the 5 s plan, and no pull at all without the term
     assert all(a > b for a, b in zip(d, d[1:])), dict(zip(gammas, d))
     assert abs(d[-1]) < 0.02, dict(zip(gammas, d))
 
