@@ -8,7 +8,7 @@ defaults:
 name: mb_cp_simple
 model:
   num_key_agents: 2
-  hypotheses_per_key_agent: 2
+  # hypotheses_per_key_agent: 2, as planner=mb_cp's tuned value (conf/planner/mb_cp.yaml)
   interaction_radius_m: 0.0   # the nearest agents, however far
   max_scenarios: 0            # every combination
   branch_divergence_m: 0.0    # the fixed branch_step
