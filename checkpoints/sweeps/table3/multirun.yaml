@@ -161,12 +161,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/t3/main
+    cwd: /tmp/work/t4/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/t3/main/conf
+    - path: /tmp/work/t4/main/conf
       schema: file
       provider: main
     - path: ''
@@ -257,10 +257,10 @@ planner:
     _target_: mind.tree.config.TreeConfig
     name: aime
     branching: uncertainty
-    beta: 6.327274148504119
+    beta: 8.753372350630597
     check_stride_steps: 2
     branch_interval_steps: 10
-    delta_rad: 0.5452382490636255
+    delta_rad: 0.7537790639413451
     max_depth: 5
     abandon_at_max_depth: true
     horizon_steps: 50
@@ -301,9 +301,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.08490602473962307
+        decision: 0.19562534256923325
         decision_min_std_m: 0.5
-        collision: 266.9558749002845
+        collision: 677.3172427790058
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -340,8 +340,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 1.1915781909709116
-      lambda_eff: 1.878693949873485
+      lambda_safe: 2.7449691920604455
+      lambda_eff: 1.5408042915607427
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -560,6 +560,7 @@ task:
     _target_: mind.tasks.closed_loop.run
     _partial_: true
   num_episodes: 300
+  score_collision_penalty: 100.0
   num_threads: 1
   progress: false
   aliases:

@@ -64,9 +64,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.179753950286893
+        decision: 0.1966384026210377
         decision_min_std_m: 0.5
-        collision: 653.1598136458533
+        collision: 1505.8433790058978
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -103,8 +103,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 10.72718739522941
-      lambda_eff: 0.21442839609561268
+      lambda_safe: 12.765473326376975
+      lambda_eff: 1.9542838137254774
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -112,7 +112,7 @@ planner:
       comfort_jerk: 0.1
       comfort_steer_rate: 1.0
       comfort_lateral_accel: 0.2
-      cvar_alpha: 0.4909686167540981
+      cvar_alpha: 0.7811916037689394
       policy_log_prior: 0.0
   bridge:
     _target_: mind.planning.planners.bridge.BridgeConfig
@@ -162,11 +162,11 @@ planner:
     sigma_lon_growth_mps: 0.8
     sigma_lat_growth_mps: 0.25
     num_key_agents: 5
-    hypotheses_per_key_agent: 3
-    interaction_radius_m: 7.366120977181454
+    hypotheses_per_key_agent: 2
+    interaction_radius_m: 14.6183222868621
     max_scenarios: 5
     branch_step: 10
-    branch_divergence_m: 1.2885708773104596
+    branch_divergence_m: 1.8882395160170238
     ego_go_accel_mps2: 1.0
     ego_yield_decel_mps2: 2.0
     ego_lane_change_s: 3.0
@@ -350,6 +350,7 @@ task:
     _target_: mind.tasks.closed_loop.run
     _partial_: true
   num_episodes: 300
+  score_collision_penalty: 100.0
   num_threads: 1
   progress: false
   aliases:

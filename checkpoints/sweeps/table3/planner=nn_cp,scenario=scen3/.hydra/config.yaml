@@ -86,9 +86,9 @@ planner:
         steer: 1.0
         lateral_accel: 0.1
         limits: 100.0
-        decision: 0.13404984640875658
+        decision: 0.3319830048325852
         decision_min_std_m: 0.5
-        collision: 1483.3420540548518
+        collision: 2741.6179342723935
         collision_violation_prob: 0.05
         collision_margin_m: 0.0
         ego_offset_m: 0.0
@@ -125,8 +125,8 @@ planner:
         max_abs_steer_rad: 0.8
     reward:
       _target_: mind.planning.reward.RewardConfig
-      lambda_safe: 9.397785732840362
-      lambda_eff: 0.197199650476106
+      lambda_safe: 2.061657846264448
+      lambda_eff: 1.763108285975124
       lambda_comf: 0.1
       prob_exponent: 1.0
       safe_mahalanobis: 3.0
@@ -345,6 +345,7 @@ task:
     _target_: mind.tasks.closed_loop.run
     _partial_: true
   num_episodes: 300
+  score_collision_penalty: 100.0
   num_threads: 1
   progress: false
   aliases:
