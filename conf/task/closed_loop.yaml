@@ -34,7 +34,7 @@ task:
   num_episodes: 100
   # sim/score = avgSpd (m/s) - this x collision share - rmsAcc (m/s^2), what every tuning study maximises:
   # one collision in 100 episodes costs as much as 1 m/s of average speed, so a planner is ranked on its
-  # collisions first and on speed among equals, as Table III ranks them. Declared at this revision for
+  # collisions first and on speed among equals, as Table III ranks them. Declared at 1463967 for
   # every planner before the studies ran again (README "Tuning procedure"); the studies up to e8036fb
   # maximised it with 10, which priced a collision in 100 episodes at 0.1 m/s and chose speed-seeking
   # weights (results/analysis/weights_and_trees/README.md)

@@ -4,7 +4,7 @@
 # on the synthetic tuning seeds only, task.num_episodes of each kind (alias tune_both in
 # conf/task/closed_loop.yaml: `tune` from 3,500,000 and `tune_slow`, the slow hand-overs from
 # 3,600,000, as Table III has both kinds of suite; apart from Table III's suites and every training /
-# validation / test seed), maximising sim/score = avgSpd - task.score_collision_penalty (100) * collision share - rmsAcc,
+# validation / test seed), maximising sim/score = avgSpd - task.score_collision_penalty * collision share - rmsAcc,
 # one torch thread per job.
 defaults:
   - override /task: closed_loop

@@ -34,6 +34,8 @@ NOT_PARAMS = ("experiment", "task_name", "hydra.")
 PROVENANCE = "rescore.json"
 #: ``task.score_collision_penalty`` of a study whose records predate the key (conf/task/closed_loop.yaml)
 LEGACY_COLLISION_PENALTY = 10.0
+
+
 def describe_alias(aliases: Mapping, name: str) -> str:
     """In words, the episodes of the ``task.aliases`` entry ``name`` (a trial's resolved config): its
     seeds, kind and hand-over speed, or its parts; ``see the trials config`` when the entry is missing."""
