@@ -63,6 +63,10 @@ class CachedMapPredictor(nn.Module):
         self._stamp: tuple = ()
 
     # -- the Predictor contract ---------------------------------------------------------------
+    @property
+    def history_read_steps(self) -> int | None:
+        return self.net.history_read_steps
+
     def forward(self, inputs: SceneInputs, use_route: bool = True, num_steps: int | None = None) -> JointPrediction:
         if torch.is_grad_enabled() or torch.is_autocast_enabled(inputs.lane_points.device.type):
             return self.net(inputs, use_route=use_route, num_steps=num_steps)

@@ -299,6 +299,12 @@ class ScenePredictor(nn.Module):
             limit = curvature_limits(cfg.free_curvature_per_m, cfg.curvature_fraction)
             self.register_buffer("curvature_limit", torch.as_tensor(limit, dtype=torch.float32), persistent=False)
 
+    @property
+    def history_read_steps(self) -> int | None:
+        """The last steps of ``agent_hist`` the network reads (``config.history_steps``), ``None`` for all
+        (the :class:`~mind.tree.builder.Predictor` contract: tree builders compute only those)."""
+        return self.config.history_steps or None
+
     # ------------------------------------------------------------------------------------
     def encode(self, inputs: SceneInputs, lane_features: torch.Tensor | None = None) -> torch.Tensor:
         """Fused agent features ``[B, A, D]``.

@@ -65,7 +65,12 @@ TRANSFORM_CHUNK_VALUES = 1 << 16  # predicted steps per chunk of the frame trans
 class Predictor(Protocol):
     """``forward(SceneInputs, use_route, num_steps) -> JointPrediction`` (local-frame means and
     covariances). ``num_steps``: the first steps of the horizon the caller reads (``None``: all); a
-    predictor may return more, and the tree builders read only those."""
+    predictor may return more, and the tree builders read only those.
+
+    A predictor that reads only the last steps of ``agent_hist`` may say how many in an attribute
+    ``history_read_steps`` (an int; ``None`` or absent: all): the builders then compute its
+    pseudo-observations over those steps (and one before them) only (:func:`history_steps_to_build`).
+    """
 
     def __call__(self, inputs: SceneInputs, use_route: bool = True, num_steps: int | None = None) -> JointPrediction: ...
 
@@ -385,6 +390,19 @@ def _finish(store: NodeStore, abandoned_pool: list[tuple[np.ndarray, ...]], root
     return assemble_tree(tree_arrays, is_end, root_pose, agent_mask, track_index, origin0, cfg)
 
 
+def history_steps_to_build(predictor: Predictor, root_steps: int) -> int:
+    """History steps of the pseudo-observations fed to ``predictor``: the ``history_read_steps`` it declares
+    plus one (so that velocities derived from position differences see the step before the first read
+    one, as in the whole window), at most the root history's ``root_steps``; all of them when it
+    declares none. The steps it reads are the same as in the whole window."""
+    read = getattr(predictor, "history_read_steps", None)
+    if read is None:
+        return root_steps
+    if isinstance(read, bool) or not isinstance(read, int) or read < 1:
+        raise ValueError(f"predictor.history_read_steps must be a positive int or None, got {read!r}")
+    return min(root_steps, read + 1)
+
+
 def _predict_frontier(
     predictor: Predictor,
     root: RootObservation,
@@ -398,6 +416,7 @@ def _predict_frontier(
     m = frontier.size
     horizon = cfg.horizon_steps
     steps = int((horizon - frontier.t0).max())
+    history_steps = history_steps_to_build(predictor, root.history.num_steps)
     means_parts, covs_parts, prob_parts = [], [], []
     calls, t_net = 0, 0.0
     for lo in range(0, m, cfg.chunk_size):
@@ -405,7 +424,8 @@ def _predict_frontier(
         if depth == 0:
             inputs = root.inputs
         else:
-            history = pseudo_history(root.history, origin0, frontier.t0[lo:hi], frontier.path[lo:hi], cfg)
+            history = pseudo_history(root.history, origin0, frontier.t0[lo:hi], frontier.path[lo:hi], cfg,
+                                     num_steps=history_steps)
             inputs = root.builder(history)
             if inputs.batch_size != hi - lo or inputs.num_agents != root.inputs.num_agents:
                 raise ValueError(

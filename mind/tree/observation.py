@@ -10,7 +10,7 @@ of the scene, re-expressed in each pseudo-observation's frame, the ego's pose at
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -134,13 +134,19 @@ class FeatureObservationBuilder:
     kind: object = 0
 
     def __call__(self, history: AgentHistory) -> SceneInputs:
+        """Network inputs of ``history``'s scenes over its steps: a history shorter than the feature
+        window (the tree builders keep only the steps their predictor reads) gives inputs of that many
+        steps, not a left-padded window."""
+        cfg = self.cfg
+        if history.num_steps < cfg.history_steps:
+            cfg = replace(cfg, history_steps=history.num_steps)
         return build_from_states(
             self.tokens,
             history.positions,
             history.headings,
             history.valid,
             self.agent_types,
-            self.cfg,
+            cfg,
             velocities=history.velocities,
             track_index=self.track_index,
             scored=self.scored,

@@ -17,6 +17,7 @@ def pseudo_history(
     t0: np.ndarray,
     path: np.ndarray,
     cfg: TreeConfig,
+    num_steps: int | None = None,
 ) -> AgentHistory:
     """UpdateObser: the root history shifted by ``t0`` steps with the path means appended.
 
@@ -32,9 +33,24 @@ def pseudo_history(
         t0: int ``[M]`` current step of each pseudo-observation (``1 <= t0 <= T``).
         path: float64 ``[M, A, T', 2]`` path means over steps ``1 .. T'`` in the root frame.
         cfg: for ``dt_s``, ``velocity_window_steps``, ``velocity_fit_order`` and ``min_heading_speed_mps``.
+        num_steps: keep only the last ``num_steps`` steps of each window (``None``: all ``H``), the steps a
+            predictor reads; they equal the same steps of the whole window. Root steps that neither a kept
+            step nor a velocity window reaches are never touched.
     Returns:
-        :class:`AgentHistory` with ``M`` scenes and ``H`` steps, map frame.
+        :class:`AgentHistory` with ``M`` scenes and ``H`` (or ``num_steps``) steps, map frame.
     """
+    h_root = root_history.num_steps
+    keep = h_root if num_steps is None else int(num_steps)
+    if not 1 <= keep <= h_root:
+        raise ValueError(f"pseudo_history: num_steps={num_steps} must be in [1, {h_root}] (the root history's steps)")
+    # every kept step of a window lies at or after root step H - keep + t0 >= H - keep + 1, and a velocity
+    # window reaches velocity_window_steps - 1 steps before the first predicted one: older root steps are unread
+    lead = min(h_root, max(keep, cfg.velocity_window_steps))
+    if lead < h_root:
+        root_history = AgentHistory(
+            positions=root_history.positions[:, :, -lead:], headings=root_history.headings[:, :, -lead:],
+            velocities=root_history.velocities[:, :, -lead:], valid=root_history.valid[:, :, -lead:],
+        )
     # a window ends at step t0 and every term is causal (fit, heading fill), so later steps are never read
     path = path[:, :, : int(np.max(t0))] if len(t0) else path
     m, a, t_max, _ = path.shape
@@ -56,14 +72,14 @@ def pseudo_history(
     valid = np.concatenate(
         [np.broadcast_to(root_history.valid, (m, a, h)), np.broadcast_to(now_valid, (m, a, t_max))], axis=2
     )
-    # the window of row m is steps t0[m] .. t0[m] + H - 1 of the H + T' steps: one slice per distinct t0
-    # (a depth's pseudo-observations share a few branch times)
+    # the window of row m is steps t0[m] .. t0[m] + H - 1 of the H + T' steps (here of the lead + T' steps,
+    # its last `keep`): one slice per distinct t0 (a depth's pseudo-observations share a few branch times)
     t0 = np.asarray(t0, dtype=np.int64)
-    out = [np.empty((m, a, h) + x.shape[3:], dtype=x.dtype) for x in (pos, heading, vel, valid)]
+    out = [np.empty((m, a, keep) + x.shape[3:], dtype=x.dtype) for x in (pos, heading, vel, valid)]
     for start in np.unique(t0):
         rows = np.flatnonzero(t0 == start)
         for dst, src in zip(out, (pos, heading, vel, valid)):
-            dst[rows] = src[rows, :, start : start + h]
+            dst[rows] = src[rows, :, start + h - keep : start + h]
     return AgentHistory(positions=out[0], headings=out[1], velocities=out[2], valid=out[3])
 
 

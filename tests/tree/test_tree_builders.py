@@ -224,6 +224,54 @@ def test_pseudo_history_shifts_and_appends_means():
         np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
 
 
+@pytest.mark.parametrize("window", [1, 4])
+def test_pseudo_history_last_steps_equal_the_whole_window_s(window):
+    """``num_steps`` keeps the tail of every window: equal to the whole window's last steps, with
+    unobserved root steps, several branch times and both velocity rules."""
+    h, a, t_max = 12, 4, 9
+    rng = np.random.default_rng(1)
+    hist = AgentHistory(
+        positions=rng.normal(size=(1, a, h, 2)) * 5,
+        headings=rng.normal(size=(1, a, h)),
+        velocities=rng.normal(size=(1, a, h, 2)),
+        valid=rng.random((1, a, h)) > 0.2,
+    )
+    hist.valid[0, :, -1] = True
+    t0 = np.array([1, 4, 4, 9])
+    path = np.cumsum(rng.normal(size=(4, a, t_max, 2)), axis=2)
+    cfg = TreeConfig(velocity_window_steps=window)
+    origin0 = np.array([3.0, -2.0, 0.3])
+    whole = pseudo_history(hist, origin0, t0, path, cfg)
+    for keep in (1, 3, h - 1, h):
+        tail = pseudo_history(hist, origin0, t0, path, cfg, num_steps=keep)
+        assert tail.num_steps == keep
+        for name in ("positions", "headings", "velocities", "valid"):
+            np.testing.assert_allclose(getattr(tail, name), getattr(whole, name)[:, :, h - keep:], atol=1e-12,
+                                       err_msg=f"{name} keep={keep}")
+    with pytest.raises(ValueError, match="num_steps"):
+        pseudo_history(hist, origin0, t0, path, cfg, num_steps=h + 1)
+
+
+@pytest.mark.parametrize("from_positions", [False, True])
+def test_builder_on_a_shorter_history_gives_the_whole_window_s_last_steps(root, from_positions):
+    """A history shorter than the feature window builds inputs of its own length whose steps equal the
+    whole window's, but the first one when velocities come from position differences (it has no
+    step before it): what a tree builder keeps one step more than its predictor reads for."""
+    from dataclasses import replace
+
+    builder = replace(root.builder, cfg=replace(FEATURES, velocity_from_positions=from_positions))
+    whole = builder(root.history)
+    keep = 7
+    hist = root.history
+    short = AgentHistory(positions=hist.positions[:, :, -keep:], headings=hist.headings[:, :, -keep:],
+                         velocities=hist.velocities[:, :, -keep:], valid=hist.valid[:, :, -keep:])
+    part = builder(short)
+    assert part.agent_hist.shape[2] == keep
+    torch.testing.assert_close(part.agent_hist[:, :, 1:], whole.agent_hist[:, :, -keep + 1:], atol=1e-5, rtol=0)
+    for name in ("agent_pose", "agent_mask", "rpe", "lane_points", "route_points", "origin"):
+        torch.testing.assert_close(getattr(part, name), getattr(whole, name), atol=0, rtol=0)
+
+
 def _straight_history(h: int, a: int, positions: np.ndarray) -> AgentHistory:
     """``a`` agents observed over ``h`` steps at ``positions [a, h, 2]`` (headings 0, map frame)."""
     return AgentHistory(

@@ -96,3 +96,36 @@ def test_aime_tree_is_the_same_when_the_frame_transform_works_scene_by_scene(av2
     np.testing.assert_array_equal(chunked.parent, whole.parent)
     np.testing.assert_array_equal(chunked.means, whole.means)
     np.testing.assert_array_equal(chunked.covs, whole.covs)
+
+
+def test_aime_tree_is_the_same_when_only_the_read_history_is_built(av2_root):
+    """A network that reads the last 20 history steps declares it (``history_read_steps``); the builder
+    then computes pseudo-observations of 21 steps instead of the feature window's 50, and the tree
+    equals the one built from whole windows (the same network behind a wrapper that declares nothing)."""
+    torch.manual_seed(0)
+    net = ScenePredictor(NetworkConfig(
+        d_model=32, d_edge=16, num_heads=2, num_fusion_layers=1, d_ffn=64, num_neighbors=0, agent_channels=(16, 32),
+        lane_hidden=32, history_steps=20,
+    )).eval()
+    assert net.history_read_steps == 20 and av2_root.history.num_steps == FEATURES.history_steps > 21
+    steps_seen = []
+    orig = net.forward
+
+    def recording(inputs, *args, **kwargs):
+        steps_seen.append(inputs.agent_hist.shape[2])
+        return orig(inputs, *args, **kwargs)
+
+    net.forward = recording
+    hidden = CountingPredictor(net)  # no history_read_steps: whole windows
+    assert getattr(hidden, "history_read_steps", None) is None
+    cfg = tree_preset("aime", beta=2.0, max_depth=3, merge=False)
+    with torch.no_grad():
+        full = build_aime_tree(hidden, av2_root, cfg).tree
+        whole_steps, steps_seen[:] = list(steps_seen), []
+        short = build_aime_tree(net, av2_root, cfg).tree
+    assert len(whole_steps) >= 2 and set(whole_steps) == {FEATURES.history_steps}
+    assert steps_seen[0] == FEATURES.history_steps and set(steps_seen[1:]) == {21}  # the root, then depths
+    assert short.num_nodes == full.num_nodes
+    np.testing.assert_array_equal(short.parent, full.parent)
+    np.testing.assert_allclose(short.means, full.means, atol=1e-4)
+    np.testing.assert_allclose(short.prob, full.prob, atol=1e-6)
