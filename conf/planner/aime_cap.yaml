@@ -7,4 +7,6 @@ defaults:
 
 name: aime_cap
 tree:
-  max_branch_nodes: 2   # chosen on 20 tune episodes per value: results/tuning/tune_aime_cap.md
+  # chosen on 20 tune episodes per value, on top of the main row's weights (at 7bab774):
+  # results/tuning/tune_aime_cap.md
+  max_branch_nodes: 4

@@ -9,4 +9,4 @@ name: aime_guard
 guard:
   enabled: true
   # horizon_s and margin_m: the guard's defaults (1 s, 0 m) are this row's choice on 20 tune episodes per
-  # cell: results/tuning/tune_aime_guard.md
+  # cell, on top of the main row's weights (at 7bab774): results/tuning/tune_aime_guard.md

@@ -9,7 +9,8 @@ defaults:
 
 name: aime_input_budget
 inputs:
-  # chosen on 20 tune episodes per cell: results/tuning/tune_aime_input_budget.md (on the synthetic
-  # intersections, which hold few agents, 16 and 32 agents score the same)
+  # chosen on 20 tune episodes per cell, on top of the main row's weights (at 7bab774):
+  # results/tuning/tune_aime_input_budget.md. 16 and 32 agents score the same (the synthetic intersections
+  # hold few agents); the tie goes to the larger budget, the nearer to the network's own input
   max_agents: 32
-  max_lanes: 96
+  max_lanes: 48

@@ -8,5 +8,5 @@ defaults:
 name: mb_cp_guard
 guard:
   enabled: true
-  # chosen on 20 tune episodes per cell (horizon_s: the guard's default, 1 s): results/tuning/tune_mb_cp_guard.md
-  margin_m: 0.3
+  # horizon_s and margin_m: the guard's defaults (1 s, 0 m) are this row's choice on 20 tune episodes per
+  # cell, on top of the main row's weights (at 7bab774): results/tuning/tune_mb_cp_guard.md

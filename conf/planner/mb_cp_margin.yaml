@@ -8,5 +8,6 @@ name: mb_cp_margin
 optim:
   ilqr:
     costs:
-      # chosen on 20 tune episodes per value: results/tuning/tune_mb_cp_margin.md
+      # chosen on 20 tune episodes per value, on top of the main row's weights (at 7bab774):
+      # results/tuning/tune_mb_cp_margin.md
       collision_margin_m: 0.25

@@ -121,6 +121,14 @@ def _is_number(text: str) -> bool:
     return True
 
 
+def _natural(text: str) -> tuple:
+    """Sort key: numbers by value, before other text."""
+    try:
+        return (0, float(text), text)
+    except ValueError:
+        return (1, 0.0, text)
+
+
 def _fmt(value: object) -> str:
     if isinstance(value, float):
         return f"{value:.0f}" if value.is_integer() and abs(value) < 1e6 else f"{value:.4g}"
@@ -155,6 +163,10 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
     if best and any(not _same(winner[p], v) for p, v in best["best_params"].items()):
         raise ValueError(f"{sweep}: the best complete trial ({int(winner['trial'])}) is not the study's best_params "
                          f"in {results.name}: trial dirs of another study are mixed in")
+    # trials with exactly the best score (a grid cell that does not change an episode): the choice among
+    # them is the config's, by the tie rule its line states
+    tied = ranked[ranked["sim/score"] == winner["sim/score"]]
+    tied_params = [p for p in params if tied[p].astype(str).nunique() > 1]
     # the command: the study's experiment and the overrides typed beside it (a setting of every trial)
     settings = [c for c in overrides if c not in params and frame[c].astype(str).nunique() == 1]
     command = " ".join(["python evaluate.py -m", f"experiment={frame.attrs['experiment']}",
@@ -213,13 +225,17 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
            "over the grid of the study's sweep (every value run)"),
         "- chosen: the best trial"
         + (f" (`optimization_results.yaml`: best value {best['best_value']:.3f})" if best else "")
+        + (f"; trials {', '.join(str(int(t)) for t in tied['trial'])} tie at the best score, differing in "
+           f"{', '.join(f'`{q}`' for q in tied_params)}: the planner's config takes one of their values by the "
+           "tie rule its line states" if tied_params else "")
         + f"; with {n_ep} episodes one collision is a share of {1 / max(n_ep, 1):.2f}, so close scores are within noise",
         "",
         "## Chosen values",
         "",
         "| parameter | value |",
         "| --- | ---: |",
-        *(f"| `{p}` | {_fmt(winner[p])} |" for p in params),
+        *(f"| `{p}` | {' or '.join(sorted({_fmt(v) for v in tied[p]}, key=_natural)) if p in tied_params else _fmt(winner[p])} |"
+          for p in params),
         "",
         f"## Best {min(top, len(ranked))} trials",
         "",

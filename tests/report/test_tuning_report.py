@@ -94,6 +94,25 @@ def test_a_grid_study_chooses_the_best_cell_among_the_values_it_varies(tmp_path:
     assert "`python evaluate.py -m experiment=tune_toy planner=toy_margin`" in md  # the study's own command
 
 
+def test_a_grid_study_with_tied_best_cells_names_the_tie(tmp_path: Path) -> None:
+    """Cells with exactly the best score (a cap no episode reaches) are named as a tie: the chosen values
+    list every tied value of the parameters they differ in, and the parameters they share stay single."""
+    sweep = tmp_path / "tune_toy_budget"
+    cells = [((16, 48), 5.0), ((16, 96), 4.0), ((32, 48), 5.0), ((32, 96), 4.0)]
+    for n, ((agents, lanes), score) in enumerate(cells):
+        _trial(sweep, n, {"planner": "toy_budget", "planner.agents": agents, "planner.lanes": lanes},
+               _metrics(score, 0.05))
+    main([str(sweep), "--out", str(tmp_path / "out")])
+    md = (tmp_path / "out" / "tune_toy_budget.md").read_text()
+    chosen = md.split("## Chosen values")[1].split("##")[0]
+    assert "| `planner.agents` | 16 or 32 |" in chosen and "| `planner.lanes` | 48 |" in chosen
+    assert "trials 0, 2 tie at the best score, differing in `planner.agents`" in md
+    # without a tie the line says nothing of one
+    (sweep / "2").rename(tmp_path / "gone")
+    main([str(sweep), "--out", str(tmp_path / "out")])
+    assert "tie at the best score" not in (tmp_path / "out" / "tune_toy_budget.md").read_text()
+
+
 def test_an_alias_is_described_from_the_config_it_ran_with() -> None:
     changed = {**ALIASES, "tune": {**ALIASES["tune"], "first_seed": 4200000}}
     assert "seeds from 4,200,000" in describe_alias(changed, "tune_both")  # not a restated constant
