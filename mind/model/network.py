@@ -453,12 +453,19 @@ class ScenePredictor(nn.Module):
         cc, ss, cs = c * c, s * s, c * s
         return vx * cc - 2 * cxy * cs + vy * ss, vx * ss + 2 * cxy * cs + vy * cc, (vx - vy) * cs + cxy * (cc - ss)
 
-    def _propagate_covs(self, terms: tuple[torch.Tensor, torch.Tensor, torch.Tensor]) -> torch.Tensor:
+    def _propagate_covs(
+        self, terms: tuple[torch.Tensor, torch.Tensor, torch.Tensor], out: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """``cov_t = sigma_min^2 I + sum_{s<=t} S_s`` ``[..., F, 2, 2]`` from the per-step ``(xx, yy, xy)``
-        terms ``[..., F]``."""
+        terms ``[..., F]``; with ``out`` (that shape) each entry is written into it (no stacked copy)."""
         floor = self.config.sigma_min_m**2
         xx, yy, xy = (torch.cumsum(t, dim=-1) for t in terms)
-        return torch.stack([xx + floor, xy, xy, yy + floor], dim=-1).unflatten(-1, (2, 2))
+        if out is None:
+            return torch.stack([xx + floor, xy, xy, yy + floor], dim=-1).unflatten(-1, (2, 2))
+        torch.add(xx, floor, out=xx)
+        torch.add(yy, floor, out=yy)
+        out[..., 0, 0], out[..., 0, 1], out[..., 1, 0], out[..., 1, 1] = xx, xy, xy, yy
+        return out
 
     def _decode_kinematic(
         self,
@@ -490,16 +497,16 @@ class ScenePredictor(nn.Module):
         means = torch.empty(b, k, a, f, 2, dtype=torch.float32, device=ctrl.device)
         covs = torch.empty(b, k, a, f, 2, 2, dtype=torch.float32, device=ctrl.device)
         for part in chunks:
-            means[part], covs[part] = self._decode_kinematic_block(
-                ctrl[part], v_now[part], heading_now[part], agent_type[part], f
-            )
+            self._decode_kinematic_block(ctrl[part], v_now[part], heading_now[part], agent_type[part], f,
+                                         out=(means[part], covs[part]))
         return means, covs
 
     def _decode_kinematic_block(
         self, ctrl: torch.Tensor, v_now: torch.Tensor, heading_now: torch.Tensor, agent_type: torch.Tensor,
-        num_steps: int,
+        num_steps: int, out: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """:meth:`_decode_kinematic` of a batch in one pass, ``num_steps`` steps."""
+        """:meth:`_decode_kinematic` of a batch in one pass, ``num_steps`` steps; with ``out`` (means,
+        covs of the result's shapes, float32) every entry is written into them (no stacked copies)."""
         cfg = self.config
         dt = cfg.dt_s
         ctrl, v_now, heading_now = ctrl.float(), v_now.float(), heading_now.float()
@@ -530,5 +537,9 @@ class ScenePredictor(nn.Module):
             heading = theta0 + torch.cumsum(kappa * arc_len, dim=-1)
             cos, sin = torch.cos(heading), torch.sin(heading)
             step_len = speed * dt
-            means = torch.stack([torch.cumsum(step_len * cos, dim=-1), torch.cumsum(step_len * sin, dim=-1)], dim=-1)
-            return means, self._propagate_covs(self._action_cov_terms(steps[2:], (cos, sin)))
+            east, north = torch.cumsum(step_len * cos, dim=-1), torch.cumsum(step_len * sin, dim=-1)
+            terms = self._action_cov_terms(steps[2:], (cos, sin))
+            if out is None:
+                return torch.stack([east, north], dim=-1), self._propagate_covs(terms)
+            out[0][..., 0], out[0][..., 1] = east, north
+            return out[0], self._propagate_covs(terms, out=out[1])

@@ -498,25 +498,26 @@ def _rigid_transform(means: torch.Tensor, covs: torch.Tensor, pose: np.ndarray) 
     out_covs = np.empty(covs.shape, dtype=np.float64)
     pose_t = torch.as_tensor(pose, dtype=means.dtype, device=means.device)
     for part in batch_chunks(means.shape[0], means[:1].numel() // 2, TRANSFORM_CHUNK_VALUES):
-        m, c = _rigid_transform_block(means[part], covs[part], pose_t[part])
-        torch.from_numpy(out_means[part]).copy_(m)
-        torch.from_numpy(out_covs[part]).copy_(c)
+        _rigid_transform_block(means[part], covs[part], pose_t[part], torch.from_numpy(out_means[part]),
+                               torch.from_numpy(out_covs[part]))
     return out_means, out_covs
 
 
 def _rigid_transform_block(
-    means: torch.Tensor, covs: torch.Tensor, pose: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """:func:`_rigid_transform` of a few scenes, in ``means``' dtype and device."""
+    means: torch.Tensor, covs: torch.Tensor, pose: torch.Tensor, out_means: torch.Tensor, out_covs: torch.Tensor
+) -> None:
+    """:func:`_rigid_transform` of a few scenes, in ``means``' dtype and device, each entry written
+    (and converted) straight into ``out_means [B, K, A, S, 2]`` / ``out_covs [B, K, A, S, 2, 2]``."""
     p = pose[:, None, :, None]  # [B, 1, A, 1, 3]
     c, s = torch.cos(p[..., 2]), torch.sin(p[..., 2])
     x, y = means[..., 0], means[..., 1]
-    out_means = torch.stack([c * x - s * y + p[..., 0], s * x + c * y + p[..., 1]], -1)
+    out_means[..., 0].copy_(c * x - s * y + p[..., 0])
+    out_means[..., 1].copy_(s * x + c * y + p[..., 1])
     a, d = covs[..., 0, 0], covs[..., 1, 1]
     b = 0.5 * (covs[..., 0, 1] + covs[..., 1, 0])
     cc, ss, cs = c * c, s * s, c * s
-    xx = cc * a - 2 * cs * b + ss * d
-    yy = ss * a + 2 * cs * b + cc * d
+    out_covs[..., 0, 0].copy_(cc * a - 2 * cs * b + ss * d)
+    out_covs[..., 1, 1].copy_(ss * a + 2 * cs * b + cc * d)
     xy = cs * (a - d) + (cc - ss) * b
-    out_covs = torch.stack([torch.stack([xx, xy], -1), torch.stack([xy, yy], -1)], -2)
-    return out_means, out_covs
+    out_covs[..., 0, 1].copy_(xy)
+    out_covs[..., 1, 0].copy_(xy)

@@ -51,6 +51,8 @@ def tree_is_finite(tree: ScenarioTree) -> bool:
     probability, is finite (padding entries are not looked at)."""
     if not np.all(np.isfinite(tree.prob)):
         return False
+    if np.isfinite(tree.means).all() and np.isfinite(tree.covs).all():  # the usual case: no mask needed
+        return True
     real = tree.span_mask[:, None, :] & tree.agent_mask[None, :, None]  # [N, A, S]
     return bool(np.isfinite(tree.means[real]).all() and np.isfinite(tree.covs[real]).all())
 
