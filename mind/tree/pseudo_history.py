@@ -56,17 +56,20 @@ def pseudo_history(
     m, a, t_max, _ = path.shape
     h = root_history.num_steps
     c, s = np.cos(origin0[2]), np.sin(origin0[2])
-    rot0 = np.array([[c, -s], [s, c]])
-    path_map = path @ rot0.T + origin0[:2]  # [M, A, T', 2]
+    path_map = np.empty_like(path)  # [M, A, T', 2] (written out: a matmul with a 2x2 is slower)
+    path_map[..., 0] = c * path[..., 0] - s * path[..., 1] + origin0[0]
+    path_map[..., 1] = s * path[..., 0] + c * path[..., 1] + origin0[1]
     pos = np.concatenate([np.broadcast_to(root_history.positions, (m, a, h, 2)), path_map], axis=2)  # [M, A, H+T', 2]
-    vel_pred = _fitted_velocities(pos, np.broadcast_to(root_history.valid, (m, a, h)), cfg)  # [M, A, T', 2]
+    vel_pred = _fitted_velocities(pos, root_history.valid, cfg)  # [M, A, T', 2]
     moving = np.linalg.norm(vel_pred, axis=-1) >= cfg.min_heading_speed_mps  # [M, A, T']
     head_pred = np.arctan2(vel_pred[..., 1], vel_pred[..., 0])
-    heading = np.concatenate([np.broadcast_to(root_history.headings, (m, a, h)), head_pred], axis=2)
-    defined = np.concatenate([np.ones((m, a, h), dtype=bool), moving], axis=2)
-    fill = np.where(defined, np.arange(h + t_max)[None, None, :], 0)
-    fill = np.maximum.accumulate(fill, axis=2)  # index of the latest defined heading
-    heading = np.take_along_axis(heading, fill, axis=2)
+    # a predicted step below the heading speed keeps the latest defined heading: its own, an earlier
+    # predicted step's or the current root step's (every history heading is defined)
+    known = np.concatenate([np.broadcast_to(root_history.headings[:, :, -1:], (m, a, 1)), head_pred], axis=2)
+    fill = np.where(moving, np.arange(1, t_max + 1)[None, None, :], 0)
+    fill = np.maximum.accumulate(fill, axis=2)  # index into `known` of the latest defined heading
+    heading = np.concatenate([np.broadcast_to(root_history.headings, (m, a, h)),
+                              np.take_along_axis(known, fill, axis=2)], axis=2)
     vel = np.concatenate([np.broadcast_to(root_history.velocities, (m, a, h, 2)), vel_pred], axis=2)
     now_valid = root_history.valid[:, :, -1:]  # [1, A, 1]
     valid = np.concatenate(
@@ -89,7 +92,8 @@ def _fitted_velocities(pos: np.ndarray, hist_valid: np.ndarray, cfg: TreeConfig)
     Each is the derivative at that step of the degree-``velocity_fit_order`` least-squares
     polynomial through the last ``velocity_window_steps`` positions (Savitzky-Golay end-point
     weights, one dot product per step). Where the window starts before the history or covers an
-    unobserved history step (``hist_valid [M, A, H]`` false), the one-step backward difference is used.
+    unobserved history step (``hist_valid [M, A, H]`` false, or ``[1, A, H]`` shared by every row), the
+    one-step backward difference is used.
     """
     h = hist_valid.shape[-1]
     t_max = pos.shape[2] - h
@@ -98,9 +102,15 @@ def _fitted_velocities(pos: np.ndarray, hist_valid: np.ndarray, cfg: TreeConfig)
     if w <= 1 or pos.shape[2] < w:  # (no window fits: every step takes the one-step difference)
         return one_step
     coef = savgol_coeffs(w, cfg.velocity_fit_order, deriv=1, delta=cfg.dt_s, pos=w - 1, use="dot")  # [w]
-    windows = np.lib.stride_tricks.sliding_window_view(pos[:, :, max(h - w + 1, 0) :], w, axis=2)
-    fitted = windows @ coef  # [M, A, n, 2]: the window ending at each step from max(h, w - 1) on
-    fitted = np.concatenate([np.full(one_step.shape[:2] + (t_max - fitted.shape[2], 2), np.nan), fitted], axis=2)
+    # the window ending at each step from max(h, w - 1) on, [M, A, n, 2]: the weighted sum of w shifted
+    # slices (contiguous passes; a matmul over strided windows copies them)
+    src = pos[:, :, max(h - w + 1, 0) :]
+    n = src.shape[2] - w + 1
+    fitted = coef[0] * src[:, :, :n]
+    for k in range(1, w):
+        fitted += coef[k] * src[:, :, k : k + n]
+    if n < t_max:  # steps whose window would start before the history
+        fitted = np.concatenate([np.full(one_step.shape[:2] + (t_max - n, 2), np.nan), fitted], axis=2)
     # unobserved history steps inside a predicted step's window (predicted steps are never unobserved)
     missing = np.concatenate([np.zeros(hist_valid.shape[:2] + (1,), np.int64), np.cumsum(~hist_valid, axis=2)], axis=2)
     first = np.arange(h, h + t_max) - w + 1  # first step of each window
