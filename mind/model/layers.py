@@ -273,11 +273,24 @@ class SymmetricFusionLayer(nn.Module):
 
 
 def gather_neighbors(x: torch.Tensor, neighbors: torch.Tensor) -> torch.Tensor:
-    """Per-token neighbour features: ``x [B, N, ...]``, ``neighbors [B, N, M]`` -> ``[B, N, M, ...]``."""
+    """Per-token neighbour features: ``x [B, N, ...]``, ``neighbors [B, N, M]`` -> ``[B, N, M, ...]``.
+
+    Feature rows are copied whole by one ``index_select`` over the flattened batch (several times
+    faster on CPU than an element-wise ``gather`` with an expanded index; the same values)."""
     b, n, m = neighbors.shape
-    flat = neighbors.reshape(b, n * m)
-    idx = flat.view(b, n * m, *([1] * (x.dim() - 2))).expand(b, n * m, *x.shape[2:])
-    return x.gather(1, idx).view(b, n, m, *x.shape[2:])
+    if x.dim() == 2:  # one value per token (masks): a plain gather
+        return x.gather(1, neighbors.reshape(b, n * m)).view(b, n, m)
+    rows = neighbors + (torch.arange(b, device=neighbors.device) * x.shape[1]).view(b, 1, 1)
+    return x.reshape(b * x.shape[1], *x.shape[2:]).index_select(0, rows.reshape(-1)).view(b, n, m, *x.shape[2:])
+
+
+def gather_pairs(x: torch.Tensor, neighbors: torch.Tensor) -> torch.Tensor:
+    """Pair features of each token's neighbours: ``x [B, N, N, C]``, ``neighbors [B, N, M]`` ->
+    ``[B, N, M, C]`` (entry ``[b, i, k]`` is ``x[b, i, neighbors[b, i, k]]``), rows copied by one
+    ``index_select`` as in :func:`gather_neighbors`."""
+    b, n, m = neighbors.shape
+    rows = neighbors + (torch.arange(b * n, device=neighbors.device) * x.shape[2]).view(b, n, 1)
+    return x.reshape(b * n * x.shape[2], *x.shape[3:]).index_select(0, rows.reshape(-1)).view(b, n, m, *x.shape[3:])
 
 
 def nearest_neighbors(distance: torch.Tensor, key_mask: torch.Tensor, num_neighbors: int) -> torch.Tensor | None:

@@ -82,6 +82,7 @@ from mind.model.layers import (
     FusionTransformer,
     PolylineEncoder,
     ResidualMLP,
+    gather_pairs,
     nearest_neighbors,
 )
 from mind.model.outputs import JointPrediction
@@ -337,7 +338,7 @@ class ScenePredictor(nn.Module):
         rpe = inputs.rpe
         neighbors = nearest_neighbors(rpe[..., -1], key_mask, self.config.num_neighbors)
         if neighbors is not None:
-            rpe = rpe.gather(2, neighbors[..., None].expand(-1, -1, -1, rpe.shape[-1]))  # [B, N, M, 5]
+            rpe = gather_pairs(rpe, neighbors)  # [B, N, M, 5]
         edge = self.rpe_encoder(rpe * self.rpe_scale)
         return self.fusion(tokens, edge, key_mask, neighbors, num_outputs=a)
 

@@ -374,3 +374,25 @@ def test_fusion_updates_only_the_tokens_asked_for_with_every_token_a_key(neighbo
     torch.testing.assert_close(part, full, atol=1e-5, rtol=1e-5)
     torch.testing.assert_close(grad_part, grad_full, atol=1e-5, rtol=1e-5)
     assert grad_part[:, q:].abs().sum() > 0  # the other tokens still count, as keys
+
+
+def test_neighbour_gathers_equal_the_elementwise_gather_with_gradients() -> None:
+    """The row-copy gathers of the fusion (features of each token's neighbours, and pair features along
+    the key axis) give the values and gradients of ``torch.gather`` with an expanded index."""
+    from mind.model.layers import gather_neighbors, gather_pairs
+
+    torch.manual_seed(3)
+    b, n, m, d = 3, 7, 4, 5
+    neighbors = torch.randint(0, n, (b, n, m))
+    x = torch.randn(b, n, d, requires_grad=True)
+    ref = x.gather(1, neighbors.reshape(b, n * m, 1).expand(b, n * m, d)).view(b, n, m, d)
+    got = gather_neighbors(x, neighbors)
+    assert torch.equal(got, ref)
+    w = torch.randn_like(ref)
+    (g_ref,) = torch.autograd.grad((ref * w).sum(), x)
+    (g_got,) = torch.autograd.grad((got * w).sum(), x)
+    torch.testing.assert_close(g_got, g_ref)
+    mask = torch.rand(b, n) > 0.3
+    assert torch.equal(gather_neighbors(mask, neighbors), mask.gather(1, neighbors.reshape(b, n * m)).view(b, n, m))
+    pairs = torch.randn(b, n, n, 2)
+    assert torch.equal(gather_pairs(pairs, neighbors), pairs.gather(2, neighbors[..., None].expand(-1, -1, -1, 2)))
