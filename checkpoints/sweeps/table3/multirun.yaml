@@ -138,11 +138,10 @@ hydra:
     - hydra.mode=MULTIRUN
     task:
     - experiment=table3
-    - planner=mb_cp,nn_cp,aime
   job:
     name: evaluate
     chdir: false
-    override_dirname: planner=mb_cp,nn_cp,aime
+    override_dirname: ''
     id: ???
     num: ???
     config_name: evaluate
@@ -161,12 +160,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/t4/main
+    cwd: /tmp/work/t5/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/t4/main/conf
+    - path: /tmp/work/t5/main/conf
       schema: file
       provider: main
     - path: ''

@@ -162,12 +162,12 @@ hydra:
   runtime:
     version: 1.3.8
     version_base: '1.3'
-    cwd: /tmp/work/t4/main
+    cwd: /tmp/work/t5/main
     config_sources:
     - path: hydra.conf
       schema: pkg
       provider: hydra
-    - path: /tmp/work/t4/main/conf
+    - path: /tmp/work/t5/main/conf
       schema: file
       provider: main
     - path: ''
@@ -176,7 +176,7 @@ hydra:
     - path: ''
       schema: structured
       provider: schema
-    output_dir: /tmp/work/t4/main/multirun/table3/planner=mb_cp,scenario=scen2
+    output_dir: /tmp/work/t5/main/multirun/table3/planner=mb_cp,scenario=scen2
     choices:
       experiment: table3
       task: closed_loop

@@ -1,3 +1,0 @@
-- planner=aime
-- scenario=scen1
-- experiment=table3

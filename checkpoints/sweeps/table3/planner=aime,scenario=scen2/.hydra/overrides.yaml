@@ -1,3 +1,0 @@
-- planner=aime
-- scenario=scen2
-- experiment=table3

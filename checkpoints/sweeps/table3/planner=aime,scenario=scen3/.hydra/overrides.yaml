@@ -1,3 +1,0 @@
-- planner=aime
-- scenario=scen3
-- experiment=table3

@@ -1,3 +1,0 @@
-- planner=aime
-- scenario=suite
-- experiment=table3

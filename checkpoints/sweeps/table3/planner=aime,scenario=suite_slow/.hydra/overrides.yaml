@@ -1,3 +1,0 @@
-- planner=aime
-- scenario=suite_slow
-- experiment=table3
