@@ -38,6 +38,7 @@ from mind.planning.safety import STAGE_GUARD, EmergencyBrakeGuard
 from mind.report.records import atomic_write_json, atomic_write_text
 from mind.tasks.closed_loop import EpisodeSpec, compose_closed_loop, simulate, split_planner_guard
 from mind.utils.config_schema import compose_file
+from mind.utils.memory import peak_rss_mb, reset_peak_rss
 
 log = logging.getLogger("benchmarks.bench_closed_loop")
 REPO = Path(__file__).resolve().parents[1]
@@ -125,6 +126,7 @@ def main(argv: list[str] | None = None) -> None:
     episodes += [("synthetic", EpisodeSpec("synthetic", None, 9000 + k)) for k in range(args.synthetic)]
     rows = []
     for name in args.planners.split(","):
+        reset_peak_rss()  # each planner's own peak memory (a worker runs one planner)
         # no drawing data (only a rendered episode needs it; the closed-loop task turns it off otherwise)
         cfg = compose_closed_loop([f"planner={name}", "predictor=constant_velocity", "planner.bridge.overlay=false",
                                    *args.overrides])
@@ -156,8 +158,10 @@ def main(argv: list[str] | None = None) -> None:
                 acc[s] += outcome.stage_s.get(s, [])
             log.info("%s %s: %d cycles in %.1f s", name, outcome.scenario.scenario_id[:12], len(outcome.episode.plans),
                      wall_s)
+        planner_rss = peak_rss_mb()
         for group, acc in per_group.items():
             rows.append({"planner": name, "scenes": group, "cycles": len(acc["total"]), "warmup_s": warmup_s,
+                         "peak_rss_mb": planner_rss,
                          "nodes": _stats(acc["nodes"], 1.0, ""), "leaves": _stats(acc["leaves"], 1.0, ""),
                          "total": _stats(acc["total"]), **{s: _stats(acc[s]) for s in (*STAGES, STAGE_GUARD)}})
     meta = {"network": net_label, "threads": args.threads, "cycles_per_episode": args.cycles,
@@ -178,19 +182,21 @@ def main(argv: list[str] | None = None) -> None:
            if args.warmup_cycles > 0 else ""),
         f"- machine: {meta['machine']}, torch {meta['torch']}, {meta['date']}; 1-min load average "
         f"{meta['load_average_1min']:.2f} before the run; peak RSS of the benchmark process "
-        f"{meta['peak_rss_mb']:.0f} MB (every planner runs in this one process, one after the other)",
+        f"{meta['peak_rss_mb']:.0f} MB (every planner runs in this one process, one after the other; the "
+        "table's peak RSS is each planner's own, the process's high-water mark reset before it: what a "
+        "closed-loop worker running that planner holds)",
         "- targets (2 CPU cores, the planner's network): MIND (aime) median <= 40 ms and p95 <= 80 ms per cycle "
         "with trees that branch; NN+CP and MB+CP median <= 20 ms",
         "",
-        "| planner | scenes | cycles | tree nodes median (p95) | leaves median | total median (ms) | total p95 (ms) | tree median | optimisation median | selection median | guard median |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| planner | scenes | cycles | tree nodes median (p95) | leaves median | total median (ms) | total p95 (ms) | tree median | optimisation median | selection median | guard median | peak RSS (MB) |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in rows:
         lines.append(
             f"| {r['planner']} | {r['scenes']} | {r['cycles']} | {r['nodes']['median']:.0f} ({r['nodes']['p95']:.0f}) | "
             f"{r['leaves']['median']:.0f} | {r['total']['median_ms']:.0f} | {r['total']['p95_ms']:.0f} | "
             f"{r['tree_building']['median_ms']:.0f} | {r['trajectory_tree_optimisation']['median_ms']:.0f} | "
-            f"{r['selection']['median_ms']:.1f} | {r[STAGE_GUARD]['median_ms']:.1f} |"
+            f"{r['selection']['median_ms']:.1f} | {r[STAGE_GUARD]['median_ms']:.1f} | {r['peak_rss_mb']:.0f} |"
         )
     atomic_write_text(args.out / "closed_loop.md", "\n".join(lines) + "\n")
     log.info("wrote %s", args.out / "closed_loop.md")

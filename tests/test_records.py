@@ -27,4 +27,5 @@ def test_run_record_round_trip(tmp_path):
     assert data["status"] == "complete" and data["metrics"] == {"minFDE": 1.5}
     assert data["git_revision"] == git_info().revision
     assert data["end_time"] >= data["start_time"]
+    assert data["peak_rss_mb"] > 10  # this process's peak memory (a Python with torch loaded)
     assert "torch" in data["versions"]

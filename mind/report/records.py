@@ -17,6 +17,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from mind.utils.memory import peak_rss_mb
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 _TRACKED_PACKAGES = ("mind", "torch", "lightning", "hydra-core", "numpy", "av2", "pandas")
 
@@ -162,6 +164,9 @@ class RunRecord:
     host: str = field(default_factory=socket.gethostname)
     start_time: float = field(default_factory=time.time)
     end_time: float | None = None
+    # peak resident memory (MiB) of the process while the run went on (mind.utils.memory: Linux's
+    # high-water mark, reset where the run starts; else the process's peak so far), set when it ends
+    peak_rss_mb: float | None = None
 
     def to_json(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -173,21 +178,25 @@ class RunRecord:
         if metrics is not None:
             self.metrics = metrics
         self.status = "complete"
-        self.end_time = time.time()
+        self._end()
         return self.write(out_dir)
 
     def fail(self, out_dir: str | os.PathLike, error: BaseException) -> Path:
         self.status = "failed"
         self.error = f"{type(error).__name__}: {error}"
-        self.end_time = time.time()
+        self._end()
         return self.write(out_dir)
 
     def interrupt(self, out_dir: str | os.PathLike, signum: int) -> Path:
         """Mark the run stopped by signal ``signum`` (``error`` names it, e.g. ``interrupted by SIGTERM``)."""
         self.status = "interrupted"
         self.error = f"interrupted by {signal.Signals(signum).name}"
-        self.end_time = time.time()
+        self._end()
         return self.write(out_dir)
+
+    def _end(self) -> None:
+        self.end_time = time.time()
+        self.peak_rss_mb = round(peak_rss_mb(), 1)
 
 
 def read_record(path: str | os.PathLike) -> dict[str, Any]:

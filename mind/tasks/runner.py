@@ -32,6 +32,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from mind.report.records import RunRecord, atomic_write_json, code_fingerprint, file_fingerprint, read_record
 from mind.utils.locks import LockHeldError, hold_lock_file
+from mind.utils.memory import reset_peak_rss
 
 log = logging.getLogger(__name__)
 
@@ -193,6 +194,7 @@ def _run_task(cfg: DictConfig, fn: TaskFn, task_name: str, out_dir: Path) -> dic
         inputs=inputs,
     )
     record.write(out_dir)
+    reset_peak_rss()  # the record's peak memory is this run's, also in a worker process reused across jobs
     watch = InterruptWatch()
     try:
         with watch:
