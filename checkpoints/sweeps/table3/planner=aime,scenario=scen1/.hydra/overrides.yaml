@@ -1,0 +1,3 @@
+- planner=aime
+- scenario=scen1
+- experiment=table3

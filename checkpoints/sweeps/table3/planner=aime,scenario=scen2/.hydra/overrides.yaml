@@ -1,0 +1,3 @@
+- planner=aime
+- scenario=scen2
+- experiment=table3

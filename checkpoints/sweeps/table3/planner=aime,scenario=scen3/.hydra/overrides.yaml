@@ -1,0 +1,3 @@
+- planner=aime
+- scenario=scen3
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=aime
+- scenario=suite
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=aime
+- scenario=suite_slow
+- experiment=table3
