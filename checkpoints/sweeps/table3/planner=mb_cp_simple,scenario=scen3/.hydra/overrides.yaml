@@ -1,0 +1,3 @@
+- planner=mb_cp_simple
+- scenario=scen3
+- experiment=table3

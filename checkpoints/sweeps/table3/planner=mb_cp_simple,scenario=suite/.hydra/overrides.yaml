@@ -1,0 +1,3 @@
+- planner=mb_cp_simple
+- scenario=suite
+- experiment=table3
