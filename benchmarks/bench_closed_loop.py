@@ -20,7 +20,6 @@ import argparse
 import logging
 import os
 import platform
-import resource
 import sys
 import time
 from dataclasses import replace
@@ -169,7 +168,8 @@ def main(argv: list[str] | None = None) -> None:
             "bf_srch_depth": args.bf_depth, "machine": platform.processor() or platform.machine(),
             "torch": torch.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S"),
             "load_average_1min": load_before,
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}  # kB on Linux
+            # the highest of the planners' peaks (each planner resets the process's high-water mark)
+            "peak_rss_mb": max([r["peak_rss_mb"] for r in rows], default=peak_rss_mb())}
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(args.out / "closed_loop.json", {"meta": meta, "rows": rows})
     lines = [
@@ -183,8 +183,9 @@ def main(argv: list[str] | None = None) -> None:
         f"- machine: {meta['machine']}, torch {meta['torch']}, {meta['date']}; 1-min load average "
         f"{meta['load_average_1min']:.2f} before the run; peak RSS of the benchmark process "
         f"{meta['peak_rss_mb']:.0f} MB (every planner runs in this one process, one after the other; the "
-        "table's peak RSS is each planner's own, the process's high-water mark reset before it: what a "
-        "closed-loop worker running that planner holds)",
+        "table's peak RSS is the process's high-water mark while that planner ran, reset before it to the "
+        "memory held then, so it also counts what earlier planners left allocated: an upper bound on a "
+        "closed-loop worker running that planner alone)",
         "- targets (2 CPU cores, the planner's network): MIND (aime) median <= 40 ms and p95 <= 80 ms per cycle "
         "with trees that branch; NN+CP and MB+CP median <= 20 ms",
         "",

@@ -67,6 +67,10 @@ class _PlainPredictor:
         self.net = net
         self.fusion = _EveryTokenFusion(net.fusion)
 
+    @property
+    def history_read_steps(self):  # the same pseudo-observation window as the other variants
+        return self.net.history_read_steps
+
     def __call__(self, inputs, use_route=True, num_steps=None):
         original = self.net.fusion
         self.net.fusion = self.fusion

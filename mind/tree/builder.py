@@ -33,6 +33,7 @@ is abandoned only if it would branch (DESIGN §5); covariances are accumulated a
 from __future__ import annotations
 
 import logging
+import operator
 import time
 from dataclasses import dataclass
 from typing import Protocol
@@ -398,8 +399,13 @@ def history_steps_to_build(predictor: Predictor, root_steps: int) -> int:
     read = getattr(predictor, "history_read_steps", None)
     if read is None:
         return root_steps
-    if isinstance(read, bool) or not isinstance(read, int) or read < 1:
-        raise ValueError(f"predictor.history_read_steps must be a positive int or None, got {read!r}")
+    try:
+        read = operator.index(read)  # ints and integer scalars (numpy, torch)
+    except TypeError:
+        read = -1
+    if isinstance(read, bool) or read < 1:
+        raise ValueError(f"predictor.history_read_steps must be a positive int or None, "
+                         f"got {getattr(predictor, 'history_read_steps', None)!r}")
     return min(root_steps, read + 1)
 
 
@@ -426,7 +432,9 @@ def _predict_frontier(
         else:
             history = pseudo_history(root.history, origin0, frontier.t0[lo:hi], frontier.path[lo:hi], cfg,
                                      num_steps=history_steps)
-            inputs = root.builder(history)
+            # (the whole root history: the builder's own window, left-padded as for the root's inputs)
+            inputs = root.builder(history) if history_steps == root.history.num_steps else root.builder(
+                history, num_steps=history_steps)
             if inputs.batch_size != hi - lo or inputs.num_agents != root.inputs.num_agents:
                 raise ValueError(
                     f"observation builder returned {inputs.batch_size} scenes x {inputs.num_agents} agents, "
@@ -498,8 +506,15 @@ def _rigid_transform(means: torch.Tensor, covs: torch.Tensor, pose: np.ndarray) 
     out_covs = np.empty(covs.shape, dtype=np.float64)
     pose_t = torch.as_tensor(pose, dtype=means.dtype, device=means.device)
     for part in batch_chunks(means.shape[0], means[:1].numel() // 2, TRANSFORM_CHUNK_VALUES):
-        _rigid_transform_block(means[part], covs[part], pose_t[part], torch.from_numpy(out_means[part]),
-                               torch.from_numpy(out_covs[part]))
+        dst_means, dst_covs = torch.from_numpy(out_means[part]), torch.from_numpy(out_covs[part])
+        if means.device.type == "cpu":  # each entry written (and converted) in place
+            _rigid_transform_block(means[part], covs[part], pose_t[part], dst_means, dst_covs)
+        else:  # on an accelerator: the chunk's result there, then one copy each to the host
+            m = torch.empty(dst_means.shape, dtype=means.dtype, device=means.device)
+            c = torch.empty(dst_covs.shape, dtype=means.dtype, device=means.device)
+            _rigid_transform_block(means[part], covs[part], pose_t[part], m, c)
+            dst_means.copy_(m)
+            dst_covs.copy_(c)
     return out_means, out_covs
 
 

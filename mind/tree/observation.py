@@ -76,7 +76,11 @@ class ObservationBuilder(Protocol):
     scene frame at the ego's current pose (``origin``), and carry the scene's map and route.
     """
 
-    def __call__(self, history: AgentHistory) -> SceneInputs: ...
+    def __call__(self, history: AgentHistory, num_steps: int | None = None) -> SceneInputs:
+        """``num_steps``: the history steps of the inputs, ``None`` for the feature window (a shorter
+        history is left-padded as unobserved); a tree builder passes the steps its predictor reads,
+        with a history of exactly that many steps."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -133,13 +137,16 @@ class FeatureObservationBuilder:
     route: np.ndarray | None = None
     kind: object = 0
 
-    def __call__(self, history: AgentHistory) -> SceneInputs:
-        """Network inputs of ``history``'s scenes over its steps: a history shorter than the feature
-        window (the tree builders keep only the steps their predictor reads) gives inputs of that many
-        steps, not a left-padded window."""
+    def __call__(self, history: AgentHistory, num_steps: int | None = None) -> SceneInputs:
+        """Network inputs of ``history``'s scenes: over the feature window (``num_steps=None``; a
+        shorter history is left-padded as unobserved), or over its last ``num_steps`` steps (the
+        steps a tree builder's predictor reads; the same values as those steps of the whole window)."""
         cfg = self.cfg
-        if history.num_steps < cfg.history_steps:
-            cfg = replace(cfg, history_steps=history.num_steps)
+        if num_steps is not None:
+            if not 1 <= num_steps <= cfg.history_steps:
+                raise ValueError(f"FeatureObservationBuilder: num_steps={num_steps} must be in "
+                                 f"[1, {cfg.history_steps}] (the feature window)")
+            cfg = replace(cfg, history_steps=int(num_steps))
         return build_from_states(
             self.tokens,
             history.positions,

@@ -56,7 +56,7 @@ def pseudo_history(
     m, a, t_max, _ = path.shape
     h = root_history.num_steps
     c, s = np.cos(origin0[2]), np.sin(origin0[2])
-    path_map = np.empty_like(path)  # [M, A, T', 2] (written out: a matmul with a 2x2 is slower)
+    path_map = np.empty(path.shape, dtype=np.float64)  # [M, A, T', 2] (written out: a matmul with a 2x2 is slower)
     path_map[..., 0] = c * path[..., 0] - s * path[..., 1] + origin0[0]
     path_map[..., 1] = s * path[..., 0] + c * path[..., 1] + origin0[1]
     pos = np.concatenate([np.broadcast_to(root_history.positions, (m, a, h, 2)), path_map], axis=2)  # [M, A, H+T', 2]

@@ -224,10 +224,11 @@ def test_pseudo_history_shifts_and_appends_means():
         np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
 
 
-@pytest.mark.parametrize("window", [1, 4])
-def test_pseudo_history_last_steps_equal_the_whole_window_s(window):
+@pytest.mark.parametrize(("window", "heading_speed"), [(1, 0.5), (4, 0.5), (20, 0.5), (4, 50.0)])
+def test_pseudo_history_last_steps_equal_the_whole_window_s(window, heading_speed):
     """``num_steps`` keeps the tail of every window: equal to the whole window's last steps, with
-    unobserved root steps, several branch times and both velocity rules."""
+    unobserved root steps, several branch times, both velocity rules, a fit window longer than the
+    history and headings held through slow predicted steps."""
     h, a, t_max = 12, 4, 9
     rng = np.random.default_rng(1)
     hist = AgentHistory(
@@ -239,7 +240,7 @@ def test_pseudo_history_last_steps_equal_the_whole_window_s(window):
     hist.valid[0, :, -1] = True
     t0 = np.array([1, 4, 4, 9])
     path = np.cumsum(rng.normal(size=(4, a, t_max, 2)), axis=2)
-    cfg = TreeConfig(velocity_window_steps=window)
+    cfg = TreeConfig(velocity_window_steps=window, min_heading_speed_mps=heading_speed)
     origin0 = np.array([3.0, -2.0, 0.3])
     whole = pseudo_history(hist, origin0, t0, path, cfg)
     for keep in (1, 3, h - 1, h):
@@ -254,9 +255,10 @@ def test_pseudo_history_last_steps_equal_the_whole_window_s(window):
 
 @pytest.mark.parametrize("from_positions", [False, True])
 def test_builder_on_a_shorter_history_gives_the_whole_window_s_last_steps(root, from_positions):
-    """A history shorter than the feature window builds inputs of its own length whose steps equal the
-    whole window's, but the first one when velocities come from position differences (it has no
-    step before it): what a tree builder keeps one step more than its predictor reads for."""
+    """Asked for ``num_steps``, the builder makes inputs of that many steps from a history of that many,
+    equal to the whole window's steps, but the first one when velocities come from position
+    differences (it has no step before it): what a tree builder keeps one step more than its
+    predictor reads for. Not asked, a shorter history is left-padded to the feature window."""
     from dataclasses import replace
 
     builder = replace(root.builder, cfg=replace(FEATURES, velocity_from_positions=from_positions))
@@ -265,8 +267,10 @@ def test_builder_on_a_shorter_history_gives_the_whole_window_s_last_steps(root, 
     hist = root.history
     short = AgentHistory(positions=hist.positions[:, :, -keep:], headings=hist.headings[:, :, -keep:],
                          velocities=hist.velocities[:, :, -keep:], valid=hist.valid[:, :, -keep:])
-    part = builder(short)
+    part = builder(short, num_steps=keep)
     assert part.agent_hist.shape[2] == keep
+    padded = builder(short)
+    assert padded.agent_hist.shape[2] == FEATURES.history_steps and not padded.agent_hist[:, :, :-keep, 6].any()
     torch.testing.assert_close(part.agent_hist[:, :, 1:], whole.agent_hist[:, :, -keep + 1:], atol=1e-5, rtol=0)
     for name in ("agent_pose", "agent_mask", "rpe", "lane_points", "route_points", "origin"):
         torch.testing.assert_close(getattr(part, name), getattr(whole, name), atol=0, rtol=0)
