@@ -1,0 +1,3 @@
+- planner=aime_guard
+- scenario=scen1
+- experiment=table3

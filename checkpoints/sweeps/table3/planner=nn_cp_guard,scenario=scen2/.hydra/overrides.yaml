@@ -1,0 +1,3 @@
+- planner=nn_cp_guard
+- scenario=scen2
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=nn_cp_guard
+- scenario=suite_slow
+- experiment=table3
