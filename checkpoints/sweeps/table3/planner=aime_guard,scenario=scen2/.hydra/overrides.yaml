@@ -1,0 +1,3 @@
+- planner=aime_guard
+- scenario=scen2
+- experiment=table3

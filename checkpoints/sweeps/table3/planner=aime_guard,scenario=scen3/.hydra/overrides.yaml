@@ -1,0 +1,3 @@
+- planner=aime_guard
+- scenario=scen3
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=aime_guard
+- scenario=suite_slow
+- experiment=table3
