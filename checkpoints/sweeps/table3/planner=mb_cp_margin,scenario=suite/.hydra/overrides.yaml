@@ -1,0 +1,3 @@
+- planner=mb_cp_margin
+- scenario=suite
+- experiment=table3

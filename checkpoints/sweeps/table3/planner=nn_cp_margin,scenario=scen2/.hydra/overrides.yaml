@@ -1,0 +1,3 @@
+- planner=nn_cp_margin
+- scenario=scen2
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=nn_cp_margin
+- scenario=scen3
+- experiment=table3

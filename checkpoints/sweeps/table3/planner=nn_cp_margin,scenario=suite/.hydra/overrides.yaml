@@ -1,0 +1,3 @@
+- planner=nn_cp_margin
+- scenario=suite
+- experiment=table3
