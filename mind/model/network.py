@@ -463,9 +463,7 @@ class ScenePredictor(nn.Module):
         xx, yy, xy = (torch.cumsum(t, dim=-1) for t in terms)
         if out is None:
             return torch.stack([xx + floor, xy, xy, yy + floor], dim=-1).unflatten(-1, (2, 2))
-        torch.add(xx, floor, out=xx)
-        torch.add(yy, floor, out=yy)
-        out[..., 0, 0], out[..., 0, 1], out[..., 1, 0], out[..., 1, 1] = xx, xy, xy, yy
+        out[..., 0, 0], out[..., 0, 1], out[..., 1, 0], out[..., 1, 1] = xx.add_(floor), xy, xy, yy.add_(floor)
         return out
 
     def _decode_kinematic(

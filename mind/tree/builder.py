@@ -396,16 +396,15 @@ def history_steps_to_build(predictor: Predictor, root_steps: int) -> int:
     plus one (so that velocities derived from position differences see the step before the first read
     one, as in the whole window), at most the root history's ``root_steps``; all of them when it
     declares none. The steps it reads are the same as in the whole window."""
-    read = getattr(predictor, "history_read_steps", None)
-    if read is None:
+    declared = getattr(predictor, "history_read_steps", None)
+    if declared is None:
         return root_steps
     try:
-        read = operator.index(read)  # ints and integer scalars (numpy, torch)
+        read = operator.index(declared)  # ints and integer scalars (numpy, torch)
     except TypeError:
-        read = -1
-    if isinstance(read, bool) or read < 1:
-        raise ValueError(f"predictor.history_read_steps must be a positive int or None, "
-                         f"got {getattr(predictor, 'history_read_steps', None)!r}")
+        read = 0
+    if isinstance(declared, bool) or read < 1:
+        raise ValueError(f"predictor.history_read_steps must be a positive int or None, got {declared!r}")
     return min(root_steps, read + 1)
 
 
@@ -432,9 +431,10 @@ def _predict_frontier(
         else:
             history = pseudo_history(root.history, origin0, frontier.t0[lo:hi], frontier.path[lo:hi], cfg,
                                      num_steps=history_steps)
-            # (the whole root history: the builder's own window, left-padded as for the root's inputs)
-            inputs = root.builder(history) if history_steps == root.history.num_steps else root.builder(
-                history, num_steps=history_steps)
+            if history_steps == root.history.num_steps:  # the builder's own window, as for the root's inputs
+                inputs = root.builder(history)
+            else:
+                inputs = root.builder(history, num_steps=history_steps)
             if inputs.batch_size != hi - lo or inputs.num_agents != root.inputs.num_agents:
                 raise ValueError(
                     f"observation builder returned {inputs.batch_size} scenes x {inputs.num_agents} agents, "

@@ -80,7 +80,6 @@ class ObservationBuilder(Protocol):
         """``num_steps``: the history steps of the inputs, ``None`` for the feature window (a shorter
         history is left-padded as unobserved); a tree builder passes the steps its predictor reads,
         with a history of exactly that many steps."""
-        ...
 
 
 @dataclass(frozen=True)
