@@ -4,7 +4,8 @@
 # one-step pseudo-observation velocities, AIME pruning floor, MIND's own decision weight, and MB+CP's
 # simple (fixed-branch, expectation-scored) form. Written by the same sweep:
 #   python evaluate.py -m experiment=table3
-# Columns and intervals as table3.yaml; no paper numbers (the paper has no such rows).
+# Columns and intervals as table3.yaml, and a paired test of each ablation row against its paper
+# planner on the same episodes; no paper numbers (the paper has no such rows).
 name: table3_ablations
 title: "Table III ablations: the paper's planners and one extra each"
 reference: "ours only (the paper reports the bare planners)"
@@ -28,3 +29,8 @@ columns:
   - {key: collisions, metric: sim/collisions, header: Collision share, fmt: .2f, interval: true}
   - {key: at_fault, metric: sim/at_fault_collision, header: At-fault collision share, fmt: .2f, interval: true}
   - {key: latency, metric: sim/latency_median_s, header: Median plan (ms), fmt: .0f, scale: 1000}
+# each ablation row against the paper planner it extends, on the episodes both ran (same scenario and seed)
+paired:
+  by: method
+  reference: ${planner_ablations:}
+  metrics: {collision: share, avg_speed_mps: mean, rms_acc_mps2: mean}

@@ -24,6 +24,7 @@ from types import MappingProxyType
 from omegaconf import OmegaConf
 
 RESOLVER = "planner_labels"
+ABLATIONS_RESOLVER = "planner_ablations"
 
 
 @dataclass(frozen=True)
@@ -127,6 +128,9 @@ def labels(kind: str) -> Mapping[str, str]:
 
 
 def register_resolver() -> None:
-    """Register ``${planner_labels:<kind>}`` with OmegaConf (idempotent): a mapping :func:`labels` gives."""
+    """Register with OmegaConf (idempotent) ``${planner_labels:<kind>}``, the mapping :func:`labels`
+    gives, and ``${planner_ablations:}``, :data:`ABLATIONS` (each ablation row -> its paper planner)."""
     if not OmegaConf.has_resolver(RESOLVER):
         OmegaConf.register_new_resolver(RESOLVER, lambda kind: dict(labels(str(kind))))
+    if not OmegaConf.has_resolver(ABLATIONS_RESOLVER):
+        OmegaConf.register_new_resolver(ABLATIONS_RESOLVER, lambda: dict(ABLATIONS))

@@ -92,12 +92,14 @@ PAIRED_KINDS: tuple[str, ...] = ("share", "mean", "ratio")
 
 @dataclass(frozen=True)
 class PairedSpec:
-    """A paired comparison below the table: one value of a row key against each other value, on the
-    episodes both ran (the same ``keys`` in each job's ``file``).
+    """A paired comparison below the table: one value of a row key against each other value, or each
+    value against its own reference, on the episodes both ran (the same ``keys`` in each job's ``file``).
 
     Attributes:
         by: the row key whose values are compared (``method``).
-        reference: the value compared with every other one (``aime``).
+        reference: the value compared with every other one (``aime``), or a mapping value -> the
+            value it is compared with (Table III's ablations: each ablation row -> the paper planner it
+            extends, ``${planner_ablations:}``); values the mapping leaves out are not compared.
         metrics: column of ``file`` -> ``share`` (a 0/1 outcome: exact McNemar test), ``mean``
             (Wilcoxon signed-rank test), or for ``NUM/DEN`` (two columns) ``ratio``: the ratio of
             their sums with a paired bootstrap interval of the difference (Table I's actorCR6 from
@@ -107,7 +109,7 @@ class PairedSpec:
     """
 
     by: str
-    reference: str
+    reference: str | Mapping[str, str]
     metrics: Mapping[str, str]
     keys: tuple[str, ...] = ("scenario_id", "seed")
     file: str = "episodes.csv"
@@ -121,6 +123,17 @@ class PairedSpec:
                 raise TableSpecError(f"paired.metrics.{metric}: a ratio is NUM/DEN (two columns), and only a ratio has '/'")
         if not self.keys:
             raise TableSpecError("paired.keys: at least one episode key column is needed")
+        if isinstance(self.reference, Mapping):
+            if not self.reference or any(o == r for o, r in self.reference.items()):
+                raise TableSpecError(f"paired.reference: a mapping value -> another value, got {dict(self.reference)}")
+        elif not isinstance(self.reference, str) or not self.reference:
+            raise TableSpecError(f"paired.reference: a row value or a mapping value -> reference, got {self.reference!r}")
+
+    def reference_of(self, value: str) -> str | None:
+        """The value ``value`` is compared with; ``None`` for a reference or a value left out."""
+        if isinstance(self.reference, Mapping):
+            return self.reference.get(value)
+        return None if value == self.reference else self.reference
 
 
 @dataclass(frozen=True)
@@ -237,7 +250,8 @@ class TableSpec:
                 aggregate=str(data.get("aggregate", "mean")),
                 paired=None if data.get("paired") is None else _build(
                     PairedSpec, data["paired"], "paired",
-                    convert={"metrics": _str_mapping, "keys": lambda v: tuple(str(x) for x in _as_list(v, "paired.keys"))}),
+                    convert={"metrics": _str_mapping, "keys": lambda v: tuple(str(x) for x in _as_list(v, "paired.keys")),
+                             "reference": lambda v: _str_mapping(v) if isinstance(v, Mapping) else str(v)}),
             )
         except TableSpecError as err:
             raise TableSpecError(f"{source}: {err}") from None

@@ -29,7 +29,7 @@ import math
 import os
 import shlex
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -247,10 +247,11 @@ def render_markdown(result: TableResult, provenance: TableProvenance) -> str:
 
 def paired_comparisons(spec: TableSpec, frame: pd.DataFrame, sweep_dir: str | os.PathLike) -> pd.DataFrame:
     """The :class:`~mind.report.table_spec.PairedSpec` section: for every value of the other row keys
-    and every value of ``paired.by`` but the reference, the episodes both ran (inner join on
-    ``paired.keys`` of the complete jobs' ``paired.file``) and per metric the reference's and the
-    other's mean and the paired test's p-value (``<metric>_ref``, ``<metric>_other``, ``<metric>_p``).
-    Jobs without the file are left out."""
+    and every value of ``paired.by`` that has a reference (:meth:`PairedSpec.reference_of`), the
+    episodes both ran (inner join on ``paired.keys`` of the complete jobs' ``paired.file``) and per
+    metric the reference's and the other's mean and the paired test's p-value (``<metric>_ref``,
+    ``<metric>_other``, ``<metric>_p``; the compared value in ``reference``). Jobs without the file,
+    and values whose reference has no job in the same group, are left out."""
     ps = spec.paired
     if ps is None:
         raise ValueError(f"table {spec.name}: no paired comparison in the spec")
@@ -267,37 +268,36 @@ def paired_comparisons(spec: TableSpec, frame: pd.DataFrame, sweep_dir: str | os
               for row, parts in episodes.items()}
     by = names.index(ps.by)
     out = []
-    for row, ref in tables.items():
-        if row[by] != ps.reference:
+    for other_row, other in tables.items():
+        reference = ps.reference_of(other_row[by])
+        ref_row = (*other_row[:by], reference, *other_row[by + 1:])
+        if reference is None or ref_row not in tables:
             continue
-        for other_row, other in tables.items():
-            same_group = all(a == b for i, (a, b) in enumerate(zip(row, other_row)) if i != by)
-            if not same_group or other_row[by] == ps.reference:
+        pairs = tables[ref_row].merge(other, on=list(ps.keys), suffixes=("_ref", "_other"))
+        entry: dict[str, Any] = dict(zip(names, other_row))
+        entry["reference"] = reference
+        entry["pairs"] = len(pairs)
+        for metric, kind in ps.metrics.items():
+            if kind == "ratio":
+                num, den = metric.split("/")
+                cols = [pairs[f"{c}_{side}"].to_numpy(dtype=np.float64) for side in ("ref", "other") for c in (num, den)]
+                d, lo, hi, p = paired_ratio_difference(*cols)
+                entry[f"{metric}_ref"] = float(cols[0].sum() / cols[1].sum()) if cols[1].sum() > 0 else math.nan
+                entry[f"{metric}_other"] = float(cols[2].sum() / cols[3].sum()) if cols[3].sum() > 0 else math.nan
+                entry[f"{metric}_p"], entry[f"{metric}_lo"], entry[f"{metric}_hi"] = p, lo, hi
                 continue
-            pairs = ref.merge(other, on=list(ps.keys), suffixes=("_ref", "_other"))
-            entry: dict[str, Any] = dict(zip(names, other_row))
-            entry["pairs"] = len(pairs)
-            for metric, kind in ps.metrics.items():
-                if kind == "ratio":
-                    num, den = metric.split("/")
-                    cols = [pairs[f"{c}_{side}"].to_numpy(dtype=np.float64) for side in ("ref", "other") for c in (num, den)]
-                    d, lo, hi, p = paired_ratio_difference(*cols)
-                    entry[f"{metric}_ref"] = float(cols[0].sum() / cols[1].sum()) if cols[1].sum() > 0 else math.nan
-                    entry[f"{metric}_other"] = float(cols[2].sum() / cols[3].sum()) if cols[3].sum() > 0 else math.nan
-                    entry[f"{metric}_p"], entry[f"{metric}_lo"], entry[f"{metric}_hi"] = p, lo, hi
-                    continue
-                a = pairs[f"{metric}_ref"].to_numpy(dtype=np.float64)
-                b = pairs[f"{metric}_other"].to_numpy(dtype=np.float64)
-                finite = np.isfinite(a) & np.isfinite(b)  # a pair with a missing outcome is left out
-                a, b = a[finite], b[finite]
-                entry[f"{metric}_ref"] = float(np.mean(a)) if len(a) else math.nan
-                entry[f"{metric}_other"] = float(np.mean(b)) if len(b) else math.nan
-                if kind == "share":
-                    entry[f"{metric}_p"] = paired_share_test(a > 0.5, b > 0.5) if len(a) else math.nan
-                else:
-                    entry[f"{metric}_p"] = paired_mean_test(a, b)
-            out.append(entry)
-    columns = [*names, "pairs", *(f"{m}_{s}" for m, k in ps.metrics.items()
+            a = pairs[f"{metric}_ref"].to_numpy(dtype=np.float64)
+            b = pairs[f"{metric}_other"].to_numpy(dtype=np.float64)
+            finite = np.isfinite(a) & np.isfinite(b)  # a pair with a missing outcome is left out
+            a, b = a[finite], b[finite]
+            entry[f"{metric}_ref"] = float(np.mean(a)) if len(a) else math.nan
+            entry[f"{metric}_other"] = float(np.mean(b)) if len(b) else math.nan
+            if kind == "share":
+                entry[f"{metric}_p"] = paired_share_test(a > 0.5, b > 0.5) if len(a) else math.nan
+            else:
+                entry[f"{metric}_p"] = paired_mean_test(a, b)
+        out.append(entry)
+    columns = [*names, "reference", "pairs", *(f"{m}_{s}" for m, k in ps.metrics.items()
                                    for s in ("ref", "other", "p", *(("lo", "hi") if k == "ratio" else ())))]
     order = [i for i in range(len(names)) if i != by] + [by]
     out.sort(key=lambda e: tuple(spec.rows[i].rank(e[names[i]]) for i in order))
@@ -310,13 +310,17 @@ def _render_paired(result: TableResult) -> list[str]:
         return []
     by = next(r for r in result.spec.rows if r.name == ps.by)
     others = [r for r in result.spec.rows if r.name != ps.by]
-    lines = ["", f"Paired comparison on the same {Path(ps.file).stem}: {by.label(ps.reference)} against each other {ps.by} "
+    one = not isinstance(ps.reference, Mapping)
+    whom = f"{by.label(ps.reference)} against each other {ps.by}" if one else f"each {ps.by} against its reference"
+    lines = ["", f"Paired comparison on the same {Path(ps.file).stem}: {whom} "
              f"(reference vs other, two-sided p: exact McNemar for shares, Wilcoxon signed-rank for means, "
              f"paired bootstrap for ratios, with the 95 % interval of the difference reference - other):", ""]
-    header = [r.name for r in others] + [ps.by, "pairs"] + [f"{m} ({k})" for m, k in ps.metrics.items()]
-    lines += [_md_row(header), _md_row(["---"] * (len(others) + 1) + ["---:"] * (1 + len(ps.metrics)))]
+    header = [r.name for r in others] + [ps.by] + ([] if one else ["reference"]) + ["pairs"]
+    header += [f"{m} ({k})" for m, k in ps.metrics.items()]
+    lines += [_md_row(header), _md_row(["---"] * (len(header) - len(ps.metrics) - 1) + ["---:"] * (1 + len(ps.metrics)))]
     for _, row in df.iterrows():
-        cells = [r.label(str(row[r.name])) for r in others] + [by.label(str(row[ps.by])), str(int(row["pairs"]))]
+        cells = [r.label(str(row[r.name])) for r in others] + [by.label(str(row[ps.by]))]
+        cells += ([] if one else [by.label(str(row["reference"]))]) + [str(int(row["pairs"]))]
         for m, kind in ps.metrics.items():
             p = row[f"{m}_p"]
             diff = (f"difference [{_number(row[f'{m}_lo'], '.4f')}, {_number(row[f'{m}_hi'], '.4f')}], "

@@ -527,6 +527,35 @@ def test_paired_comparison_on_the_episodes_both_ran(tmp_path: Path) -> None:
         TableSpec.from_mapping({**SPEC, "paired": {"by": "method", "reference": "aime", "metrics": {"x": "median"}}})
 
 
+def test_paired_comparison_of_each_row_against_its_own_reference(tmp_path: Path) -> None:
+    # Table III's ablations: every ablation row against the paper planner it extends
+    s = tmp_path / "s"
+    seeds = np.arange(20)
+    outcomes = {"aime": seeds < 6, "aime_margin": seeds < 1, "nn_cp": seeds < 3, "nn_cp_margin": seeds < 4}
+    for i, (planner, collided) in enumerate(outcomes.items()):
+        job = make_job(s, str(i), [f"planner={planner}", "data.kind=street"],
+                       metrics={"tree": {"coverage": 0.9, "wall_time_s": 1.0}})
+        pd.DataFrame({"scenario_id": "x", "seed": seeds, "collision": collided.astype(float)}).to_csv(
+            job / "episodes.csv", index=False)
+    labels = {"aime": "MIND", "aime_margin": "MIND + margin", "nn_cp": "NN+CP", "nn_cp_margin": "NN+CP + margin"}
+    reference = {"aime_margin": "aime", "nn_cp_margin": "nn_cp"}
+    spec = TableSpec.from_mapping({
+        **SPEC, "paper": {}, "rows": [SPEC["rows"][0], {"name": "method", "source": "planner", "labels": labels}],
+        "paired": {"by": "method", "reference": reference, "metrics": {"collision": "share"}}})
+    md = write_table(spec, s, tmp_path / "results", command="python evaluate.py -m experiment=demo").markdown.read_text()
+    assert "each method against its reference" in md
+    # 5 discordant pairs, all the reference's collisions: p = 2 * 0.5^5; one discordant pair: p = 1
+    assert f"| Street | MIND + margin | MIND | 20 | 0.300 vs 0.050 (p = {2 * 0.5**5:.3g}) |" in md
+    assert "| Street | NN+CP + margin | NN+CP | 20 | 0.150 vs 0.200 (p = 1) |" in md
+    paired = md.split("Paired comparison")[1]
+    assert "| Street | NN+CP | " not in paired and "| Street | MIND | " not in paired  # references: no row of their own
+    # the shipped spec pairs every ablation row with its planner
+    from mind.report.labels import ABLATIONS
+    assert load_table_spec("table3_ablations").paired.reference == dict(ABLATIONS)
+    with pytest.raises(TableSpecError, match="paired.reference"):
+        TableSpec.from_mapping({**SPEC, "paired": {"by": "method", "reference": {"aime": "aime"}, "metrics": {"x": "mean"}}})
+
+
 def test_tables_of_one_command_state_the_tree_before_any_was_written(sweep: Path, tmp_path: Path, monkeypatch) -> None:
     """The first table a command writes into a tracked results folder is not an uncommitted change of
     the tree the second one states: the tree state is read once, before either is written."""
