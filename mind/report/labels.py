@@ -68,7 +68,7 @@ PLANNERS: dict[str, PlannerLabels] = {
     "aime_input_budget": PlannerLabels(planner="MIND + input budget", tree="AIME"),
     "aime_cap": PlannerLabels(planner="MIND + branch cap", tree="AIME"),
     "aime_velocity_fit": PlannerLabels(planner="MIND + one-step velocities", tree="AIME"),
-    "aime_prob_floor": PlannerLabels(planner="MIND + 5 % pruning floor", tree="AIME"),
+    "aime_prob_floor": PlannerLabels(planner="MIND + pruning floor", tree="AIME"),
 }
 # the paper's planners of Table III's main rows, in table order
 PAPER_PLANNERS: tuple[str, ...] = ("mb_cp", "nn_cp", "aime")
