@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -194,7 +194,7 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
     order = done.sort_values("trial")
     ax0.plot(order["trial"], order["sim/score"].cummax(), "-", label="best so far")
     ax0.set_xlabel("trial")
-    ax0.set_ylabel("sim/score (avgSpd - 10 collision share - rmsAcc)")
+    ax0.set_ylabel(f"sim/score (avgSpd - {frame.attrs['score_collision_penalty']:g} collision share - rmsAcc)")
     ax0.legend(loc="lower right")
     share = done["sim/collisions"]
     sc = ax1.scatter(done["sim/avg_speed_mps"], share, c=done["sim/score"], cmap="viridis", s=20)
@@ -225,9 +225,8 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
            "over the grid of the study's sweep (every value run)"),
         "- chosen: the best trial"
         + (f" (`optimization_results.yaml`: best value {best['best_value']:.3f})" if best else "")
-        + (f"; trials {', '.join(str(int(t)) for t in tied['trial'])} tie at the best score, differing in "
-           f"{', '.join(f'`{q}`' for q in tied_params)}: the planner's config takes one of their values by the "
-           "tie rule its line states" if tied_params else "")
+        + (f"; trials {', '.join(_tied_trial(row, tied_params) for _, row in tied.iterrows())} tie at the best "
+           "score: the planner's config takes one of them by the tie rule its line states" if tied_params else "")
         + f"; with {n_ep} episodes one collision is a share of {1 / max(n_ep, 1):.2f}, so close scores are within noise",
         "",
         "## Chosen values",
@@ -252,6 +251,10 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
     md = atomic_write_text(out_dir / f"{study}.md", "\n".join(lines))
     atomic_write_text(out_dir / f"{study}.csv", frame.to_csv(index=False))
     return md, png
+
+def _tied_trial(row: pd.Series, params: Sequence[str]) -> str:
+    """``3 (`a` 16, `b` 48)``: a tied trial with its values of the parameters the tied trials differ in."""
+    return f"{int(row['trial'])} ({', '.join(f'`{p}` {_fmt(row[p])}' for p in params)})"
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -106,7 +106,15 @@ def test_a_grid_study_with_tied_best_cells_names_the_tie(tmp_path: Path) -> None
     md = (tmp_path / "out" / "tune_toy_budget.md").read_text()
     chosen = md.split("## Chosen values")[1].split("##")[0]
     assert "| `planner.agents` | 16 or 32 |" in chosen and "| `planner.lanes` | 48 |" in chosen
-    assert "trials 0, 2 tie at the best score, differing in `planner.agents`" in md
+    assert "trials 0 (`planner.agents` 16), 2 (`planner.agents` 32) tie at the best score" in md
+    # two parameters that differ across the tie: the sentence names each tied trial's pair of values
+    pair = tmp_path / "tune_toy_pair"
+    for n, ((agents, lanes), score) in enumerate([((16, 48), 5.0), ((32, 48), 4.0), ((32, 96), 5.0)]):
+        _trial(pair, n, {"planner": "toy_budget", "planner.agents": agents, "planner.lanes": lanes},
+               _metrics(score, 0.05))
+    main([str(pair), "--out", str(tmp_path / "out")])
+    assert ("trials 0 (`planner.agents` 16, `planner.lanes` 48), 2 (`planner.agents` 32, `planner.lanes` 96) "
+            "tie at the best score") in (tmp_path / "out" / "tune_toy_pair.md").read_text()
     # without a tie the line says nothing of one
     (sweep / "2").rename(tmp_path / "gone")
     main([str(sweep), "--out", str(tmp_path / "out")])
