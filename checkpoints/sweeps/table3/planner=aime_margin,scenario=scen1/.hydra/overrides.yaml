@@ -1,0 +1,3 @@
+- planner=aime_margin
+- scenario=scen1
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=aime_margin
+- scenario=scen2
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=aime_margin
+- scenario=scen3
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=aime_margin
+- scenario=suite_slow
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=nn_cp_margin
+- scenario=suite_slow
+- experiment=table3
