@@ -1,0 +1,3 @@
+- planner=aime_input_budget
+- scenario=scen1
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=aime_input_budget
+- scenario=scen3
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=nn_cp_input_budget
+- scenario=scen1
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=nn_cp_input_budget
+- scenario=scen2
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=nn_cp_input_budget
+- scenario=scen3
+- experiment=table3

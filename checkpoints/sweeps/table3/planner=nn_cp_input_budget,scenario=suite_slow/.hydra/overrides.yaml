@@ -1,0 +1,3 @@
+- planner=nn_cp_input_budget
+- scenario=suite_slow
+- experiment=table3
