@@ -1,0 +1,3 @@
+- planner=aime_input_budget
+- scenario=suite_slow
+- experiment=table3
