@@ -1,0 +1,3 @@
+- planner=aime_cap
+- scenario=scen1
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=aime_cap
+- scenario=scen2
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=aime_cap
+- scenario=scen3
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=aime_cap
+- scenario=suite
+- experiment=table3
