@@ -1,0 +1,3 @@
+- planner=aime_cap
+- scenario=suite_slow
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=aime_velocity_fit
+- scenario=scen3
+- experiment=table3

@@ -1,0 +1,3 @@
+- planner=aime_velocity_fit
+- scenario=suite
+- experiment=table3
