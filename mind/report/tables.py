@@ -270,8 +270,10 @@ def paired_comparisons(spec: TableSpec, frame: pd.DataFrame, sweep_dir: str | os
     out = []
     for other_row, other in tables.items():
         reference = ps.reference_of(other_row[by])
+        if reference is None:
+            continue
         ref_row = (*other_row[:by], reference, *other_row[by + 1:])
-        if reference is None or ref_row not in tables:
+        if ref_row not in tables:
             continue
         pairs = tables[ref_row].merge(other, on=list(ps.keys), suffixes=("_ref", "_other"))
         entry: dict[str, Any] = dict(zip(names, other_row))

@@ -252,6 +252,7 @@ def write_report(sweep: Path | str, out_dir: Path | str, top: int = 10) -> tuple
     atomic_write_text(out_dir / f"{study}.csv", frame.to_csv(index=False))
     return md, png
 
+
 def _tied_trial(row: pd.Series, params: Sequence[str]) -> str:
     """``3 (`a` 16, `b` 48)``: a tied trial with its values of the parameters the tied trials differ in."""
     return f"{int(row['trial'])} ({', '.join(f'`{p}` {_fmt(row[p])}' for p in params)})"
